@@ -1,0 +1,262 @@
+//! The communication graph of Sect. 2.2 and the matrix 𝓛 used by eq. (12).
+//!
+//! Vertices are the virtual leader 0 and the followers 1..=N. Follower–follower links are
+//! undirected (agents in communication range share information both ways, Sect. 4.2); the leader
+//! links a_i0 say which followers have access to the virtual leader's state x₀.
+//!
+//! The paper's "Laplacian" has l_ij = −a_ij for i ≠ j (the sign is lost in the text; with
+//! l_ij = +a_ij the matrix is not the one whose minimum eigenvalue appears in Theorem 1) and
+//! l_ii = Σ_{j=0..N} a_ij, i.e. it already includes the leader links: 𝓛 = L_ff + diag(a_i0). It is
+//! symmetric positive definite exactly when every follower is connected to the leader, and the
+//! gain condition of Theorem 1 reads μ ≥ 1 / (2 λ_min(𝓛)).
+
+use nalgebra::{DMatrix, Vector3};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Identifier of a vertex of the communication graph: 0 is the virtual leader, followers are 1..=N.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct AgentId(pub u32);
+
+impl AgentId {
+    /// The virtual leader.
+    pub const LEADER: AgentId = AgentId(0);
+    /// Zero-based follower index (agent i ↦ i − 1). Panics for the leader.
+    pub fn index(self) -> usize {
+        assert!(self.0 > 0, "the virtual leader has no follower index");
+        self.0 as usize - 1
+    }
+    /// The follower with zero-based index `i`.
+    pub fn from_index(i: usize) -> Self {
+        AgentId(i as u32 + 1)
+    }
+}
+
+impl std::fmt::Display for AgentId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
+/// Why a graph is unusable for eq. (12).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum GraphError {
+    /// An edge names an agent that does not exist.
+    #[error("edge ({0}, {1}) names an agent outside 1..={2}")]
+    UnknownAgent(u32, u32, usize),
+    /// An edge from an agent to itself.
+    #[error("self-loop on agent {0}")]
+    SelfLoop(u32),
+    /// Some followers cannot be reached from the leader.
+    #[error("followers {0:?} are not connected to the virtual leader (through leader links and follower edges)")]
+    Disconnected(Vec<u32>),
+    /// No follower has a leader link.
+    #[error("no follower has a link to the virtual leader (leader_links is empty)")]
+    NoLeaderLink,
+    /// μ violates Theorem 1's condition.
+    #[error("mu = {mu} is below the smallest admissible value 1/(2*lambda_min(L)) = {mu_min}")]
+    MuTooSmall {
+        /// The given μ.
+        mu: f64,
+        /// 1 / (2 λ_min(𝓛)).
+        mu_min: f64,
+    },
+}
+
+/// Undirected follower graph plus leader links (unit weights, as in the paper).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommGraph {
+    n: usize,
+    /// neighbours[i] = sorted follower ids adjacent to follower i+1.
+    neighbours: Vec<Vec<AgentId>>,
+    /// leader_link[i] = a_{i0} for follower i+1.
+    leader_link: Vec<bool>,
+}
+
+impl CommGraph {
+    /// Builds the graph from explicit undirected follower edges and the followers linked to the leader.
+    pub fn from_edges(n: usize, edges: &[(u32, u32)], leader_links: &[u32]) -> Result<Self, GraphError> {
+        let mut neighbours = vec![Vec::new(); n];
+        for &(i, j) in edges {
+            if i == 0 || j == 0 || i as usize > n || j as usize > n {
+                return Err(GraphError::UnknownAgent(i, j, n));
+            }
+            if i == j {
+                return Err(GraphError::SelfLoop(i));
+            }
+            neighbours[i as usize - 1].push(AgentId(j));
+            neighbours[j as usize - 1].push(AgentId(i));
+        }
+        for nb in &mut neighbours {
+            nb.sort();
+            nb.dedup();
+        }
+        let mut leader_link = vec![false; n];
+        for &i in leader_links {
+            if i == 0 || i as usize > n {
+                return Err(GraphError::UnknownAgent(0, i, n));
+            }
+            leader_link[i as usize - 1] = true;
+        }
+        let g = Self { n, neighbours, leader_link };
+        g.validate_connected()?;
+        Ok(g)
+    }
+
+    /// Builds the graph by communication radius (m): followers i, j are linked when
+    /// ‖p_i − p_j‖ ≤ radius at the given positions.
+    pub fn from_radius(positions: &[Vector3<f64>], radius: f64, leader_links: &[u32]) -> Result<Self, GraphError> {
+        let mut edges = Vec::new();
+        for i in 0..positions.len() {
+            for j in (i + 1)..positions.len() {
+                if (positions[i] - positions[j]).norm() <= radius {
+                    edges.push((i as u32 + 1, j as u32 + 1));
+                }
+            }
+        }
+        Self::from_edges(positions.len(), &edges, leader_links)
+    }
+
+    fn validate_connected(&self) -> Result<(), GraphError> {
+        if !self.leader_link.iter().any(|&l| l) {
+            return Err(GraphError::NoLeaderLink);
+        }
+        let mut seen = self.leader_link.clone();
+        let mut stack: Vec<usize> = (0..self.n).filter(|&i| seen[i]).collect();
+        while let Some(i) = stack.pop() {
+            for nb in &self.neighbours[i] {
+                let k = nb.index();
+                if !seen[k] {
+                    seen[k] = true;
+                    stack.push(k);
+                }
+            }
+        }
+        let unreached: Vec<u32> = (0..self.n).filter(|&i| !seen[i]).map(|i| i as u32 + 1).collect();
+        if unreached.is_empty() {
+            Ok(())
+        } else {
+            Err(GraphError::Disconnected(unreached))
+        }
+    }
+
+    /// Number of followers N.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Follower neighbours of agent `id` (sorted), i.e. the j with a_ij = 1.
+    pub fn neighbours(&self, id: AgentId) -> &[AgentId] {
+        &self.neighbours[id.index()]
+    }
+
+    /// a_i0: whether follower `id` has access to the virtual leader's state.
+    pub fn has_leader_link(&self, id: AgentId) -> bool {
+        self.leader_link[id.index()]
+    }
+
+    /// Whether followers i and j are linked.
+    pub fn linked(&self, i: AgentId, j: AgentId) -> bool {
+        self.neighbours[i.index()].binary_search(&j).is_ok()
+    }
+
+    /// Undirected follower edges (i < j).
+    pub fn edges(&self) -> Vec<(AgentId, AgentId)> {
+        let mut e = Vec::new();
+        for (i, nb) in self.neighbours.iter().enumerate() {
+            for &j in nb {
+                if j.index() > i {
+                    e.push((AgentId::from_index(i), j));
+                }
+            }
+        }
+        e
+    }
+
+    /// 𝓛 = L_ff + diag(a_i0) (N×N, symmetric).
+    pub fn laplacian(&self) -> DMatrix<f64> {
+        let mut l = DMatrix::<f64>::zeros(self.n, self.n);
+        for i in 0..self.n {
+            let mut deg = if self.leader_link[i] { 1.0 } else { 0.0 };
+            for nb in &self.neighbours[i] {
+                l[(i, nb.index())] = -1.0;
+                deg += 1.0;
+            }
+            l[(i, i)] = deg;
+        }
+        l
+    }
+
+    /// λ_min(𝓛) (> 0 for a validated graph).
+    pub fn lambda_min(&self) -> f64 {
+        self.laplacian().symmetric_eigenvalues().min()
+    }
+
+    /// The smallest admissible μ of Theorem 1: 1 / (2 λ_min(𝓛)).
+    pub fn mu_min(&self) -> f64 {
+        1.0 / (2.0 * self.lambda_min())
+    }
+
+    /// Checks μ ≥ 1/(2 λ_min(𝓛)).
+    pub fn check_mu(&self, mu: f64) -> Result<(), GraphError> {
+        let mu_min = self.mu_min();
+        // A relative slack of 1e-12 so that μ given as exactly the printed bound is accepted.
+        if mu.is_finite() && mu >= mu_min * (1.0 - 1e-12) {
+            Ok(())
+        } else {
+            Err(GraphError::MuTooSmall { mu, mu_min })
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ring_of_four_with_one_leader_link() {
+        let g = CommGraph::from_edges(4, &[(1, 2), (2, 3), (3, 4), (4, 1)], &[1]).unwrap();
+        let l = g.laplacian();
+        assert_eq!(l[(0, 0)], 3.0);
+        assert_eq!(l[(1, 1)], 2.0);
+        assert_eq!(l[(0, 1)], -1.0);
+        assert_eq!(l[(0, 2)], 0.0);
+        assert!((l.clone() - l.transpose()).norm() == 0.0);
+        let lm = g.lambda_min();
+        assert!(lm > 0.0 && lm < 1.0);
+        assert!(g.check_mu(g.mu_min()).is_ok());
+        assert!(matches!(g.check_mu(g.mu_min() * 0.99), Err(GraphError::MuTooSmall { .. })));
+    }
+
+    #[test]
+    fn complete_graph_all_leader_links_has_lambda_min_one() {
+        let mut e = vec![];
+        for i in 1..=4 {
+            for j in (i + 1)..=4 {
+                e.push((i, j));
+            }
+        }
+        let g = CommGraph::from_edges(4, &e, &[1, 2, 3, 4]).unwrap();
+        // L_ff of K4 has eigenvalues {0,4,4,4}; plus I gives {1,5,5,5}.
+        assert!((g.lambda_min() - 1.0).abs() < 1e-12);
+        assert!((g.mu_min() - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn disconnected_follower_is_named() {
+        let err = CommGraph::from_edges(4, &[(1, 2), (2, 3)], &[1]).unwrap_err();
+        assert_eq!(err, GraphError::Disconnected(vec![4]));
+        assert_eq!(CommGraph::from_edges(2, &[(1, 2)], &[]).unwrap_err(), GraphError::NoLeaderLink);
+        assert!(matches!(CommGraph::from_edges(2, &[(1, 3)], &[1]), Err(GraphError::UnknownAgent(1, 3, 2))));
+        assert!(matches!(CommGraph::from_edges(2, &[(1, 1)], &[1]), Err(GraphError::SelfLoop(1))));
+    }
+
+    #[test]
+    fn radius_graph() {
+        let p = [Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0), Vector3::new(3.0, 0.0, 0.0)];
+        let g = CommGraph::from_radius(&p, 1.5, &[1]);
+        assert_eq!(g.unwrap_err(), GraphError::Disconnected(vec![3]));
+        let g = CommGraph::from_radius(&p, 2.0, &[1]).unwrap();
+        assert_eq!(g.edges(), vec![(AgentId(1), AgentId(2)), (AgentId(2), AgentId(3))]);
+    }
+}

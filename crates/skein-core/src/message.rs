@@ -1,0 +1,71 @@
+//! Messages between agents (Sect. 3.2: "communication part" of each cycle).
+//!
+//! Messages are plain serde values so that the same agent code runs over the simulator's
+//! in-process network and, later, over Zenoh (postcard-encoded, versioned by [`WIRE_VERSION`]).
+//! In the consensus phase each agent broadcasts a [`StateReport`]: its measured state at `stamp`,
+//! the jerk it holds from then on, and the formation offset it flies. A receiver extrapolates the
+//! report to its own time with the exact zero-order-hold motion, so a report that is one control
+//! period old still gives the neighbour's exact current state (in the noise-free simulator).
+
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::{State, Vec3};
+use crate::formation::FormationId;
+use crate::graph::AgentId;
+
+/// Version of the message schema; receivers drop messages of another version.
+pub const WIRE_VERSION: u16 = 1;
+
+/// One agent's state broadcast.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StateReport {
+    /// Time the state was measured, s.
+    pub stamp: f64,
+    /// Measured state at `stamp` (world frame).
+    pub state: State,
+    /// Jerk commanded from `stamp` on, m/s³.
+    pub jerk: Vec3,
+    /// Formation the sender flies.
+    pub formation: FormationId,
+    /// The sender's slot offset Δp_j in that formation, m.
+    pub offset: Vec3,
+}
+
+impl StateReport {
+    /// The sender's state extrapolated to time `t` (s) under its held jerk.
+    pub fn state_at(&self, t: f64) -> State {
+        self.state.propagate(&self.jerk, t - self.stamp)
+    }
+
+    /// The sender's formation-relative state x̂_j = [p_j − Δp_j, v_j, a_j] (eq. 5) at time `t`.
+    pub fn relative_state_at(&self, t: f64) -> State {
+        let mut x = self.state_at(t);
+        x.p -= self.offset;
+        x
+    }
+}
+
+/// What a message carries.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Payload {
+    /// A state broadcast (consensus phase).
+    State(StateReport),
+}
+
+/// A message on the wire: schema version, sender, payload.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Message {
+    /// Must equal [`WIRE_VERSION`].
+    pub version: u16,
+    /// Sending agent.
+    pub from: AgentId,
+    /// Contents.
+    pub payload: Payload,
+}
+
+impl Message {
+    /// A current-version message from `from`.
+    pub fn new(from: AgentId, payload: Payload) -> Self {
+        Self { version: WIRE_VERSION, from, payload }
+    }
+}

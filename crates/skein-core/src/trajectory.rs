@@ -1,0 +1,168 @@
+//! Piecewise-constant-jerk trajectories: the exact motion of the triple integrator (eqs. 1–2)
+//! under a zero-order-hold jerk. Used for the virtual leader's plan (Sect. 4.4; here the
+//! straight-line planner of [`crate::leader`]) and, later, for the MPC plans that agents broadcast.
+//!
+//! Units: s, m, m/s, m/s², m/s³.
+
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::{State, Vec3};
+
+/// One constant-jerk piece: from `t0` (s) for `duration` (s) starting in `start`, jerk `jerk` (m/s³).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    /// Start time, s.
+    pub t0: f64,
+    /// Duration, s (> 0).
+    pub duration: f64,
+    /// State at `t0`.
+    pub start: State,
+    /// Jerk held over the piece, m/s³.
+    pub jerk: Vec3,
+}
+
+impl Segment {
+    /// End time, s.
+    pub fn t1(&self) -> f64 {
+        self.t0 + self.duration
+    }
+    /// State at the end of the piece.
+    pub fn end(&self) -> State {
+        self.start.propagate(&self.jerk, self.duration)
+    }
+}
+
+/// A piecewise-constant-jerk trajectory. Before its first piece it is the first start state;
+/// after the last piece it continues with zero jerk from the final state (plans end at rest, so
+/// that is "stay put").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    segments: Vec<Segment>,
+    /// State before the first piece / when empty.
+    origin: State,
+    /// Time of `origin` when there are no pieces, s.
+    origin_t: f64,
+}
+
+impl Trajectory {
+    /// A trajectory that stays in `state` (which should be at rest) from time `t` (s).
+    pub fn hold(t: f64, state: State) -> Self {
+        Self { segments: Vec::new(), origin: state, origin_t: t }
+    }
+
+    /// Builds a trajectory from `start` at `t0` by holding each (duration, jerk) in turn.
+    /// Pieces with non-positive duration are skipped.
+    pub fn from_jerks(t0: f64, start: State, pieces: &[(f64, Vec3)]) -> Self {
+        let mut tr = Self::hold(t0, start);
+        tr.extend(pieces);
+        tr
+    }
+
+    /// Appends pieces at the end of the trajectory (continuing from its final state).
+    pub fn extend(&mut self, pieces: &[(f64, Vec3)]) {
+        let mut t = self.end_time();
+        let mut x = self.final_state();
+        for &(d, j) in pieces {
+            if d > 0.0 {
+                self.segments.push(Segment { t0: t, duration: d, start: x, jerk: j });
+                x = x.propagate(&j, d);
+                t += d;
+            }
+        }
+    }
+
+    /// Cuts the trajectory at time `t` (s): pieces after `t` are dropped, the piece containing
+    /// `t` is shortened to end there.
+    pub fn truncate_after(&mut self, t: f64) {
+        if t <= self.start_time() {
+            self.origin = self.state_at(t);
+            self.origin_t = t;
+            self.segments.clear();
+            return;
+        }
+        self.segments.retain(|s| s.t0 < t);
+        if let Some(last) = self.segments.last_mut() {
+            if last.t1() > t {
+                last.duration = t - last.t0;
+            }
+        }
+    }
+
+    /// Appends `other`, which must start at or after this trajectory's end time. A gap is
+    /// filled with a zero-jerk piece from this trajectory's final state (plans end at rest).
+    pub fn append(&mut self, other: &Trajectory) {
+        let gap = other.start_time() - self.end_time();
+        if gap > 0.0 {
+            self.extend(&[(gap, Vec3::zeros())]);
+        }
+        self.segments.extend_from_slice(&other.segments);
+    }
+
+    /// The constant-jerk pieces.
+    pub fn segments(&self) -> &[Segment] {
+        &self.segments
+    }
+
+    /// Start time, s.
+    pub fn start_time(&self) -> f64 {
+        self.segments.first().map_or(self.origin_t, |s| s.t0)
+    }
+
+    /// End time of the last piece, s.
+    pub fn end_time(&self) -> f64 {
+        self.segments.last().map_or(self.origin_t, |s| s.t1())
+    }
+
+    /// State at the end of the last piece.
+    pub fn final_state(&self) -> State {
+        self.segments.last().map_or(self.origin, |s| s.end())
+    }
+
+    /// The piece active at time `t` (s), if `t` lies within the pieces.
+    pub fn segment_at(&self, t: f64) -> Option<&Segment> {
+        if self.segments.is_empty() || t < self.start_time() || t >= self.end_time() {
+            return None;
+        }
+        let idx = self.segments.partition_point(|s| s.t1() <= t);
+        self.segments.get(idx)
+    }
+
+    /// Exact state at time `t` (s) and the jerk held at that instant (m/s³).
+    pub fn sample(&self, t: f64) -> (State, Vec3) {
+        if let Some(seg) = self.segment_at(t) {
+            return (seg.start.propagate(&seg.jerk, t - seg.t0), seg.jerk);
+        }
+        if t < self.start_time() {
+            return (self.segments.first().map_or(self.origin, |s| s.start), Vec3::zeros());
+        }
+        let xf = self.final_state();
+        (xf.propagate(&Vec3::zeros(), t - self.end_time()), Vec3::zeros())
+    }
+
+    /// Exact state at time `t` (s).
+    pub fn state_at(&self, t: f64) -> State {
+        self.sample(t).0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampling_matches_propagation() {
+        let x0 = State::at_rest(Vec3::new(1.0, 0.0, 0.0));
+        let tr = Trajectory::from_jerks(2.0, x0, &[(0.5, Vec3::new(1.0, 0.0, 0.0)), (0.0, Vec3::zeros()), (0.5, Vec3::new(-1.0, 0.0, 0.0))]);
+        assert_eq!(tr.segments().len(), 2);
+        assert_eq!(tr.end_time(), 3.0);
+        let (x, j) = tr.sample(2.25);
+        assert_eq!(j, Vec3::new(1.0, 0.0, 0.0));
+        assert_eq!(x, x0.propagate(&Vec3::new(1.0, 0.0, 0.0), 0.25));
+        let mid = x0.propagate(&Vec3::new(1.0, 0.0, 0.0), 0.5);
+        assert_eq!(tr.state_at(2.75), mid.propagate(&Vec3::new(-1.0, 0.0, 0.0), 0.25));
+        assert_eq!(tr.state_at(1.0), x0);
+        // After the end: zero jerk from the final state.
+        let xf = tr.final_state();
+        assert_eq!(tr.state_at(4.0), xf.propagate(&Vec3::zeros(), 1.0));
+    }
+}

@@ -1,0 +1,18 @@
+//! # skein-sim
+//!
+//! The simulator around the pure core: scenario files ([`scenario`]), the world with plants,
+//! sensing and the in-process network ([`world`]), continuous-time safety metrics ([`metrics`]),
+//! the [`sink`] through which results leave the engine, the run folder ([`output`]) and the
+//! pictures ([`plot`]).
+#![warn(missing_docs)]
+
+pub mod metrics;
+pub mod output;
+pub mod plot;
+pub mod scenario;
+pub mod sink;
+pub mod world;
+
+pub use scenario::{Scenario, ScenarioError};
+pub use sink::{MemorySink, NullSink, Sink};
+pub use world::{run, RunSummary, Simulation};

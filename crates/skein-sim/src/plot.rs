@@ -1,0 +1,224 @@
+//! Pictures of a run: the top view (the paper's Fig. 7, without obstacles yet) and the speed
+//! norms over time (Fig. 11). Drawn with plotters; text uses the DejaVu Sans font shipped in
+//! `assets/fonts/` (embedded in the binary), so no system font is needed.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use crate::scenario::Scenario;
+use crate::sink::SampleRow;
+
+static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
+static REGISTERED: OnceLock<bool> = OnceLock::new();
+
+/// Registers the embedded font with plotters once per process (plotters keeps fonts in a
+/// process-wide table); false if the embedded bytes were not a usable font.
+fn register_font() -> bool {
+    *REGISTERED.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok())
+}
+
+/// A plotting failure (file system or drawing backend), as text.
+#[derive(Debug, thiserror::Error)]
+#[error("plot {file}: {message}")]
+pub struct PlotError {
+    /// The file being drawn.
+    pub file: String,
+    /// What went wrong.
+    pub message: String,
+}
+
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+fn agent_color(id: u32) -> RGBColor {
+    PALETTE[(id.saturating_sub(1) as usize) % PALETTE.len()]
+}
+
+/// Samples grouped by agent id (0 = leader), in time order.
+fn by_agent(samples: &[SampleRow]) -> BTreeMap<u32, Vec<&SampleRow>> {
+    let mut m: BTreeMap<u32, Vec<&SampleRow>> = BTreeMap::new();
+    for s in samples {
+        m.entry(s.agent).or_default().push(s);
+    }
+    m
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+fn draw_topview<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario, samples: &[SampleRow], bounds: (f64, f64, f64, f64)) -> DrawResult<DB> {
+    let (x0, x1, y0, y1) = bounds;
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(format!("{}: top view", sc.name), ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart.configure_mesh().x_desc("x [m]").y_desc("y [m]").label_style(("sans-serif", 16)).light_line_style(RGBColor(235, 235, 235)).draw()?;
+
+    // Targets with their reaching radius.
+    for (k, t) in sc.targets.iter().enumerate() {
+        chart.draw_series(std::iter::once(Cross::new((t.x, t.y), 7, RED.stroke_width(2))))?;
+        let pts: Vec<(f64, f64)> = (0..=48)
+            .map(|s| {
+                let a = s as f64 / 48.0 * std::f64::consts::TAU;
+                (t.x + sc.reach_radius * a.cos(), t.y + sc.reach_radius * a.sin())
+            })
+            .collect();
+        chart.draw_series(std::iter::once(PathElement::new(pts, RED.mix(0.5))))?;
+        chart.draw_series(std::iter::once(Text::new(format!("T{}", k + 1), (t.x + sc.reach_radius, t.y + sc.reach_radius), ("sans-serif", 16).into_font().color(&RED))))?;
+    }
+
+    let groups = by_agent(samples);
+    // Formation snapshots at several instants: slots joined in order, vehicles as discs.
+    let times: Vec<f64> = groups.get(&1).map(|v| v.iter().map(|s| s.t).collect()).unwrap_or_default();
+    let snapshots = 7usize;
+    if times.len() > 1 {
+        for s in 0..snapshots {
+            let idx = (s * (times.len() - 1)) / (snapshots - 1);
+            let mut poly: Vec<(f64, f64)> = Vec::new();
+            for id in 1..=sc.n() as u32 {
+                if let Some(r) = groups.get(&id).and_then(|v| v.get(idx)) {
+                    poly.push((r.state.p.x, r.state.p.y));
+                }
+            }
+            if poly.len() >= 3 {
+                poly.push(poly[0]);
+            }
+            chart.draw_series(std::iter::once(PathElement::new(poly.clone(), BLACK.mix(0.45).stroke_width(1))))?;
+            for (k, &(px, py)) in poly.iter().enumerate().take(sc.n()) {
+                let c = agent_color(k as u32 + 1);
+                let disc: Vec<(f64, f64)> = (0..=24)
+                    .map(|q| {
+                        let a = q as f64 / 24.0 * std::f64::consts::TAU;
+                        (px + sc.vehicle_radius * a.cos(), py + sc.vehicle_radius * a.sin())
+                    })
+                    .collect();
+                chart.draw_series(std::iter::once(Polygon::new(disc, c.mix(0.35))))?;
+            }
+            if let Some(r) = groups.get(&0).and_then(|v| v.get(idx)) {
+                chart.draw_series(std::iter::once(TriangleMarker::new((r.state.p.x, r.state.p.y), 5, BLACK.filled())))?;
+                chart.draw_series(std::iter::once(Text::new(format!("{:.1} s", r.t), (r.state.p.x, r.state.p.y - 0.12), ("sans-serif", 13).into_font())))?;
+            }
+        }
+    }
+    // Trajectories.
+    for (&id, rows) in &groups {
+        let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.state.p.x, r.state.p.y)).collect();
+        if id == 0 {
+            chart
+                .draw_series(DashedLineSeries::new(pts, 6, 4, BLACK.stroke_width(2)))?
+                .label("virtual leader")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        } else {
+            let c = agent_color(id);
+            chart
+                .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+                .label(format!("agent {id}"))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.5))
+        .draw()?;
+    root.present()
+}
+
+fn draw_speeds<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario, samples: &[SampleRow]) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let groups = by_agent(samples);
+    let t_end = samples.iter().map(|s| s.t).fold(0.0, f64::max).max(1e-3);
+    let v_top = sc.limits.v_max * 1.15;
+    let mut chart = ChartBuilder::on(root)
+        .caption(format!("{}: speed ‖v‖", sc.name), ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..t_end, 0.0..v_top)?;
+    chart.configure_mesh().x_desc("t [s]").y_desc("‖v‖ [m/s]").label_style(("sans-serif", 16)).light_line_style(RGBColor(235, 235, 235)).draw()?;
+    for (lim, name, color) in [(sc.limits.v_max, "v_max (followers)", RED), (sc.leader_limits.v_max, "v0_max (leader)", RGBColor(230, 140, 0))] {
+        chart
+            .draw_series(DashedLineSeries::new(vec![(0.0, lim), (t_end, lim)], 8, 5, color.stroke_width(2)))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    }
+    for (&id, rows) in &groups {
+        let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.state.v.norm())).collect();
+        if id == 0 {
+            chart
+                .draw_series(DashedLineSeries::new(pts, 6, 4, BLACK.stroke_width(2)))?
+                .label("virtual leader")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        } else {
+            let c = agent_color(id);
+            chart
+                .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+                .label(format!("agent {id}"))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.5))
+        .draw()?;
+    root.present()
+}
+
+/// Bounds of the top view (m) with margins, and an image size with the same aspect ratio.
+fn topview_frame(sc: &Scenario, samples: &[SampleRow]) -> ((f64, f64, f64, f64), (u32, u32)) {
+    let mut b = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let pts = samples.iter().map(|s| (s.state.p.x, s.state.p.y)).chain(sc.targets.iter().map(|t| (t.x, t.y)));
+    for (x, y) in pts {
+        b = (b.0.min(x), b.1.max(x), b.2.min(y), b.3.max(y));
+    }
+    if !b.0.is_finite() {
+        b = (-1.0, 1.0, -1.0, 1.0);
+    }
+    let pad = 0.08 * (b.1 - b.0).max(b.3 - b.2).max(1.0) + sc.vehicle_radius;
+    let (x0, x1, y0, y1) = (b.0 - pad, b.1 + pad, b.2 - pad, b.3 + pad);
+    let aspect = (y1 - y0) / (x1 - x0);
+    let w = 1100u32;
+    let h = ((w as f64 - 72.0) * aspect + 100.0).clamp(400.0, 1400.0) as u32;
+    ((x0, x1, y0, y1), (w, h))
+}
+
+fn err(file: &Path, e: impl std::fmt::Display) -> PlotError {
+    PlotError { file: file.display().to_string(), message: e.to_string() }
+}
+
+/// Writes topview.png, topview.svg, speeds.png and speeds.svg into `dir`.
+pub fn write_plots(dir: &Path, sc: &Scenario, samples: &[SampleRow]) -> Result<(), PlotError> {
+    if !register_font() {
+        return Err(PlotError { file: "assets/fonts/DejaVuSans.ttf".into(), message: "embedded font could not be loaded".into() });
+    }
+    let (bounds, size) = topview_frame(sc, samples);
+    let f = dir.join("topview.png");
+    draw_topview(&BitMapBackend::new(&f, size).into_drawing_area(), sc, samples, bounds).map_err(|e| err(&f, e))?;
+    let f = dir.join("topview.svg");
+    draw_topview(&SVGBackend::new(&f, size).into_drawing_area(), sc, samples, bounds).map_err(|e| err(&f, e))?;
+    let f = dir.join("speeds.png");
+    draw_speeds(&BitMapBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
+    let f = dir.join("speeds.svg");
+    draw_speeds(&SVGBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
+    Ok(())
+}

@@ -1,0 +1,665 @@
+//! Scenario files: TOML in, a validated [`Scenario`] out (the ripgrep pattern: raw input is
+//! resolved into a checked configuration before anything runs).
+//!
+//! Every field and its unit is documented in `docs/scenario-format.md`. Unknown fields are
+//! rejected, numbers must be finite, and each problem is reported as one [`ScenarioError`] that
+//! names the file, the field and the value.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use skein_core::consensus::{ConsensusLaw, SignMode};
+use skein_core::dynamics::{Limits, State, Vec3};
+use skein_core::formation::{FormationId, FormationTemplate};
+use skein_core::graph::{AgentId, CommGraph, GraphError};
+use skein_core::riccati::{ConsensusGain, RiccatiError};
+use skein_core::AgentParams;
+use thiserror::Error;
+
+/// A problem with a scenario file.
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed or does not match the schema (unknown/missing field, wrong type).
+    #[error("{path}:{line}:{column}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A value is out of range or inconsistent with others.
+    #[error("{path}: {field}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Dotted path of the field, e.g. `agents[2].position`.
+        field: String,
+        /// What is wrong, with the value.
+        message: String,
+    },
+}
+
+// ---------------------------------------------------------------------------------------------
+// Raw (as written) form.
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: String,
+    #[serde(default)]
+    description: String,
+    vehicle: RawVehicle,
+    leader: RawLeader,
+    agents: Vec<RawAgent>,
+    graph: RawGraph,
+    formations: Vec<RawFormation>,
+    targets: RawTargets,
+    control: RawControl,
+    timing: RawTiming,
+    simulation: RawSimulation,
+    #[serde(default)]
+    obstacles: Vec<RawObstacle>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawVehicle {
+    radius: f64,
+    v_max: f64,
+    a_max: f64,
+    j_max: f64,
+    field_of_view: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLeader {
+    start: [f64; 3],
+    v_max: f64,
+    a_max: f64,
+    j_max: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAgent {
+    id: u32,
+    position: [f64; 3],
+    #[serde(default)]
+    velocity: [f64; 3],
+    #[serde(default)]
+    acceleration: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGraph {
+    edges: Option<Vec<[u32; 2]>>,
+    comm_radius: Option<f64>,
+    leader_links: Vec<u32>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFormation {
+    name: String,
+    priority: i32,
+    offsets: Vec<[f64; 3]>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTargets {
+    points: Vec<[f64; 3]>,
+    reach_radius: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawControl {
+    epsilon: f64,
+    mu: f64,
+    formation: String,
+    boundary_layer: Option<f64>,
+    stale_after: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTiming {
+    control_rate: f64,
+    planner_rate: f64,
+    prediction_rate: f64,
+    dt1: f64,
+    dt2: f64,
+    dt3: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSimulation {
+    dt: f64,
+    duration: f64,
+    seed: u64,
+    record_rate: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
+enum RawObstacle {
+    Box {
+        min: [f64; 3],
+        max: [f64; 3],
+        #[serde(default)]
+        velocity: [f64; 3],
+    },
+    Polytope {
+        vertices: Vec<[f64; 3]>,
+        #[serde(default)]
+        velocity: [f64; 3],
+    },
+    Points {
+        points: Vec<[f64; 3]>,
+    },
+}
+
+// ---------------------------------------------------------------------------------------------
+// Validated form.
+
+/// An obstacle (parsed and validated now; used by the convex-region planner).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Obstacle {
+    /// Axis-aligned box [min, max] (m), moving with constant `velocity` (m/s).
+    Box {
+        /// Lower corner, m.
+        min: Vec3,
+        /// Upper corner, m.
+        max: Vec3,
+        /// Constant velocity, m/s.
+        velocity: Vec3,
+    },
+    /// Convex hull of `vertices` (m), moving with constant `velocity` (m/s).
+    Polytope {
+        /// Vertices, m.
+        vertices: Vec<Vec3>,
+        /// Constant velocity, m/s.
+        velocity: Vec3,
+    },
+    /// A static point cloud (m).
+    Points {
+        /// The points, m.
+        points: Vec<Vec3>,
+    },
+}
+
+/// One follower's initial condition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentSpec {
+    /// Its id (1..=N, in order).
+    pub id: AgentId,
+    /// Initial state.
+    pub initial: State,
+}
+
+/// Timing of the receding-horizon cycle (Sect. 3.2, Remark 1) and of the controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timing {
+    /// Consensus-law rate, Hz.
+    pub control_rate: f64,
+    /// Rate of the algorithm (regions + planners), Hz (paper: 4).
+    pub planner_rate: f64,
+    /// Rate of formation prediction, Hz (paper: 2).
+    pub prediction_rate: f64,
+    /// Communication part Δt1 of a cycle, s.
+    pub dt1: f64,
+    /// Motion part Δt2 of a cycle, s.
+    pub dt2: f64,
+    /// Prediction horizon Δt3, s (> Δt2).
+    pub dt3: f64,
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Scenario name.
+    pub name: String,
+    /// Free text.
+    pub description: String,
+    /// Vehicle radius r (m): vehicles are balls; two collide when closer than 2r.
+    pub vehicle_radius: f64,
+    /// Field-of-view radius (m), if given.
+    pub field_of_view: Option<f64>,
+    /// Follower limits (eq. 3).
+    pub limits: Limits,
+    /// Virtual-leader limits (eq. 15).
+    pub leader_limits: Limits,
+    /// The leader's start position (at rest), m.
+    pub leader_start: Vec3,
+    /// Followers 1..=N.
+    pub agents: Vec<AgentSpec>,
+    /// Communication graph.
+    pub graph: CommGraph,
+    /// Formation templates.
+    pub formations: Vec<FormationTemplate>,
+    /// The formation flown from the start.
+    pub formation: FormationId,
+    /// Leader targets, m.
+    pub targets: Vec<Vec3>,
+    /// Reaching radius, m.
+    pub reach_radius: f64,
+    /// ε of eq. (13).
+    pub epsilon: f64,
+    /// μ of eq. (12).
+    pub mu: f64,
+    /// Evaluation of the sign term.
+    pub sign: SignMode,
+    /// Age beyond which a neighbour report is stale, s.
+    pub stale_after: f64,
+    /// Riccati solution for ε.
+    pub gain: ConsensusGain,
+    /// Cycle timing.
+    pub timing: Timing,
+    /// Plant integration and safety-check step, s (divides the control period).
+    pub dt: f64,
+    /// Simulated duration, s.
+    pub duration: f64,
+    /// Seed for every random choice of the run.
+    pub seed: u64,
+    /// Rate at which trajectory.csv rows are written, Hz.
+    pub record_rate: f64,
+    /// Obstacles.
+    pub obstacles: Vec<Obstacle>,
+}
+
+struct Ctx<'a> {
+    path: &'a Path,
+}
+
+impl Ctx<'_> {
+    fn err(&self, field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
+        ScenarioError::Invalid { path: self.path.to_path_buf(), field: field.into(), message: message.into() }
+    }
+    fn finite(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("must be a finite number, got {v}")))
+        }
+    }
+    fn positive(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
+        self.finite(field, v)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("must be > 0, got {v}")))
+        }
+    }
+    fn vec3(&self, field: &str, v: [f64; 3]) -> Result<Vec3, ScenarioError> {
+        for (k, c) in v.iter().enumerate() {
+            if !c.is_finite() {
+                return Err(self.err(format!("{field}[{k}]"), format!("must be a finite number, got {c}")));
+            }
+        }
+        Ok(Vec3::new(v[0], v[1], v[2]))
+    }
+}
+
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: path.to_path_buf(), source })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses and validates scenario TOML; `path` is only used in error messages.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        let raw: RawScenario = toml::from_str(text).map_err(|e| {
+            let (line, column) = e.span().map_or((1, 1), |s| line_col(text, s.start));
+            ScenarioError::Parse { path: path.to_path_buf(), line, column, message: e.message().trim().replace('\n', " ") }
+        })?;
+        Self::validate(raw, &Ctx { path })
+    }
+
+    fn validate(raw: RawScenario, c: &Ctx<'_>) -> Result<Self, ScenarioError> {
+        if raw.name.trim().is_empty() {
+            return Err(c.err("name", "must not be empty"));
+        }
+        // Vehicle and leader limits.
+        let v = &raw.vehicle;
+        let vehicle_radius = c.positive("vehicle.radius", v.radius)?;
+        let limits = Limits {
+            v_max: c.positive("vehicle.v_max", v.v_max)?,
+            a_max: c.positive("vehicle.a_max", v.a_max)?,
+            j_max: c.positive("vehicle.j_max", v.j_max)?,
+        };
+        let field_of_view = v.field_of_view.map(|f| c.positive("vehicle.field_of_view", f)).transpose()?;
+        let l = &raw.leader;
+        let leader_limits = Limits {
+            v_max: c.positive("leader.v_max", l.v_max)?,
+            a_max: c.positive("leader.a_max", l.a_max)?,
+            j_max: c.positive("leader.j_max", l.j_max)?,
+        };
+        for (name, lv, fv) in [
+            ("v_max", leader_limits.v_max, limits.v_max),
+            ("a_max", leader_limits.a_max, limits.a_max),
+            ("j_max", leader_limits.j_max, limits.j_max),
+        ] {
+            if lv >= fv {
+                return Err(c.err(
+                    format!("leader.{name}"),
+                    format!("the leader's limit must be below the followers' (Sect. 4.2): leader {lv} >= vehicle {fv}"),
+                ));
+            }
+        }
+        let leader_start = c.vec3("leader.start", l.start)?;
+
+        // Agents: ids must be exactly 1..=N (any order in the file; sorted here).
+        if raw.agents.is_empty() {
+            return Err(c.err("agents", "at least one agent is required"));
+        }
+        let n = raw.agents.len();
+        let mut agents: Vec<Option<AgentSpec>> = vec![None; n];
+        for (k, a) in raw.agents.iter().enumerate() {
+            let f = format!("agents[{k}]");
+            if a.id == 0 || a.id as usize > n {
+                return Err(c.err(format!("{f}.id"), format!("ids must be 1..={n} (0 is the virtual leader), got {}", a.id)));
+            }
+            let slot = &mut agents[a.id as usize - 1];
+            if slot.is_some() {
+                return Err(c.err(format!("{f}.id"), format!("duplicate agent id {}", a.id)));
+            }
+            let initial = State {
+                p: c.vec3(&format!("{f}.position"), a.position)?,
+                v: c.vec3(&format!("{f}.velocity"), a.velocity)?,
+                a: c.vec3(&format!("{f}.acceleration"), a.acceleration)?,
+            };
+            if initial.v.norm() > limits.v_max {
+                return Err(c.err(format!("{f}.velocity"), format!("speed {} exceeds vehicle.v_max {}", initial.v.norm(), limits.v_max)));
+            }
+            if initial.a.norm() > limits.a_max {
+                return Err(c.err(format!("{f}.acceleration"), format!("norm {} exceeds vehicle.a_max {}", initial.a.norm(), limits.a_max)));
+            }
+            *slot = Some(AgentSpec { id: AgentId(a.id), initial });
+        }
+        let agents: Vec<AgentSpec> = agents.into_iter().map(|a| a.expect("every id 1..=n filled: n distinct ids in range")).collect();
+        for i in 0..n {
+            for j in (i + 1)..n {
+                let d = (agents[i].initial.p - agents[j].initial.p).norm();
+                if d < 2.0 * vehicle_radius {
+                    return Err(c.err(
+                        "agents",
+                        format!("agents {} and {} start {d} m apart, closer than 2 * vehicle.radius = {}", i + 1, j + 1, 2.0 * vehicle_radius),
+                    ));
+                }
+            }
+        }
+
+        // Graph.
+        let g = &raw.graph;
+        let graph_err = |e: GraphError| match e {
+            GraphError::UnknownAgent(..) | GraphError::SelfLoop(_) => c.err("graph.edges", e.to_string()),
+            GraphError::NoLeaderLink => c.err("graph.leader_links", e.to_string()),
+            GraphError::Disconnected(_) => c.err("graph", e.to_string()),
+            GraphError::MuTooSmall { .. } => c.err("control.mu", e.to_string()),
+        };
+        for (k, &id) in g.leader_links.iter().enumerate() {
+            if id == 0 || id as usize > n {
+                return Err(c.err(format!("graph.leader_links[{k}]"), format!("must name an agent 1..={n}, got {id}")));
+            }
+        }
+        let graph = match (&g.edges, g.comm_radius) {
+            (Some(_), Some(_)) => return Err(c.err("graph", "give either edges or comm_radius, not both")),
+            (None, None) => return Err(c.err("graph", "give edges = [[i, j], ...] or comm_radius (m)")),
+            (Some(edges), None) => {
+                let e: Vec<(u32, u32)> = edges.iter().map(|&[i, j]| (i, j)).collect();
+                CommGraph::from_edges(n, &e, &g.leader_links).map_err(graph_err)?
+            }
+            (None, Some(r)) => {
+                let r = c.positive("graph.comm_radius", r)?;
+                let p: Vec<Vec3> = agents.iter().map(|a| a.initial.p).collect();
+                CommGraph::from_radius(&p, r, &g.leader_links).map_err(graph_err)?
+            }
+        };
+
+        // Formations.
+        if raw.formations.is_empty() {
+            return Err(c.err("formations", "at least one formation template is required"));
+        }
+        let mut formations = Vec::new();
+        for (k, f) in raw.formations.iter().enumerate() {
+            let field = format!("formations[{k}]");
+            if f.name.trim().is_empty() {
+                return Err(c.err(format!("{field}.name"), "must not be empty"));
+            }
+            if formations.iter().any(|o: &FormationTemplate| o.name == f.name) {
+                return Err(c.err(format!("{field}.name"), format!("duplicate formation name {:?}", f.name)));
+            }
+            if f.offsets.len() != n {
+                return Err(c.err(format!("{field}.offsets"), format!("has {} offsets but there are {n} agents", f.offsets.len())));
+            }
+            let offsets = f
+                .offsets
+                .iter()
+                .enumerate()
+                .map(|(i, o)| c.vec3(&format!("{field}.offsets[{i}]"), *o))
+                .collect::<Result<Vec<_>, _>>()?;
+            let t = FormationTemplate { name: f.name.clone(), priority: f.priority, offsets };
+            let spacing = t.min_slot_spacing();
+            if spacing < 2.0 * vehicle_radius {
+                return Err(c.err(
+                    format!("{field}.offsets"),
+                    format!("slots {spacing} m apart are closer than 2 * vehicle.radius = {}", 2.0 * vehicle_radius),
+                ));
+            }
+            formations.push(t);
+        }
+
+        // Targets.
+        let t = &raw.targets;
+        if t.points.is_empty() {
+            return Err(c.err("targets.points", "at least one target is required"));
+        }
+        let targets = t.points.iter().enumerate().map(|(k, p)| c.vec3(&format!("targets.points[{k}]"), *p)).collect::<Result<Vec<_>, _>>()?;
+        let reach_radius = c.positive("targets.reach_radius", t.reach_radius)?;
+
+        // Control.
+        let ctl = &raw.control;
+        let epsilon = c.positive("control.epsilon", ctl.epsilon)?;
+        let mu = c.positive("control.mu", ctl.mu)?;
+        graph.check_mu(mu).map_err(graph_err)?;
+        let formation = match formations.iter().position(|f| f.name == ctl.formation) {
+            Some(k) => FormationId(k as u32),
+            None => {
+                let names: Vec<&str> = formations.iter().map(|f| f.name.as_str()).collect();
+                return Err(c.err("control.formation", format!("unknown formation {:?}; templates are {names:?}", ctl.formation)));
+            }
+        };
+        let sign = match ctl.boundary_layer {
+            None => SignMode::Exact,
+            Some(w) => SignMode::BoundaryLayer { width: c.positive("control.boundary_layer", w)? },
+        };
+        let gain = ConsensusGain::triple_integrator(epsilon).map_err(|e: RiccatiError| c.err("control.epsilon", e.to_string()))?;
+
+        // Timing.
+        let tm = &raw.timing;
+        let timing = Timing {
+            control_rate: c.positive("timing.control_rate", tm.control_rate)?,
+            planner_rate: c.positive("timing.planner_rate", tm.planner_rate)?,
+            prediction_rate: c.positive("timing.prediction_rate", tm.prediction_rate)?,
+            dt1: c.positive("timing.dt1", tm.dt1)?,
+            dt2: c.positive("timing.dt2", tm.dt2)?,
+            dt3: c.positive("timing.dt3", tm.dt3)?,
+        };
+        if timing.dt3 <= timing.dt2 {
+            return Err(c.err("timing.dt3", format!("the horizon must exceed the motion part (Remark 1): dt3 = {} <= dt2 = {}", timing.dt3, timing.dt2)));
+        }
+        let cycle = 1.0 / timing.planner_rate;
+        if ((timing.dt1 + timing.dt2) - cycle).abs() > 1e-9 * cycle {
+            return Err(c.err(
+                "timing.dt2",
+                format!("one cycle is dt1 + dt2 = {} s but 1 / planner_rate = {cycle} s", timing.dt1 + timing.dt2),
+            ));
+        }
+        if timing.prediction_rate > timing.planner_rate {
+            return Err(c.err(
+                "timing.prediction_rate",
+                format!("formations are predicted at most once per cycle: {} Hz > planner_rate {} Hz", timing.prediction_rate, timing.planner_rate),
+            ));
+        }
+        let stale_after = match ctl.stale_after {
+            Some(s) => c.positive("control.stale_after", s)?,
+            None => 2.0 * cycle,
+        };
+
+        // Simulation.
+        let s = &raw.simulation;
+        let dt = c.positive("simulation.dt", s.dt)?;
+        let duration = c.positive("simulation.duration", s.duration)?;
+        let control_period = 1.0 / timing.control_rate;
+        let ratio = control_period / dt;
+        if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
+            return Err(c.err("simulation.dt", format!("must divide the control period 1/control_rate = {control_period} s, got {dt}")));
+        }
+        let planner_ratio = cycle / control_period;
+        if (planner_ratio - planner_ratio.round()).abs() > 1e-6 {
+            return Err(c.err("timing.planner_rate", format!("the cycle {cycle} s must be a whole number of control periods ({control_period} s)")));
+        }
+        let record_rate = match s.record_rate {
+            Some(r) => c.positive("simulation.record_rate", r)?,
+            None => timing.control_rate.min(50.0),
+        };
+        let rec_ratio = timing.control_rate / record_rate;
+        if record_rate > timing.control_rate || (rec_ratio - rec_ratio.round()).abs() > 1e-6 {
+            return Err(c.err("simulation.record_rate", format!("must divide control_rate {} Hz, got {record_rate}", timing.control_rate)));
+        }
+        if duration / control_period > 1e8 {
+            return Err(c.err("simulation.duration", format!("{duration} s is more than 1e8 control periods")));
+        }
+
+        // Obstacles.
+        let mut obstacles = Vec::new();
+        for (k, o) in raw.obstacles.iter().enumerate() {
+            let f = format!("obstacles[{k}]");
+            obstacles.push(match o {
+                RawObstacle::Box { min, max, velocity } => {
+                    let (lo, hi) = (c.vec3(&format!("{f}.min"), *min)?, c.vec3(&format!("{f}.max"), *max)?);
+                    for ax in 0..3 {
+                        if lo[ax] >= hi[ax] {
+                            return Err(c.err(format!("{f}.max[{ax}]"), format!("must exceed min[{ax}] = {}, got {}", lo[ax], hi[ax])));
+                        }
+                    }
+                    Obstacle::Box { min: lo, max: hi, velocity: c.vec3(&format!("{f}.velocity"), *velocity)? }
+                }
+                RawObstacle::Polytope { vertices, velocity } => {
+                    if vertices.len() < 4 {
+                        return Err(c.err(format!("{f}.vertices"), format!("a 3-D polytope needs at least 4 vertices, got {}", vertices.len())));
+                    }
+                    let vs = vertices.iter().enumerate().map(|(i, p)| c.vec3(&format!("{f}.vertices[{i}]"), *p)).collect::<Result<Vec<_>, _>>()?;
+                    Obstacle::Polytope { vertices: vs, velocity: c.vec3(&format!("{f}.velocity"), *velocity)? }
+                }
+                RawObstacle::Points { points } => {
+                    if points.is_empty() {
+                        return Err(c.err(format!("{f}.points"), "must not be empty"));
+                    }
+                    let ps = points.iter().enumerate().map(|(i, p)| c.vec3(&format!("{f}.points[{i}]"), *p)).collect::<Result<Vec<_>, _>>()?;
+                    Obstacle::Points { points: ps }
+                }
+            });
+        }
+
+        Ok(Self {
+            name: raw.name,
+            description: raw.description,
+            vehicle_radius,
+            field_of_view,
+            limits,
+            leader_limits,
+            leader_start,
+            agents,
+            graph,
+            formations,
+            formation,
+            targets,
+            reach_radius,
+            epsilon,
+            mu,
+            sign,
+            stale_after,
+            gain,
+            timing,
+            dt,
+            duration,
+            seed: s.seed,
+            record_rate,
+            obstacles,
+        })
+    }
+
+    /// Number of followers N.
+    pub fn n(&self) -> usize {
+        self.agents.len()
+    }
+
+    /// The control period 1/control_rate, s.
+    pub fn control_period(&self) -> f64 {
+        1.0 / self.timing.control_rate
+    }
+
+    /// Plant sub-steps per control period.
+    pub fn substeps(&self) -> usize {
+        (self.control_period() / self.dt).round() as usize
+    }
+
+    /// Control steps between two recorded rows.
+    pub fn record_every(&self) -> usize {
+        (self.timing.control_rate / self.record_rate).round() as usize
+    }
+
+    /// Number of control steps in the run.
+    pub fn steps(&self) -> usize {
+        (self.duration * self.timing.control_rate).round() as usize
+    }
+
+    /// The consensus law of eq. (12) for this scenario.
+    pub fn law(&self) -> ConsensusLaw {
+        ConsensusLaw::new(&self.gain, self.mu, self.leader_limits.j_max, self.limits.j_max, self.sign)
+    }
+
+    /// The parameters of follower `id`.
+    pub fn agent_params(&self, id: AgentId) -> AgentParams {
+        AgentParams {
+            id,
+            limits: self.limits,
+            leader_limits: self.leader_limits,
+            neighbours: self.graph.neighbours(id).to_vec(),
+            leader_link: self.graph.has_leader_link(id),
+            formations: self.formations.clone(),
+            formation: self.formation,
+            law: self.law(),
+            leader_start: self.leader_start,
+            targets: self.targets.clone(),
+            reach_radius: self.reach_radius,
+            planner_period: 1.0 / self.timing.planner_rate,
+            stale_after: self.stale_after,
+        }
+    }
+}

@@ -1,0 +1,113 @@
+//! Where results leave the engine (the ripgrep `Sink` pattern): the simulator calls a [`Sink`]
+//! for every recorded sample and every event, and never formats output itself.
+
+use serde::Serialize;
+use skein_core::agent::AgentEvent;
+use skein_core::dynamics::{State, Vec3};
+
+/// One row of trajectory.csv: an agent's state and held jerk at time `t`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampleRow {
+    /// Time, s.
+    pub t: f64,
+    /// Agent id (0 = virtual leader).
+    pub agent: u32,
+    /// Mode name ("leader" for agent 0).
+    pub mode: &'static str,
+    /// State.
+    pub state: State,
+    /// Jerk held from `t`, m/s³.
+    pub jerk: Vec3,
+}
+
+/// Events raised by the simulator itself (the world's measurements), beside the agents' own.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SimEvent {
+    /// A run started.
+    RunStarted {
+        /// Scenario name.
+        scenario: String,
+        /// Seed.
+        seed: u64,
+        /// Followers.
+        agents: usize,
+    },
+    /// A limit of eq. (3) was exceeded (continuous-time check; raised when an episode starts).
+    LimitViolation {
+        /// "speed", "acceleration" or "jerk".
+        quantity: &'static str,
+        /// Measured value (m/s, m/s², m/s³).
+        value: f64,
+        /// The limit.
+        limit: f64,
+    },
+    /// Two vehicles came closer than 2r (continuous-time check; raised when an episode starts).
+    Collision {
+        /// The other agent.
+        other: u32,
+        /// Closest distance over the interval, m.
+        distance: f64,
+        /// 2r, m.
+        min_allowed: f64,
+    },
+    /// A run ended.
+    RunFinished {
+        /// Simulated time, s.
+        sim_time: f64,
+    },
+}
+
+/// Any event, as written to events.jsonl.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum EventKind {
+    /// Reported by an agent about itself.
+    Agent(AgentEvent),
+    /// Reported by the simulator.
+    Sim(SimEvent),
+}
+
+/// An event with its time and the agent it concerns (0 = the run / the virtual leader).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EventRecord {
+    /// Time, s.
+    pub t: f64,
+    /// Agent id (0 = run-level or virtual leader).
+    pub agent: u32,
+    /// The event; its `kind` field names it.
+    #[serde(flatten)]
+    pub event: EventKind,
+}
+
+/// Receives what a run produces. Both methods default to doing nothing.
+pub trait Sink {
+    /// A recorded sample.
+    fn sample(&mut self, _row: &SampleRow) {}
+    /// An event.
+    fn event(&mut self, _event: &EventRecord) {}
+}
+
+/// A sink that drops everything (benchmarks, metric-only runs).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NullSink;
+
+impl Sink for NullSink {}
+
+/// A sink that keeps everything in memory.
+#[derive(Debug, Default, Clone)]
+pub struct MemorySink {
+    /// Samples in order.
+    pub samples: Vec<SampleRow>,
+    /// Events in order.
+    pub events: Vec<EventRecord>,
+}
+
+impl Sink for MemorySink {
+    fn sample(&mut self, row: &SampleRow) {
+        self.samples.push(*row);
+    }
+    fn event(&mut self, event: &EventRecord) {
+        self.events.push(event.clone());
+    }
+}

@@ -1,0 +1,379 @@
+//! The simulated world: plants, sensing, the in-process network, and the loop that steps the
+//! agents (Fig. 3 of the paper, with the agents as separate state machines).
+//!
+//! One control period of length h = 1/control_rate:
+//! 1. each follower's plant state is measured (perfect sensing for now);
+//! 2. each agent steps on (time, own measurement, inbox) and returns (jerk, outbox, events);
+//! 3. the network routes every outbox message along the graph's edges into the neighbours'
+//!    inboxes for the next period (a [`LinkModel`] hook decides delivery; the default delivers
+//!    everything);
+//! 4. the plants integrate the held jerks exactly over the period (in `dt` sub-steps), and the
+//!    metrics check each sub-step in continuous time.
+//!
+//! The world reads no clock and does no I/O: results leave through a [`Sink`].
+
+use serde::Serialize;
+use skein_core::agent::{Agent, AgentInput, AgentOutput};
+use skein_core::dynamics::{State, Vec3};
+use skein_core::graph::AgentId;
+use skein_core::leader::{LeaderEvent, StraightLinePlanner, VirtualLeader};
+use skein_core::message::Message;
+use skein_core::poly;
+use skein_core::AgentEvent;
+
+use crate::metrics::{AgentMetrics, Metrics};
+use crate::scenario::Scenario;
+use crate::sink::{EventKind, EventRecord, SampleRow, SimEvent, Sink};
+
+/// Decides whether a message from `from` to `to` sent at time `t` (s) is delivered. The default
+/// delivers every message (a perfect network); fault models (loss, delay) implement this.
+pub trait LinkModel {
+    /// `true` to deliver the message for the receiver's next step.
+    fn deliver(&mut self, _t: f64, _from: AgentId, _to: AgentId, _msg: &Message) -> bool {
+        true
+    }
+}
+
+/// Delivers every message.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct PerfectLinks;
+
+impl LinkModel for PerfectLinks {}
+
+/// One target in the summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TargetSummary {
+    /// 0-based index.
+    pub index: usize,
+    /// Target position, m.
+    pub position: [f64; 3],
+    /// Time the leader reached it, s (null if it did not).
+    pub reached_at: Option<f64>,
+}
+
+/// Per-follower part of the summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AgentSummary {
+    /// Measurements.
+    #[serde(flatten)]
+    pub metrics: AgentMetrics,
+    /// ‖p_i − p₀ − Δp_i‖ at the end, m.
+    pub final_formation_error: f64,
+    /// Uses of the jerk guard.
+    pub jerk_guard_uses: u64,
+}
+
+/// The metrics summary of a run (summary.json). Keys are stable: add, never rename.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed.
+    pub seed: u64,
+    /// Number of followers.
+    pub agents: usize,
+    /// Simulated time, s.
+    pub sim_time: f64,
+    /// Wall-clock time of the run, s (filled by the caller; null in reproducible runs).
+    pub wall_time: Option<f64>,
+    /// Closest approach of two followers over the run (continuous time), m.
+    pub min_pair_distance: f64,
+    /// When and between which followers it happened: [t (s), i, j].
+    pub min_pair_distance_at: (f64, u32, u32),
+    /// 2r, the distance below which two vehicles touch, m.
+    pub collision_distance: f64,
+    /// max over followers and time of ‖v‖/v_max.
+    pub max_speed_ratio: f64,
+    /// max over followers and time of ‖a‖/a_max.
+    pub max_accel_ratio: f64,
+    /// max over followers and time of ‖u‖/j_max.
+    pub max_jerk_ratio: f64,
+    /// The leader's max ‖v‖/v0_max, ‖a‖/a0_max, ‖u‖/j0_max over its plan.
+    pub leader_ratios: [f64; 3],
+    /// max over followers of ‖p_i − p₀ − Δp_i‖ at the end, m.
+    pub final_formation_error: f64,
+    /// Targets the leader reached.
+    pub targets_reached: usize,
+    /// Targets in the scenario.
+    pub targets_total: usize,
+    /// Uses of the jerk guard, all followers.
+    pub jerk_guard_uses: u64,
+    /// Limit-violation episodes (continuous-time check).
+    pub limit_violations: u64,
+    /// Agent–agent contact episodes (continuous-time check).
+    pub collisions: u64,
+    /// Events in events.jsonl.
+    pub events: u64,
+    /// BᵀP per axis (eq. 13).
+    pub consensus_gain: [f64; 3],
+    /// ε.
+    pub epsilon: f64,
+    /// μ.
+    pub mu: f64,
+    /// λ_min(𝓛).
+    pub lambda_min: f64,
+    /// 1/(2 λ_min(𝓛)).
+    pub mu_min: f64,
+    /// Per-target detail.
+    pub targets: Vec<TargetSummary>,
+    /// Per-follower detail.
+    pub per_agent: Vec<AgentSummary>,
+}
+
+/// A running simulation.
+pub struct Simulation<L: LinkModel = PerfectLinks> {
+    scenario: Scenario,
+    agents: Vec<Agent>,
+    plants: Vec<State>,
+    leader: VirtualLeader,
+    inboxes: Vec<Vec<Message>>,
+    next_inboxes: Vec<Vec<Message>>,
+    outputs: Vec<AgentOutput>,
+    jerks: Vec<Vec3>,
+    substates: Vec<State>,
+    links: L,
+    metrics: Metrics,
+    guard_uses: Vec<u64>,
+    events: u64,
+    k: usize,
+    leader_events: Vec<LeaderEvent>,
+}
+
+impl Simulation<PerfectLinks> {
+    /// Sets up the world and the agents for `scenario` with a perfect network.
+    pub fn new(scenario: &Scenario, sink: &mut dyn Sink) -> Self {
+        Self::with_links(scenario, PerfectLinks, sink)
+    }
+}
+
+impl<L: LinkModel> Simulation<L> {
+    /// Sets up the world and the agents with a given link model.
+    pub fn with_links(scenario: &Scenario, links: L, sink: &mut dyn Sink) -> Self {
+        let n = scenario.n();
+        let mut sim = Self {
+            scenario: scenario.clone(),
+            agents: Vec::with_capacity(n),
+            plants: scenario.agents.iter().map(|a| a.initial).collect(),
+            leader: VirtualLeader::new(
+                StraightLinePlanner,
+                0.0,
+                scenario.leader_start,
+                scenario.targets.clone(),
+                scenario.reach_radius,
+                scenario.leader_limits,
+                1.0 / scenario.timing.planner_rate,
+            )
+            .0,
+            inboxes: vec![Vec::new(); n],
+            next_inboxes: vec![Vec::new(); n],
+            outputs: vec![AgentOutput::default(); n],
+            jerks: vec![Vec3::zeros(); n],
+            substates: vec![State::at_rest(Vec3::zeros()); n],
+            links,
+            metrics: Metrics::new(n, scenario.limits, scenario.vehicle_radius),
+            guard_uses: vec![0; n],
+            events: 0,
+            k: 0,
+            leader_events: Vec::new(),
+        };
+        sim.emit(sink, 0.0, 0, EventKind::Sim(SimEvent::RunStarted { scenario: scenario.name.clone(), seed: scenario.seed, agents: n }));
+        for spec in &scenario.agents {
+            let (agent, events) = Agent::new(scenario.agent_params(spec.id), StraightLinePlanner, 0.0);
+            for e in events {
+                sim.emit(sink, 0.0, spec.id.0, EventKind::Agent(e));
+            }
+            sim.agents.push(agent);
+        }
+        // Start-up round: every agent announces its state so neighbours start with one.
+        for i in 0..n {
+            let msg = sim.agents[i].announce(0.0, &sim.plants[i]);
+            sim.route(0.0, AgentId::from_index(i), &msg);
+        }
+        std::mem::swap(&mut sim.inboxes, &mut sim.next_inboxes);
+        sim
+    }
+
+    fn emit(&mut self, sink: &mut dyn Sink, t: f64, agent: u32, event: EventKind) {
+        self.events += 1;
+        sink.event(&EventRecord { t, agent, event });
+    }
+
+    fn route(&mut self, t: f64, from: AgentId, msg: &Message) {
+        for &to in self.scenario.graph.neighbours(from) {
+            if self.links.deliver(t, from, to, msg) {
+                self.next_inboxes[to.index()].push(msg.clone());
+            }
+        }
+    }
+
+    /// The scenario being run.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// Control steps done so far.
+    pub fn steps_done(&self) -> usize {
+        self.k
+    }
+
+    /// Whether the configured duration has been simulated.
+    pub fn is_done(&self) -> bool {
+        self.k >= self.scenario.steps()
+    }
+
+    /// Current simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.scenario.control_period()
+    }
+
+    /// True plant states of the followers.
+    pub fn plants(&self) -> &[State] {
+        &self.plants
+    }
+
+    /// The agents (for inspection by tests and the world's measurements; agents never see this).
+    pub fn agents(&self) -> &[Agent] {
+        &self.agents
+    }
+
+    fn record(&self, sink: &mut dyn Sink, t: f64) {
+        let (x0, j0) = self.leader.sample(t);
+        sink.sample(&SampleRow { t, agent: 0, mode: "leader", state: x0, jerk: j0 });
+        for (i, a) in self.agents.iter().enumerate() {
+            sink.sample(&SampleRow { t, agent: i as u32 + 1, mode: a.mode().as_str(), state: self.plants[i], jerk: self.jerks[i] });
+        }
+    }
+
+    /// Advances one control period.
+    pub fn step(&mut self, sink: &mut dyn Sink) {
+        let n = self.agents.len();
+        let h = self.scenario.control_period();
+        let t = self.k as f64 * h;
+        // Reference leader (the same computation every agent does on its own).
+        self.leader_events.clear();
+        self.leader.update(t, &mut self.leader_events);
+        for e in std::mem::take(&mut self.leader_events) {
+            let ev = match e {
+                LeaderEvent::TargetReached { index, distance } => AgentEvent::TargetReached { index, distance },
+                LeaderEvent::PlanFailed { index, reason } => AgentEvent::LeaderPlanFailed { index, reason: reason.to_string() },
+            };
+            self.emit(sink, t, 0, EventKind::Agent(ev));
+        }
+        // 1–2: measure and step every agent.
+        for i in 0..n {
+            let input = AgentInput { t, measured: self.plants[i], inbox: &self.inboxes[i] };
+            self.agents[i].step(&input, &mut self.outputs[i]);
+            self.jerks[i] = self.outputs[i].jerk;
+        }
+        // Events and 3: routing.
+        for i in 0..n {
+            let id = AgentId::from_index(i);
+            let out = std::mem::take(&mut self.outputs[i]);
+            for e in &out.events {
+                if matches!(e, AgentEvent::JerkGuard { .. }) {
+                    self.guard_uses[i] += 1;
+                }
+                self.emit(sink, t, id.0, EventKind::Agent(e.clone()));
+            }
+            for msg in &out.outbox {
+                self.route(t, id, msg);
+            }
+            self.outputs[i] = out;
+        }
+        for inbox in &mut self.inboxes {
+            inbox.clear();
+        }
+        std::mem::swap(&mut self.inboxes, &mut self.next_inboxes);
+        if self.k % self.scenario.record_every() == 0 {
+            self.record(sink, t);
+        }
+        // 4: exact plant integration in sub-steps, each checked in continuous time.
+        let m = self.scenario.substeps();
+        let dt = self.scenario.dt;
+        for s in 0..m {
+            let ts = t + s as f64 * dt;
+            self.substates.copy_from_slice(&self.plants);
+            self.metrics.observe(ts, dt, &self.substates, &self.jerks, sink);
+            for i in 0..n {
+                self.plants[i] = self.plants[i].propagate(&self.jerks[i], dt);
+            }
+        }
+        self.k += 1;
+    }
+
+    /// Ends the run: records the final sample and returns the summary.
+    pub fn finish(mut self, sink: &mut dyn Sink) -> RunSummary {
+        let t = self.time();
+        self.jerks.iter_mut().for_each(|j| *j = Vec3::zeros());
+        self.record(sink, t);
+        self.emit(sink, t, 0, EventKind::Sim(SimEvent::RunFinished { sim_time: t }));
+        let sc = &self.scenario;
+        let (x0, _) = self.leader.sample(t);
+        let formation = &sc.formations[sc.formation.0 as usize];
+        let errors: Vec<f64> = (0..sc.n()).map(|i| (self.plants[i].p - x0.p - formation.offset(i)).norm()).collect();
+        // The leader's own limits, exactly per plan segment.
+        let mut lr = [0.0f64; 3];
+        for seg in self.leader.plan().segments() {
+            lr[0] = lr[0].max(poly::max_speed(&seg.start, &seg.jerk, seg.duration) / sc.leader_limits.v_max);
+            lr[1] = lr[1].max(poly::max_accel(&seg.start, &seg.jerk, seg.duration) / sc.leader_limits.a_max);
+            lr[2] = lr[2].max(seg.jerk.norm() / sc.leader_limits.j_max);
+        }
+        let (min_pair, min_pair_at) = self.metrics.min_pair();
+        let (rv, ra, rj) = self.metrics.max_ratios();
+        let reached = self.leader.reached_at();
+        RunSummary {
+            scenario: sc.name.clone(),
+            seed: sc.seed,
+            agents: sc.n(),
+            sim_time: t,
+            wall_time: None,
+            min_pair_distance: min_pair,
+            min_pair_distance_at: min_pair_at,
+            collision_distance: 2.0 * sc.vehicle_radius,
+            max_speed_ratio: rv,
+            max_accel_ratio: ra,
+            max_jerk_ratio: rj,
+            leader_ratios: lr,
+            final_formation_error: errors.iter().copied().fold(0.0, f64::max),
+            targets_reached: reached.iter().filter(|r| r.is_some()).count(),
+            targets_total: sc.targets.len(),
+            jerk_guard_uses: self.guard_uses.iter().sum(),
+            limit_violations: self.metrics.limit_violations(),
+            collisions: self.metrics.collisions(),
+            events: self.events,
+            consensus_gain: sc.gain.k,
+            epsilon: sc.epsilon,
+            mu: sc.mu,
+            lambda_min: sc.graph.lambda_min(),
+            mu_min: sc.graph.mu_min(),
+            targets: sc
+                .targets
+                .iter()
+                .enumerate()
+                .map(|(k, p)| TargetSummary { index: k, position: [p.x, p.y, p.z], reached_at: reached[k] })
+                .collect(),
+            per_agent: self
+                .metrics
+                .agents()
+                .iter()
+                .enumerate()
+                .map(|(i, m)| AgentSummary { metrics: *m, final_formation_error: errors[i], jerk_guard_uses: self.guard_uses[i] })
+                .collect(),
+        }
+    }
+}
+
+/// Runs a scenario to the end, calling `progress(steps_done, steps_total)` every 1 % of the run.
+pub fn run(scenario: &Scenario, sink: &mut dyn Sink, mut progress: impl FnMut(usize, usize)) -> RunSummary {
+    let mut sim = Simulation::new(scenario, sink);
+    let total = scenario.steps();
+    let every = (total / 100).max(1);
+    while !sim.is_done() {
+        sim.step(sink);
+        if sim.steps_done() % every == 0 {
+            progress(sim.steps_done(), total);
+        }
+    }
+    progress(total, total);
+    sim.finish(sink)
+}
