@@ -90,8 +90,8 @@ pub enum AgentEvent {
         /// The neighbour.
         neighbour: AgentId,
     },
-    /// The newest report from this neighbour is older than the staleness limit; it is still
-    /// extrapolated, but the agent flags it.
+    /// The newest report from this neighbour is older than the staleness limit; its term is left
+    /// out of ζ_i until it reports again.
     NeighbourStale {
         /// The neighbour.
         neighbour: AgentId,
@@ -331,7 +331,12 @@ impl<P: LeaderPlanner> Agent<P> {
                         (Link::Missing { reported: false }, false) => self.links[k] = Link::Fresh,
                         _ => {}
                     }
-                    zeta.add_difference(&own, &r.relative_state_at(t));
+                    // A stale report is left out of ζ_i rather than extrapolated for long: its
+                    // held jerk would make the prediction grow cubically. The law then runs on the
+                    // remaining links (the graph minus that edge).
+                    if !stale {
+                        zeta.add_difference(&own, &r.relative_state_at(t));
+                    }
                 }
             }
         }

@@ -11,6 +11,7 @@ pub mod output;
 pub mod plot;
 pub mod scenario;
 pub mod sink;
+pub mod study;
 pub mod world;
 
 pub use scenario::{Scenario, ScenarioError};

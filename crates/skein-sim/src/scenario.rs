@@ -316,6 +316,22 @@ impl Ctx<'_> {
     }
 }
 
+/// The dotted field a TOML error points at (`simulation.seed`), from the key on the error's line
+/// and the nearest table header above it; `None` if the line holds no `key = value`.
+fn field_at(text: &str, line: usize) -> Option<String> {
+    let lines: Vec<&str> = text.lines().collect();
+    let here = lines.get(line.checked_sub(1)?)?;
+    let key = here.split_once('=')?.0.trim();
+    if key.is_empty() || key.starts_with('[') || key.starts_with('#') {
+        return None;
+    }
+    let table = lines[..line - 1].iter().rev().map(|l| l.trim()).find(|l| l.starts_with('['));
+    Some(match table {
+        Some(t) => format!("{}.{key}", t.trim_matches(|c| c == '[' || c == ']').trim()),
+        None => key.to_string(),
+    })
+}
+
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
     let line = before.matches('\n').count() + 1;
@@ -334,7 +350,12 @@ impl Scenario {
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
         let raw: RawScenario = toml::from_str(text).map_err(|e| {
             let (line, column) = e.span().map_or((1, 1), |s| line_col(text, s.start));
-            ScenarioError::Parse { path: path.to_path_buf(), line, column, message: e.message().trim().replace('\n', " ") }
+            let message = e.message().trim().replace('\n', " ");
+            let message = match field_at(text, line) {
+                Some(f) if !message.contains('`') => format!("{f}: {message}"),
+                _ => message,
+            };
+            ScenarioError::Parse { path: path.to_path_buf(), line, column, message }
         })?;
         Self::validate(raw, &Ctx { path })
     }
@@ -612,6 +633,14 @@ impl Scenario {
             record_rate,
             obstacles,
         })
+    }
+
+    /// The same scenario with another ε (the gain of eq. 13 is solved again).
+    pub fn with_epsilon(&self, epsilon: f64) -> Result<Self, RiccatiError> {
+        let mut s = self.clone();
+        s.gain = ConsensusGain::triple_integrator(epsilon)?;
+        s.epsilon = epsilon;
+        Ok(s)
     }
 
     /// Number of followers N.

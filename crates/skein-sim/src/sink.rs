@@ -2,7 +2,8 @@
 //! for every recorded sample and every event, and never formats output itself.
 
 use serde::Serialize;
-use skein_core::agent::AgentEvent;
+use skein_core::agent::{AgentEvent, AgentInput, AgentOutput};
+use skein_core::graph::AgentId;
 use skein_core::dynamics::{State, Vec3};
 
 /// One row of trajectory.csv: an agent's state and held jerk at time `t`.
@@ -86,6 +87,8 @@ pub trait Sink {
     fn sample(&mut self, _row: &SampleRow) {}
     /// An event.
     fn event(&mut self, _event: &EventRecord) {}
+    /// Everything an agent saw and returned in one step (for replay and debugging).
+    fn agent_step(&mut self, _id: AgentId, _input: &AgentInput<'_>, _output: &AgentOutput) {}
 }
 
 /// A sink that drops everything (benchmarks, metric-only runs).

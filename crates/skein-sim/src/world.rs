@@ -25,12 +25,13 @@ use crate::metrics::{AgentMetrics, Metrics};
 use crate::scenario::Scenario;
 use crate::sink::{EventKind, EventRecord, SampleRow, SimEvent, Sink};
 
-/// Decides whether a message from `from` to `to` sent at time `t` (s) is delivered. The default
-/// delivers every message (a perfect network); fault models (loss, delay) implement this.
+/// What the simulated network does with a message sent at time `t` (s) from `from` to `to`.
+/// The default delivers it unchanged for the receiver's next step (a perfect network); fault
+/// models push nothing (loss), a changed copy (corruption) or extra messages (injection).
 pub trait LinkModel {
-    /// `true` to deliver the message for the receiver's next step.
-    fn deliver(&mut self, _t: f64, _from: AgentId, _to: AgentId, _msg: &Message) -> bool {
-        true
+    /// Pushes whatever arrives at `to` into `inbox` (the receiver's next inbox).
+    fn transmit(&mut self, _t: f64, _from: AgentId, _to: AgentId, msg: &Message, inbox: &mut Vec<Message>) {
+        inbox.push(msg.clone());
     }
 }
 
@@ -104,6 +105,8 @@ pub struct RunSummary {
     pub collisions: u64,
     /// Events in events.jsonl.
     pub events: u64,
+    /// Received messages the agents dropped (wrong version, unknown sender, non-finite, out of order).
+    pub messages_dropped: u64,
     /// BᵀP per axis (eq. 13).
     pub consensus_gain: [f64; 3],
     /// ε.
@@ -134,6 +137,7 @@ pub struct Simulation<L: LinkModel = PerfectLinks> {
     links: L,
     metrics: Metrics,
     guard_uses: Vec<u64>,
+    dropped: u64,
     events: u64,
     k: usize,
     leader_events: Vec<LeaderEvent>,
@@ -172,6 +176,7 @@ impl<L: LinkModel> Simulation<L> {
             links,
             metrics: Metrics::new(n, scenario.limits, scenario.vehicle_radius),
             guard_uses: vec![0; n],
+            dropped: 0,
             events: 0,
             k: 0,
             leader_events: Vec::new(),
@@ -200,9 +205,7 @@ impl<L: LinkModel> Simulation<L> {
 
     fn route(&mut self, t: f64, from: AgentId, msg: &Message) {
         for &to in self.scenario.graph.neighbours(from) {
-            if self.links.deliver(t, from, to, msg) {
-                self.next_inboxes[to.index()].push(msg.clone());
-            }
+            self.links.transmit(t, from, to, msg, &mut self.next_inboxes[to.index()]);
         }
     }
 
@@ -263,6 +266,7 @@ impl<L: LinkModel> Simulation<L> {
         for i in 0..n {
             let input = AgentInput { t, measured: self.plants[i], inbox: &self.inboxes[i] };
             self.agents[i].step(&input, &mut self.outputs[i]);
+            sink.agent_step(AgentId::from_index(i), &input, &self.outputs[i]);
             self.jerks[i] = self.outputs[i].jerk;
         }
         // Events and 3: routing.
@@ -270,8 +274,10 @@ impl<L: LinkModel> Simulation<L> {
             let id = AgentId::from_index(i);
             let out = std::mem::take(&mut self.outputs[i]);
             for e in &out.events {
-                if matches!(e, AgentEvent::JerkGuard { .. }) {
-                    self.guard_uses[i] += 1;
+                match e {
+                    AgentEvent::JerkGuard { .. } => self.guard_uses[i] += 1,
+                    AgentEvent::MessageDropped { .. } => self.dropped += 1,
+                    _ => {}
                 }
                 self.emit(sink, t, id.0, EventKind::Agent(e.clone()));
             }
@@ -341,6 +347,7 @@ impl<L: LinkModel> Simulation<L> {
             limit_violations: self.metrics.limit_violations(),
             collisions: self.metrics.collisions(),
             events: self.events,
+            messages_dropped: self.dropped,
             consensus_gain: sc.gain.k,
             epsilon: sc.epsilon,
             mu: sc.mu,
