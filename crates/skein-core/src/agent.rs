@@ -248,37 +248,64 @@ impl<P: LeaderPlanner> Agent<P> {
     fn report(&self, t: f64, measured: &State, jerk: Vec3) -> Message {
         Message::new(
             self.params.id,
-            Payload::State(StateReport { stamp: t, state: *measured, jerk, formation: self.params.formation, offset: self.offset }),
+            Payload::State(StateReport {
+                stamp: t,
+                state: *measured,
+                jerk,
+                formation: self.params.formation,
+                offset: self.offset,
+            }),
         )
     }
 
     fn translate_leader_events(&self, lev: &[LeaderEvent], out: &mut Vec<AgentEvent>) {
         for e in lev {
             out.push(match e {
-                LeaderEvent::TargetReached { index, distance } => AgentEvent::TargetReached { index: *index, distance: *distance },
-                LeaderEvent::PlanFailed { index, reason } => AgentEvent::LeaderPlanFailed { index: *index, reason: reason.to_string() },
+                LeaderEvent::TargetReached { index, distance } => AgentEvent::TargetReached {
+                    index: *index,
+                    distance: *distance,
+                },
+                LeaderEvent::PlanFailed { index, reason } => AgentEvent::LeaderPlanFailed {
+                    index: *index,
+                    reason: reason.to_string(),
+                },
             });
         }
     }
 
     fn receive(&mut self, msg: &Message, events: &mut Vec<AgentEvent>) {
         if msg.version != WIRE_VERSION {
-            events.push(AgentEvent::MessageDropped { from: msg.from, reason: DropReason::WrongVersion { version: msg.version } });
+            events.push(AgentEvent::MessageDropped {
+                from: msg.from,
+                reason: DropReason::WrongVersion { version: msg.version },
+            });
             return;
         }
         let Some(slot) = self.params.neighbours.iter().position(|&n| n == msg.from) else {
-            events.push(AgentEvent::MessageDropped { from: msg.from, reason: DropReason::NotNeighbour });
+            events.push(AgentEvent::MessageDropped {
+                from: msg.from,
+                reason: DropReason::NotNeighbour,
+            });
             return;
         };
         match &msg.payload {
             Payload::State(r) => {
-                if !(r.stamp.is_finite() && r.state.is_finite() && r.jerk.iter().chain(r.offset.iter()).all(|c| c.is_finite())) {
-                    events.push(AgentEvent::MessageDropped { from: msg.from, reason: DropReason::NonFinite });
+                if !(r.stamp.is_finite()
+                    && r.state.is_finite()
+                    && r.jerk.iter().chain(r.offset.iter()).all(|c| c.is_finite()))
+                {
+                    events.push(AgentEvent::MessageDropped {
+                        from: msg.from,
+                        reason: DropReason::NonFinite,
+                    });
                     return;
                 }
                 if let Some(old) = &self.reports[slot] {
                     if r.stamp < old.stamp {
-                        events.push(AgentEvent::MessageDropped { from: msg.from, reason: DropReason::OutOfOrder });
+                        events.push(AgentEvent::MessageDropped {
+                            from: msg.from,
+                            reason: DropReason::OutOfOrder,
+                        });
                         return;
                     }
                 }
@@ -345,8 +372,17 @@ impl<P: LeaderPlanner> Agent<P> {
             zeta.add_difference(&own, &x0);
         }
         let c = self.params.law.evaluate(&zeta);
-        if let Some(JerkGuard { requested, applied, linear_part }) = c.guard {
-            out.events.push(AgentEvent::JerkGuard { requested, applied, linear_part });
+        if let Some(JerkGuard {
+            requested,
+            applied,
+            linear_part,
+        }) = c.guard
+        {
+            out.events.push(AgentEvent::JerkGuard {
+                requested,
+                applied,
+                linear_part,
+            });
         }
         out.jerk = c.jerk;
         out.outbox.push(self.report(t, &input.measured, c.jerk));

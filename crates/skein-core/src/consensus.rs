@@ -93,7 +93,11 @@ pub struct Zeta {
 impl Zeta {
     /// ζ = 0.
     pub fn zero() -> Self {
-        Self { p: Vec3::zeros(), v: Vec3::zeros(), a: Vec3::zeros() }
+        Self {
+            p: Vec3::zeros(),
+            v: Vec3::zeros(),
+            a: Vec3::zeros(),
+        }
     }
     /// Adds the term (x̂_i − x̂_other) with unit weight.
     #[inline]
@@ -107,7 +111,13 @@ impl Zeta {
 impl ConsensusLaw {
     /// The law for follower limits `j_max`, leader jerk bound `gamma`, gain and μ.
     pub fn new(gain: &ConsensusGain, mu: f64, gamma: f64, j_max: f64, sign: SignMode) -> Self {
-        Self { k: gain.k, mu, gamma, j_max, sign }
+        Self {
+            k: gain.k,
+            mu,
+            gamma,
+            j_max,
+            sign,
+        }
     }
 
     /// ζ_i from the own formation-relative state, the neighbours' ones and (if a_i0 = 1) the leader's.
@@ -144,13 +154,28 @@ impl ConsensusLaw {
             ConsensusOutput {
                 jerk,
                 s,
-                guard: Some(JerkGuard { requested: nu, applied: jerk.norm(), linear_part: self.mu * ns }),
+                guard: Some(JerkGuard {
+                    requested: nu,
+                    applied: jerk.norm(),
+                    linear_part: self.mu * ns,
+                }),
             }
         } else {
-            ConsensusOutput { jerk: u, s, guard: None }
+            ConsensusOutput {
+                jerk: u,
+                s,
+                guard: None,
+            }
         }
     }
 }
+
+/// The largest ε for which the closed loop was verified (by `examples/epsilon_study.rs`, 100
+/// random cases per ε, see docs/consensus.md) to keep μ‖BᵀPζ_i‖ ≤ j_max − γ, i.e. never need the
+/// jerk guard, when the followers start in the switching sets T_i of eq. (14) (r = 0.05 m,
+/// ρ = 0.02 m/s, κ = 0.02 m/s²) with the paper's limits (eq. 15) and μ = 2. At ε = 1 the guard
+/// fired in 9 of 100 cases. `skein check` warns outside (0, VERIFIED_EPSILON_MAX].
+pub const VERIFIED_EPSILON_MAX: f64 = 0.7;
 
 #[cfg(test)]
 mod tests {
@@ -207,11 +232,3 @@ mod tests {
         assert!(out.jerk.norm() < 1e-4);
     }
 }
-
-
-/// The largest ε for which the closed loop was verified (by `examples/epsilon_study.rs`, 100
-/// random cases per ε, see docs/consensus.md) to keep μ‖BᵀPζ_i‖ ≤ j_max − γ, i.e. never need the
-/// jerk guard, when the followers start in the switching sets T_i of eq. (14) (r = 0.05 m,
-/// ρ = 0.02 m/s, κ = 0.02 m/s²) with the paper's limits (eq. 15) and μ = 2. At ε = 1 the guard
-/// fired in 9 of 100 cases. `skein check` warns outside (0, VERIFIED_EPSILON_MAX].
-pub const VERIFIED_EPSILON_MAX: f64 = 0.7;

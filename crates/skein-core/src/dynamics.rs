@@ -37,7 +37,11 @@ pub struct State {
 impl State {
     /// A state at rest (zero velocity and acceleration) at position `p` (m).
     pub fn at_rest(p: Vec3) -> Self {
-        Self { p, v: Vec3::zeros(), a: Vec3::zeros() }
+        Self {
+            p,
+            v: Vec3::zeros(),
+            a: Vec3::zeros(),
+        }
     }
 
     /// Exact state after holding the jerk `j` (m/s³) for `dt` seconds (zero-order hold):
@@ -65,7 +69,11 @@ impl State {
 
     /// Whether every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.p.iter().chain(self.v.iter()).chain(self.a.iter()).all(|c| c.is_finite())
+        self.p
+            .iter()
+            .chain(self.v.iter())
+            .chain(self.a.iter())
+            .all(|c| c.is_finite())
     }
 }
 
@@ -130,7 +138,13 @@ mod tests {
             let mut integral = SMatrix::<f64, 3, 1>::zeros();
             for k in 0..=n {
                 let s = k as f64 * h;
-                let w = if k == 0 || k == n { 1.0 } else if k % 2 == 1 { 4.0 } else { 2.0 };
+                let w = if k == 0 || k == n {
+                    1.0
+                } else if k % 2 == 1 {
+                    4.0
+                } else {
+                    2.0
+                };
                 let e = SMatrix::<f64, 3, 3>::new(1.0, s, s * s / 2.0, 0.0, 1.0, s, 0.0, 0.0, 1.0);
                 integral += e * b * w;
             }
@@ -164,8 +178,16 @@ mod tests {
 
     #[test]
     fn margins() {
-        let f = Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 };
-        let l = Limits { v_max: 1.0, a_max: 2.0, j_max: 4.0 };
+        let f = Limits {
+            v_max: 2.0,
+            a_max: 3.0,
+            j_max: 5.0,
+        };
+        let l = Limits {
+            v_max: 1.0,
+            a_max: 2.0,
+            j_max: 4.0,
+        };
         assert_eq!(f.margins_over(&l), (1.0, 1.0));
     }
 }

@@ -56,7 +56,12 @@ mod tests {
         let f = FormationTemplate {
             name: "square".into(),
             priority: 2,
-            offsets: vec![Vec3::new(0.5, 0.5, 0.0), Vec3::new(-0.5, 0.5, 0.0), Vec3::new(-0.5, -0.5, 0.0), Vec3::new(0.5, -0.5, 0.0)],
+            offsets: vec![
+                Vec3::new(0.5, 0.5, 0.0),
+                Vec3::new(-0.5, 0.5, 0.0),
+                Vec3::new(-0.5, -0.5, 0.0),
+                Vec3::new(0.5, -0.5, 0.0),
+            ],
         };
         assert!((f.min_slot_spacing() - 1.0).abs() < 1e-15);
         assert_eq!(f.slots(&Vec3::new(1.0, 0.0, 0.0))[1], Vec3::new(0.5, 0.5, 0.0));

@@ -91,7 +91,11 @@ impl Metrics {
                     sink.event(&EventRecord {
                         t,
                         agent: i as u32 + 1,
-                        event: EventKind::Sim(SimEvent::LimitViolation { quantity: NAMES[q], value: vals[q], limit: lims[q] }),
+                        event: EventKind::Sim(SimEvent::LimitViolation {
+                            quantity: NAMES[q],
+                            value: vals[q],
+                            limit: lims[q],
+                        }),
                     });
                 }
                 self.violating[i][q] = over;
@@ -114,7 +118,11 @@ impl Metrics {
                     sink.event(&EventRecord {
                         t,
                         agent: i as u32 + 1,
-                        event: EventKind::Sim(SimEvent::Collision { other: k as u32 + 1, distance: d, min_allowed: self.collision_distance }),
+                        event: EventKind::Sim(SimEvent::Collision {
+                            other: k as u32 + 1,
+                            distance: d,
+                            min_allowed: self.collision_distance,
+                        }),
                     });
                 }
                 self.colliding[idx] = hit;
@@ -145,7 +153,11 @@ impl Metrics {
     /// max over followers of (‖v‖/v_max, ‖a‖/a_max, ‖u‖/j_max).
     pub fn max_ratios(&self) -> (f64, f64, f64) {
         let f = |g: fn(&AgentMetrics) -> f64, lim: f64| self.agents.iter().map(g).fold(0.0, f64::max) / lim;
-        (f(|m| m.max_speed, self.limits.v_max), f(|m| m.max_accel, self.limits.a_max), f(|m| m.max_jerk, self.limits.j_max))
+        (
+            f(|m| m.max_speed, self.limits.v_max),
+            f(|m| m.max_accel, self.limits.a_max),
+            f(|m| m.max_jerk, self.limits.j_max),
+        )
     }
 }
 
@@ -156,13 +168,27 @@ mod tests {
 
     #[test]
     fn violations_and_contacts_are_events_once_per_episode() {
-        let lim = Limits { v_max: 1.0, a_max: 1.0, j_max: 1.0 };
+        let lim = Limits {
+            v_max: 1.0,
+            a_max: 1.0,
+            j_max: 1.0,
+        };
         let mut m = Metrics::new(2, lim, 0.1);
         let mut sink = MemorySink::default();
-        let fast = State { p: Vec3::zeros(), v: Vec3::new(1.5, 0.0, 0.0), a: Vec3::zeros() };
+        let fast = State {
+            p: Vec3::zeros(),
+            v: Vec3::new(1.5, 0.0, 0.0),
+            a: Vec3::zeros(),
+        };
         let near = State::at_rest(Vec3::new(0.15, 0.0, 0.0));
         for k in 0..3 {
-            m.observe(k as f64, 0.01, &[fast, near], &[Vec3::zeros(), Vec3::zeros()], &mut sink);
+            m.observe(
+                k as f64,
+                0.01,
+                &[fast, near],
+                &[Vec3::zeros(), Vec3::zeros()],
+                &mut sink,
+            );
         }
         assert_eq!(m.limit_violations(), 1);
         assert_eq!(m.collisions(), 1);

@@ -38,13 +38,24 @@ pub enum OutputError {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
-    move |source| OutputError::Io { path: path.to_path_buf(), source }
+    move |source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 fn push_f64(s: &mut String, x: f64) {
     let mut b = ryu::Buffer::new();
     // `+ 0.0` turns −0 into 0 so that the file never shows "-0.0".
-    s.push_str(if x.is_finite() { b.format_finite(x + 0.0) } else if x.is_nan() { "NaN" } else if x > 0.0 { "inf" } else { "-inf" });
+    s.push_str(if x.is_finite() {
+        b.format_finite(x + 0.0)
+    } else if x.is_nan() {
+        "NaN"
+    } else if x > 0.0 {
+        "inf"
+    } else {
+        "-inf"
+    });
 }
 
 /// trajectory.csv as text (deterministic: shortest round-trip float formatting).
@@ -84,8 +95,18 @@ pub fn summary_json(summary: &RunSummary) -> String {
 }
 
 /// Writes the complete run folder at `out` (atomically replaced).
-pub fn write_run_folder(out: &Path, scenario_text: &str, sc: &Scenario, rec: &MemorySink, summary: &RunSummary) -> Result<(), OutputError> {
-    let name = out.file_name().ok_or_else(|| OutputError::BadPath(out.to_path_buf()))?.to_string_lossy().into_owned();
+pub fn write_run_folder(
+    out: &Path,
+    scenario_text: &str,
+    sc: &Scenario,
+    rec: &MemorySink,
+    summary: &RunSummary,
+) -> Result<(), OutputError> {
+    let name = out
+        .file_name()
+        .ok_or_else(|| OutputError::BadPath(out.to_path_buf()))?
+        .to_string_lossy()
+        .into_owned();
     let parent = match out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),

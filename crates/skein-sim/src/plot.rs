@@ -58,7 +58,12 @@ fn by_agent(samples: &[SampleRow]) -> BTreeMap<u32, Vec<&SampleRow>> {
 
 type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
-fn draw_topview<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario, samples: &[SampleRow], bounds: (f64, f64, f64, f64)) -> DrawResult<DB> {
+fn draw_topview<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    sc: &Scenario,
+    samples: &[SampleRow],
+    bounds: (f64, f64, f64, f64),
+) -> DrawResult<DB> {
     let (x0, x1, y0, y1) = bounds;
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(root)
@@ -67,7 +72,13 @@ fn draw_topview<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario
         .x_label_area_size(44)
         .y_label_area_size(56)
         .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart.configure_mesh().x_desc("x [m]").y_desc("y [m]").label_style(("sans-serif", 16)).light_line_style(RGBColor(235, 235, 235)).draw()?;
+    chart
+        .configure_mesh()
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .label_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
 
     // Targets with their reaching radius.
     for (k, t) in sc.targets.iter().enumerate() {
@@ -79,12 +90,19 @@ fn draw_topview<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario
             })
             .collect();
         chart.draw_series(std::iter::once(PathElement::new(pts, RED.mix(0.5))))?;
-        chart.draw_series(std::iter::once(Text::new(format!("T{}", k + 1), (t.x + sc.reach_radius, t.y + sc.reach_radius), ("sans-serif", 16).into_font().color(&RED))))?;
+        chart.draw_series(std::iter::once(Text::new(
+            format!("T{}", k + 1),
+            (t.x + sc.reach_radius, t.y + sc.reach_radius),
+            ("sans-serif", 16).into_font().color(&RED),
+        )))?;
     }
 
     let groups = by_agent(samples);
     // Formation snapshots at several instants: slots joined in order, vehicles as discs.
-    let times: Vec<f64> = groups.get(&1).map(|v| v.iter().map(|s| s.t).collect()).unwrap_or_default();
+    let times: Vec<f64> = groups
+        .get(&1)
+        .map(|v| v.iter().map(|s| s.t).collect())
+        .unwrap_or_default();
     let snapshots = 7usize;
     if times.len() > 1 {
         for s in 0..snapshots {
@@ -98,7 +116,10 @@ fn draw_topview<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario
             if poly.len() >= 3 {
                 poly.push(poly[0]);
             }
-            chart.draw_series(std::iter::once(PathElement::new(poly.clone(), BLACK.mix(0.45).stroke_width(1))))?;
+            chart.draw_series(std::iter::once(PathElement::new(
+                poly.clone(),
+                BLACK.mix(0.45).stroke_width(1),
+            )))?;
             for (k, &(px, py)) in poly.iter().enumerate().take(sc.n()) {
                 let c = agent_color(k as u32 + 1);
                 let disc: Vec<(f64, f64)> = (0..=24)
@@ -110,8 +131,16 @@ fn draw_topview<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario
                 chart.draw_series(std::iter::once(Polygon::new(disc, c.mix(0.35))))?;
             }
             if let Some(r) = groups.get(&0).and_then(|v| v.get(idx)) {
-                chart.draw_series(std::iter::once(TriangleMarker::new((r.state.p.x, r.state.p.y), 5, BLACK.filled())))?;
-                chart.draw_series(std::iter::once(Text::new(format!("{:.1} s", r.t), (r.state.p.x, r.state.p.y - 0.12), ("sans-serif", 13).into_font())))?;
+                chart.draw_series(std::iter::once(TriangleMarker::new(
+                    (r.state.p.x, r.state.p.y),
+                    5,
+                    BLACK.filled(),
+                )))?;
+                chart.draw_series(std::iter::once(Text::new(
+                    format!("{:.1} s", r.t),
+                    (r.state.p.x, r.state.p.y - 0.12),
+                    ("sans-serif", 13).into_font(),
+                )))?;
             }
         }
     }
@@ -141,7 +170,11 @@ fn draw_topview<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario
     root.present()
 }
 
-fn draw_speeds<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario, samples: &[SampleRow]) -> DrawResult<DB> {
+fn draw_speeds<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    sc: &Scenario,
+    samples: &[SampleRow],
+) -> DrawResult<DB> {
     root.fill(&WHITE)?;
     let groups = by_agent(samples);
     let t_end = samples.iter().map(|s| s.t).fold(0.0, f64::max).max(1e-3);
@@ -152,10 +185,24 @@ fn draw_speeds<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario,
         .x_label_area_size(44)
         .y_label_area_size(56)
         .build_cartesian_2d(0.0..t_end, 0.0..v_top)?;
-    chart.configure_mesh().x_desc("t [s]").y_desc("‖v‖ [m/s]").label_style(("sans-serif", 16)).light_line_style(RGBColor(235, 235, 235)).draw()?;
-    for (lim, name, color) in [(sc.limits.v_max, "v_max (followers)", RED), (sc.leader_limits.v_max, "v0_max (leader)", RGBColor(230, 140, 0))] {
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc("‖v‖ [m/s]")
+        .label_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for (lim, name, color) in [
+        (sc.limits.v_max, "v_max (followers)", RED),
+        (sc.leader_limits.v_max, "v0_max (leader)", RGBColor(230, 140, 0)),
+    ] {
         chart
-            .draw_series(DashedLineSeries::new(vec![(0.0, lim), (t_end, lim)], 8, 5, color.stroke_width(2)))?
+            .draw_series(DashedLineSeries::new(
+                vec![(0.0, lim), (t_end, lim)],
+                8,
+                5,
+                color.stroke_width(2),
+            ))?
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
     }
@@ -187,7 +234,10 @@ fn draw_speeds<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sc: &Scenario,
 /// Bounds of the top view (m) with margins, and an image size with the same aspect ratio.
 fn topview_frame(sc: &Scenario, samples: &[SampleRow]) -> ((f64, f64, f64, f64), (u32, u32)) {
     let mut b = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    let pts = samples.iter().map(|s| (s.state.p.x, s.state.p.y)).chain(sc.targets.iter().map(|t| (t.x, t.y)));
+    let pts = samples
+        .iter()
+        .map(|s| (s.state.p.x, s.state.p.y))
+        .chain(sc.targets.iter().map(|t| (t.x, t.y)));
     for (x, y) in pts {
         b = (b.0.min(x), b.1.max(x), b.2.min(y), b.3.max(y));
     }
@@ -203,13 +253,19 @@ fn topview_frame(sc: &Scenario, samples: &[SampleRow]) -> ((f64, f64, f64, f64),
 }
 
 fn err(file: &Path, e: impl std::fmt::Display) -> PlotError {
-    PlotError { file: file.display().to_string(), message: e.to_string() }
+    PlotError {
+        file: file.display().to_string(),
+        message: e.to_string(),
+    }
 }
 
 /// Writes topview.png, topview.svg, speeds.png and speeds.svg into `dir`.
 pub fn write_plots(dir: &Path, sc: &Scenario, samples: &[SampleRow]) -> Result<(), PlotError> {
     if !register_font() {
-        return Err(PlotError { file: "assets/fonts/DejaVuSans.ttf".into(), message: "embedded font could not be loaded".into() });
+        return Err(PlotError {
+            file: "assets/fonts/DejaVuSans.ttf".into(),
+            message: "embedded font could not be loaded".into(),
+        });
     }
     let (bounds, size) = topview_frame(sc, samples);
     let f = dir.join("topview.png");

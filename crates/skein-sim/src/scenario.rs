@@ -289,7 +289,11 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn err(&self, field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
-        ScenarioError::Invalid { path: self.path.to_path_buf(), field: field.into(), message: message.into() }
+        ScenarioError::Invalid {
+            path: self.path.to_path_buf(),
+            field: field.into(),
+            message: message.into(),
+        }
     }
     fn finite(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
         if v.is_finite() {
@@ -320,12 +324,19 @@ impl Ctx<'_> {
 /// and the nearest table header above it; `None` if the line holds no `key = value`.
 fn field_at(text: &str, line: usize) -> Option<String> {
     let lines: Vec<&str> = text.lines().collect();
-    let here = lines.get(line.checked_sub(1)?)?;
+    let here = lines.get(line.checked_sub(1)?)?.trim();
+    if here.starts_with('[') {
+        return Some(here.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    }
     let key = here.split_once('=')?.0.trim();
-    if key.is_empty() || key.starts_with('[') || key.starts_with('#') {
+    if key.is_empty() || key.starts_with('#') {
         return None;
     }
-    let table = lines[..line - 1].iter().rev().map(|l| l.trim()).find(|l| l.starts_with('['));
+    let table = lines[..line - 1]
+        .iter()
+        .rev()
+        .map(|l| l.trim())
+        .find(|l| l.starts_with('['));
     Some(match table {
         Some(t) => format!("{}.{key}", t.trim_matches(|c| c == '[' || c == ']').trim()),
         None => key.to_string(),
@@ -342,7 +353,10 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_toml_str(&text, path)
     }
 
@@ -352,10 +366,15 @@ impl Scenario {
             let (line, column) = e.span().map_or((1, 1), |s| line_col(text, s.start));
             let message = e.message().trim().replace('\n', " ");
             let message = match field_at(text, line) {
-                Some(f) if !message.contains('`') => format!("{f}: {message}"),
-                _ => message,
+                Some(f) => format!("{f}: {message}"),
+                None => message,
             };
-            ScenarioError::Parse { path: path.to_path_buf(), line, column, message }
+            ScenarioError::Parse {
+                path: path.to_path_buf(),
+                line,
+                column,
+                message,
+            }
         })?;
         Self::validate(raw, &Ctx { path })
     }
@@ -372,7 +391,10 @@ impl Scenario {
             a_max: c.positive("vehicle.a_max", v.a_max)?,
             j_max: c.positive("vehicle.j_max", v.j_max)?,
         };
-        let field_of_view = v.field_of_view.map(|f| c.positive("vehicle.field_of_view", f)).transpose()?;
+        let field_of_view = v
+            .field_of_view
+            .map(|f| c.positive("vehicle.field_of_view", f))
+            .transpose()?;
         let l = &raw.leader;
         let leader_limits = Limits {
             v_max: c.positive("leader.v_max", l.v_max)?,
@@ -402,7 +424,10 @@ impl Scenario {
         for (k, a) in raw.agents.iter().enumerate() {
             let f = format!("agents[{k}]");
             if a.id == 0 || a.id as usize > n {
-                return Err(c.err(format!("{f}.id"), format!("ids must be 1..={n} (0 is the virtual leader), got {}", a.id)));
+                return Err(c.err(
+                    format!("{f}.id"),
+                    format!("ids must be 1..={n} (0 is the virtual leader), got {}", a.id),
+                ));
             }
             let slot = &mut agents[a.id as usize - 1];
             if slot.is_some() {
@@ -414,21 +439,38 @@ impl Scenario {
                 a: c.vec3(&format!("{f}.acceleration"), a.acceleration)?,
             };
             if initial.v.norm() > limits.v_max {
-                return Err(c.err(format!("{f}.velocity"), format!("speed {} exceeds vehicle.v_max {}", initial.v.norm(), limits.v_max)));
+                return Err(c.err(
+                    format!("{f}.velocity"),
+                    format!("speed {} exceeds vehicle.v_max {}", initial.v.norm(), limits.v_max),
+                ));
             }
             if initial.a.norm() > limits.a_max {
-                return Err(c.err(format!("{f}.acceleration"), format!("norm {} exceeds vehicle.a_max {}", initial.a.norm(), limits.a_max)));
+                return Err(c.err(
+                    format!("{f}.acceleration"),
+                    format!("norm {} exceeds vehicle.a_max {}", initial.a.norm(), limits.a_max),
+                ));
             }
-            *slot = Some(AgentSpec { id: AgentId(a.id), initial });
+            *slot = Some(AgentSpec {
+                id: AgentId(a.id),
+                initial,
+            });
         }
-        let agents: Vec<AgentSpec> = agents.into_iter().map(|a| a.expect("every id 1..=n filled: n distinct ids in range")).collect();
+        let agents: Vec<AgentSpec> = agents
+            .into_iter()
+            .map(|a| a.expect("every id 1..=n filled: n distinct ids in range"))
+            .collect();
         for i in 0..n {
             for j in (i + 1)..n {
                 let d = (agents[i].initial.p - agents[j].initial.p).norm();
                 if d < 2.0 * vehicle_radius {
                     return Err(c.err(
                         "agents",
-                        format!("agents {} and {} start {d} m apart, closer than 2 * vehicle.radius = {}", i + 1, j + 1, 2.0 * vehicle_radius),
+                        format!(
+                            "agents {} and {} start {d} m apart, closer than 2 * vehicle.radius = {}",
+                            i + 1,
+                            j + 1,
+                            2.0 * vehicle_radius
+                        ),
                     ));
                 }
             }
@@ -444,7 +486,10 @@ impl Scenario {
         };
         for (k, &id) in g.leader_links.iter().enumerate() {
             if id == 0 || id as usize > n {
-                return Err(c.err(format!("graph.leader_links[{k}]"), format!("must name an agent 1..={n}, got {id}")));
+                return Err(c.err(
+                    format!("graph.leader_links[{k}]"),
+                    format!("must name an agent 1..={n}, got {id}"),
+                ));
             }
         }
         let graph = match (&g.edges, g.comm_radius) {
@@ -472,10 +517,16 @@ impl Scenario {
                 return Err(c.err(format!("{field}.name"), "must not be empty"));
             }
             if formations.iter().any(|o: &FormationTemplate| o.name == f.name) {
-                return Err(c.err(format!("{field}.name"), format!("duplicate formation name {:?}", f.name)));
+                return Err(c.err(
+                    format!("{field}.name"),
+                    format!("duplicate formation name {:?}", f.name),
+                ));
             }
             if f.offsets.len() != n {
-                return Err(c.err(format!("{field}.offsets"), format!("has {} offsets but there are {n} agents", f.offsets.len())));
+                return Err(c.err(
+                    format!("{field}.offsets"),
+                    format!("has {} offsets but there are {n} agents", f.offsets.len()),
+                ));
             }
             let offsets = f
                 .offsets
@@ -483,12 +534,19 @@ impl Scenario {
                 .enumerate()
                 .map(|(i, o)| c.vec3(&format!("{field}.offsets[{i}]"), *o))
                 .collect::<Result<Vec<_>, _>>()?;
-            let t = FormationTemplate { name: f.name.clone(), priority: f.priority, offsets };
+            let t = FormationTemplate {
+                name: f.name.clone(),
+                priority: f.priority,
+                offsets,
+            };
             let spacing = t.min_slot_spacing();
             if spacing < 2.0 * vehicle_radius {
                 return Err(c.err(
                     format!("{field}.offsets"),
-                    format!("slots {spacing} m apart are closer than 2 * vehicle.radius = {}", 2.0 * vehicle_radius),
+                    format!(
+                        "slots {spacing} m apart are closer than 2 * vehicle.radius = {}",
+                        2.0 * vehicle_radius
+                    ),
                 ));
             }
             formations.push(t);
@@ -499,7 +557,12 @@ impl Scenario {
         if t.points.is_empty() {
             return Err(c.err("targets.points", "at least one target is required"));
         }
-        let targets = t.points.iter().enumerate().map(|(k, p)| c.vec3(&format!("targets.points[{k}]"), *p)).collect::<Result<Vec<_>, _>>()?;
+        let targets = t
+            .points
+            .iter()
+            .enumerate()
+            .map(|(k, p)| c.vec3(&format!("targets.points[{k}]"), *p))
+            .collect::<Result<Vec<_>, _>>()?;
         let reach_radius = c.positive("targets.reach_radius", t.reach_radius)?;
 
         // Control.
@@ -511,14 +574,20 @@ impl Scenario {
             Some(k) => FormationId(k as u32),
             None => {
                 let names: Vec<&str> = formations.iter().map(|f| f.name.as_str()).collect();
-                return Err(c.err("control.formation", format!("unknown formation {:?}; templates are {names:?}", ctl.formation)));
+                return Err(c.err(
+                    "control.formation",
+                    format!("unknown formation {:?}; templates are {names:?}", ctl.formation),
+                ));
             }
         };
         let sign = match ctl.boundary_layer {
             None => SignMode::Exact,
-            Some(w) => SignMode::BoundaryLayer { width: c.positive("control.boundary_layer", w)? },
+            Some(w) => SignMode::BoundaryLayer {
+                width: c.positive("control.boundary_layer", w)?,
+            },
         };
-        let gain = ConsensusGain::triple_integrator(epsilon).map_err(|e: RiccatiError| c.err("control.epsilon", e.to_string()))?;
+        let gain = ConsensusGain::triple_integrator(epsilon)
+            .map_err(|e: RiccatiError| c.err("control.epsilon", e.to_string()))?;
 
         // Timing.
         let tm = &raw.timing;
@@ -531,19 +600,31 @@ impl Scenario {
             dt3: c.positive("timing.dt3", tm.dt3)?,
         };
         if timing.dt3 <= timing.dt2 {
-            return Err(c.err("timing.dt3", format!("the horizon must exceed the motion part (Remark 1): dt3 = {} <= dt2 = {}", timing.dt3, timing.dt2)));
+            return Err(c.err(
+                "timing.dt3",
+                format!(
+                    "the horizon must exceed the motion part (Remark 1): dt3 = {} <= dt2 = {}",
+                    timing.dt3, timing.dt2
+                ),
+            ));
         }
         let cycle = 1.0 / timing.planner_rate;
         if ((timing.dt1 + timing.dt2) - cycle).abs() > 1e-9 * cycle {
             return Err(c.err(
                 "timing.dt2",
-                format!("one cycle is dt1 + dt2 = {} s but 1 / planner_rate = {cycle} s", timing.dt1 + timing.dt2),
+                format!(
+                    "one cycle is dt1 + dt2 = {} s but 1 / planner_rate = {cycle} s",
+                    timing.dt1 + timing.dt2
+                ),
             ));
         }
         if timing.prediction_rate > timing.planner_rate {
             return Err(c.err(
                 "timing.prediction_rate",
-                format!("formations are predicted at most once per cycle: {} Hz > planner_rate {} Hz", timing.prediction_rate, timing.planner_rate),
+                format!(
+                    "formations are predicted at most once per cycle: {} Hz > planner_rate {} Hz",
+                    timing.prediction_rate, timing.planner_rate
+                ),
             ));
         }
         let stale_after = match ctl.stale_after {
@@ -558,11 +639,17 @@ impl Scenario {
         let control_period = 1.0 / timing.control_rate;
         let ratio = control_period / dt;
         if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
-            return Err(c.err("simulation.dt", format!("must divide the control period 1/control_rate = {control_period} s, got {dt}")));
+            return Err(c.err(
+                "simulation.dt",
+                format!("must divide the control period 1/control_rate = {control_period} s, got {dt}"),
+            ));
         }
         let planner_ratio = cycle / control_period;
         if (planner_ratio - planner_ratio.round()).abs() > 1e-6 {
-            return Err(c.err("timing.planner_rate", format!("the cycle {cycle} s must be a whole number of control periods ({control_period} s)")));
+            return Err(c.err(
+                "timing.planner_rate",
+                format!("the cycle {cycle} s must be a whole number of control periods ({control_period} s)"),
+            ));
         }
         let record_rate = match s.record_rate {
             Some(r) => c.positive("simulation.record_rate", r)?,
@@ -570,10 +657,16 @@ impl Scenario {
         };
         let rec_ratio = timing.control_rate / record_rate;
         if record_rate > timing.control_rate || (rec_ratio - rec_ratio.round()).abs() > 1e-6 {
-            return Err(c.err("simulation.record_rate", format!("must divide control_rate {} Hz, got {record_rate}", timing.control_rate)));
+            return Err(c.err(
+                "simulation.record_rate",
+                format!("must divide control_rate {} Hz, got {record_rate}", timing.control_rate),
+            ));
         }
         if duration / control_period > 1e8 {
-            return Err(c.err("simulation.duration", format!("{duration} s is more than 1e8 control periods")));
+            return Err(c.err(
+                "simulation.duration",
+                format!("{duration} s is more than 1e8 control periods"),
+            ));
         }
 
         // Obstacles.
@@ -585,23 +678,44 @@ impl Scenario {
                     let (lo, hi) = (c.vec3(&format!("{f}.min"), *min)?, c.vec3(&format!("{f}.max"), *max)?);
                     for ax in 0..3 {
                         if lo[ax] >= hi[ax] {
-                            return Err(c.err(format!("{f}.max[{ax}]"), format!("must exceed min[{ax}] = {}, got {}", lo[ax], hi[ax])));
+                            return Err(c.err(
+                                format!("{f}.max[{ax}]"),
+                                format!("must exceed min[{ax}] = {}, got {}", lo[ax], hi[ax]),
+                            ));
                         }
                     }
-                    Obstacle::Box { min: lo, max: hi, velocity: c.vec3(&format!("{f}.velocity"), *velocity)? }
+                    Obstacle::Box {
+                        min: lo,
+                        max: hi,
+                        velocity: c.vec3(&format!("{f}.velocity"), *velocity)?,
+                    }
                 }
                 RawObstacle::Polytope { vertices, velocity } => {
                     if vertices.len() < 4 {
-                        return Err(c.err(format!("{f}.vertices"), format!("a 3-D polytope needs at least 4 vertices, got {}", vertices.len())));
+                        return Err(c.err(
+                            format!("{f}.vertices"),
+                            format!("a 3-D polytope needs at least 4 vertices, got {}", vertices.len()),
+                        ));
                     }
-                    let vs = vertices.iter().enumerate().map(|(i, p)| c.vec3(&format!("{f}.vertices[{i}]"), *p)).collect::<Result<Vec<_>, _>>()?;
-                    Obstacle::Polytope { vertices: vs, velocity: c.vec3(&format!("{f}.velocity"), *velocity)? }
+                    let vs = vertices
+                        .iter()
+                        .enumerate()
+                        .map(|(i, p)| c.vec3(&format!("{f}.vertices[{i}]"), *p))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    Obstacle::Polytope {
+                        vertices: vs,
+                        velocity: c.vec3(&format!("{f}.velocity"), *velocity)?,
+                    }
                 }
                 RawObstacle::Points { points } => {
                     if points.is_empty() {
                         return Err(c.err(format!("{f}.points"), "must not be empty"));
                     }
-                    let ps = points.iter().enumerate().map(|(i, p)| c.vec3(&format!("{f}.points[{i}]"), *p)).collect::<Result<Vec<_>, _>>()?;
+                    let ps = points
+                        .iter()
+                        .enumerate()
+                        .map(|(i, p)| c.vec3(&format!("{f}.points[{i}]"), *p))
+                        .collect::<Result<Vec<_>, _>>()?;
                     Obstacle::Points { points: ps }
                 }
             });
@@ -670,7 +784,13 @@ impl Scenario {
 
     /// The consensus law of eq. (12) for this scenario.
     pub fn law(&self) -> ConsensusLaw {
-        ConsensusLaw::new(&self.gain, self.mu, self.leader_limits.j_max, self.limits.j_max, self.sign)
+        ConsensusLaw::new(
+            &self.gain,
+            self.mu,
+            self.leader_limits.j_max,
+            self.limits.j_max,
+            self.sign,
+        )
     }
 
     /// The parameters of follower `id`.

@@ -3,8 +3,8 @@
 
 use serde::Serialize;
 use skein_core::agent::{AgentEvent, AgentInput, AgentOutput};
-use skein_core::graph::AgentId;
 use skein_core::dynamics::{State, Vec3};
+use skein_core::graph::AgentId;
 
 /// One row of trajectory.csv: an agent's state and held jerk at time `t`.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -27,10 +27,18 @@ pub enum InitialClass {
 
 fn in_ball(rng: &mut ChaCha8Rng, radius: f64) -> Vec3 {
     loop {
-        let v = Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        let v = Vec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
         if v.norm() <= 1.0 {
             // Half the draws on the sphere itself: the boundary is where limits are tested.
-            return if rng.random::<bool>() && v.norm() > 0.0 { v.normalize() * radius } else { v * radius };
+            return if rng.random::<bool>() && v.norm() > 0.0 {
+                v.normalize() * radius
+            } else {
+                v * radius
+            };
         }
     }
 }
@@ -48,7 +56,11 @@ pub fn random_case(base: &Scenario, class: InitialClass, seed: u64) -> Scenario 
     let formation = sc.formations[sc.formation.0 as usize].clone();
     let start = sc.leader_start;
     for (i, a) in sc.agents.iter_mut().enumerate() {
-        a.initial = State { p: start + formation.offset(i) + in_ball(&mut rng, rp), v: in_ball(&mut rng, rv), a: in_ball(&mut rng, ra) };
+        a.initial = State {
+            p: start + formation.offset(i) + in_ball(&mut rng, rp),
+            v: in_ball(&mut rng, rv),
+            a: in_ball(&mut rng, ra),
+        };
     }
     let mut p = start;
     sc.targets = (0..3)

@@ -181,7 +181,16 @@ impl<L: LinkModel> Simulation<L> {
             k: 0,
             leader_events: Vec::new(),
         };
-        sim.emit(sink, 0.0, 0, EventKind::Sim(SimEvent::RunStarted { scenario: scenario.name.clone(), seed: scenario.seed, agents: n }));
+        sim.emit(
+            sink,
+            0.0,
+            0,
+            EventKind::Sim(SimEvent::RunStarted {
+                scenario: scenario.name.clone(),
+                seed: scenario.seed,
+                agents: n,
+            }),
+        );
         for spec in &scenario.agents {
             let (agent, events) = Agent::new(scenario.agent_params(spec.id), StraightLinePlanner, 0.0);
             for e in events {
@@ -205,7 +214,8 @@ impl<L: LinkModel> Simulation<L> {
 
     fn route(&mut self, t: f64, from: AgentId, msg: &Message) {
         for &to in self.scenario.graph.neighbours(from) {
-            self.links.transmit(t, from, to, msg, &mut self.next_inboxes[to.index()]);
+            self.links
+                .transmit(t, from, to, msg, &mut self.next_inboxes[to.index()]);
         }
     }
 
@@ -241,9 +251,21 @@ impl<L: LinkModel> Simulation<L> {
 
     fn record(&self, sink: &mut dyn Sink, t: f64) {
         let (x0, j0) = self.leader.sample(t);
-        sink.sample(&SampleRow { t, agent: 0, mode: "leader", state: x0, jerk: j0 });
+        sink.sample(&SampleRow {
+            t,
+            agent: 0,
+            mode: "leader",
+            state: x0,
+            jerk: j0,
+        });
         for (i, a) in self.agents.iter().enumerate() {
-            sink.sample(&SampleRow { t, agent: i as u32 + 1, mode: a.mode().as_str(), state: self.plants[i], jerk: self.jerks[i] });
+            sink.sample(&SampleRow {
+                t,
+                agent: i as u32 + 1,
+                mode: a.mode().as_str(),
+                state: self.plants[i],
+                jerk: self.jerks[i],
+            });
         }
     }
 
@@ -258,13 +280,20 @@ impl<L: LinkModel> Simulation<L> {
         for e in std::mem::take(&mut self.leader_events) {
             let ev = match e {
                 LeaderEvent::TargetReached { index, distance } => AgentEvent::TargetReached { index, distance },
-                LeaderEvent::PlanFailed { index, reason } => AgentEvent::LeaderPlanFailed { index, reason: reason.to_string() },
+                LeaderEvent::PlanFailed { index, reason } => AgentEvent::LeaderPlanFailed {
+                    index,
+                    reason: reason.to_string(),
+                },
             };
             self.emit(sink, t, 0, EventKind::Agent(ev));
         }
         // 1–2: measure and step every agent.
         for i in 0..n {
-            let input = AgentInput { t, measured: self.plants[i], inbox: &self.inboxes[i] };
+            let input = AgentInput {
+                t,
+                measured: self.plants[i],
+                inbox: &self.inboxes[i],
+            };
             self.agents[i].step(&input, &mut self.outputs[i]);
             sink.agent_step(AgentId::from_index(i), &input, &self.outputs[i]);
             self.jerks[i] = self.outputs[i].jerk;
@@ -290,7 +319,7 @@ impl<L: LinkModel> Simulation<L> {
             inbox.clear();
         }
         std::mem::swap(&mut self.inboxes, &mut self.next_inboxes);
-        if self.k % self.scenario.record_every() == 0 {
+        if self.k.is_multiple_of(self.scenario.record_every()) {
             self.record(sink, t);
         }
         // 4: exact plant integration in sub-steps, each checked in continuous time.
@@ -316,7 +345,9 @@ impl<L: LinkModel> Simulation<L> {
         let sc = &self.scenario;
         let (x0, _) = self.leader.sample(t);
         let formation = &sc.formations[sc.formation.0 as usize];
-        let errors: Vec<f64> = (0..sc.n()).map(|i| (self.plants[i].p - x0.p - formation.offset(i)).norm()).collect();
+        let errors: Vec<f64> = (0..sc.n())
+            .map(|i| (self.plants[i].p - x0.p - formation.offset(i)).norm())
+            .collect();
         // The leader's own limits, exactly per plan segment.
         let mut lr = [0.0f64; 3];
         for seg in self.leader.plan().segments() {
@@ -357,14 +388,22 @@ impl<L: LinkModel> Simulation<L> {
                 .targets
                 .iter()
                 .enumerate()
-                .map(|(k, p)| TargetSummary { index: k, position: [p.x, p.y, p.z], reached_at: reached[k] })
+                .map(|(k, p)| TargetSummary {
+                    index: k,
+                    position: [p.x, p.y, p.z],
+                    reached_at: reached[k],
+                })
                 .collect(),
             per_agent: self
                 .metrics
                 .agents()
                 .iter()
                 .enumerate()
-                .map(|(i, m)| AgentSummary { metrics: *m, final_formation_error: errors[i], jerk_guard_uses: self.guard_uses[i] })
+                .map(|(i, m)| AgentSummary {
+                    metrics: *m,
+                    final_formation_error: errors[i],
+                    jerk_guard_uses: self.guard_uses[i],
+                })
                 .collect(),
         }
     }
@@ -377,7 +416,7 @@ pub fn run(scenario: &Scenario, sink: &mut dyn Sink, mut progress: impl FnMut(us
     let every = (total / 100).max(1);
     while !sim.is_done() {
         sim.step(sink);
-        if sim.steps_done() % every == 0 {
+        if sim.steps_done().is_multiple_of(every) {
             progress(sim.steps_done(), total);
         }
     }
