@@ -50,10 +50,7 @@ pub fn check(sc: &Scenario, as_json: bool) -> Result<(), String> {
             sc.epsilon, sc.gain.k[0], sc.gain.k[1], sc.gain.k[2]
         );
         println!("  Riccati residual {:.2e}", sc.gain.residual);
-        println!(
-            "  lambda_min(L) = {lambda_min:.12}  smallest admissible mu = {mu_min:.12}  (mu = {})",
-            sc.mu
-        );
+        println!("  lambda_min(L) = {lambda_min:.12}  smallest admissible mu = {mu_min:.12}  (mu = {})", sc.mu);
         println!("  delta_v = {dv} m/s  delta_a = {da} m/s^2  jerk headroom j_max - j0_max = {headroom} m/s^3");
         println!("  start-up jerk demand mu*|B'P zeta_i(0)| = {worst:.4} m/s^3 (must be <= headroom); largest epsilon for this start: {}", eps_start.map_or("none".to_string(), |e| format!("{e:.3}")));
         for w in &warnings {

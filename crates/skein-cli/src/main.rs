@@ -14,11 +14,7 @@ use skein_sim::{MemorySink, Scenario};
 mod check;
 
 #[derive(Parser)]
-#[command(
-    name = "skein",
-    version,
-    about = "Distributed formation flight of rotorcraft swarms (Zhou et al.)"
-)]
+#[command(name = "skein", version, about = "Distributed formation flight of rotorcraft swarms (Zhou et al.)")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -57,17 +53,11 @@ struct Failure {
 }
 
 fn bad_input(e: impl std::fmt::Display) -> Failure {
-    Failure {
-        code: 2,
-        message: e.to_string(),
-    }
+    Failure { code: 2, message: e.to_string() }
 }
 
 fn failure(e: impl std::fmt::Display) -> Failure {
-    Failure {
-        code: 1,
-        message: e.to_string(),
-    }
+    Failure { code: 1, message: e.to_string() }
 }
 
 fn load(path: &Path) -> Result<(Scenario, String), Failure> {
@@ -79,11 +69,7 @@ fn load(path: &Path) -> Result<(Scenario, String), Failure> {
 fn run(scenario: &Path, out: Option<PathBuf>, reproducible: bool, quiet: bool) -> Result<(), Failure> {
     let (sc, text) = load(scenario)?;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sc.name));
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(sc.steps() as u64)
-    };
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(sc.steps() as u64) };
     bar.set_style(
         ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent:>3}% sim {prefix} eta {eta}")
             .map_err(failure)?
@@ -138,12 +124,7 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Command::Run {
-            scenario,
-            out,
-            reproducible,
-            quiet,
-        } => run(&scenario, out, reproducible, quiet),
+        Command::Run { scenario, out, reproducible, quiet } => run(&scenario, out, reproducible, quiet),
         Command::Check { scenario, json } => {
             load(&scenario).and_then(|(sc, _)| check::check(&sc, json).map_err(failure))
         }

@@ -8,10 +8,7 @@ use std::process::{Command, Output};
 use serde_json::Value;
 
 fn skein(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_skein"))
-        .args(args)
-        .output()
-        .expect("run skein")
+    Command::new(env!("CARGO_BIN_EXE_skein")).args(args).output().expect("run skein")
 }
 
 fn repo() -> PathBuf {
@@ -31,20 +28,10 @@ fn tmp(name: &str) -> PathBuf {
 
 fn run_to(out: &Path, extra: &[&str]) -> Output {
     let scenario = free_space();
-    let mut args = vec![
-        "run",
-        scenario.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ];
+    let mut args = vec!["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
     args.extend_from_slice(extra);
     let o = skein(&args);
-    assert!(
-        o.status.success(),
-        "skein run failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert!(o.status.success(), "skein run failed: {}", String::from_utf8_lossy(&o.stderr));
     o
 }
 
@@ -61,11 +48,7 @@ fn free_space_flight_reaches_all_targets_in_formation_within_limits() {
         assert!(f(k) <= 1.0, "{k} = {}", f(k));
         assert!(f(k) > 0.3, "{k} = {} (the team should actually move)", f(k));
     }
-    assert!(
-        f("final_formation_error") < 0.01,
-        "final formation error {}",
-        f("final_formation_error")
-    );
+    assert!(f("final_formation_error") < 0.01, "final formation error {}", f("final_formation_error"));
     assert_eq!(s["jerk_guard_uses"], 0);
     assert_eq!(s["collisions"], 0);
     assert_eq!(s["limit_violations"], 0);
@@ -95,15 +78,10 @@ fn free_space_flight_reaches_all_targets_in_formation_within_limits() {
         assert!(e["t"].is_number() && e["kind"].is_string(), "{line}");
     }
     assert_eq!(&std::fs::read(out.join("topview.png")).unwrap()[..4], b"\x89PNG");
-    assert!(std::fs::read_to_string(out.join("topview.svg"))
-        .unwrap()
-        .contains("<svg"));
+    assert!(std::fs::read_to_string(out.join("topview.svg")).unwrap().contains("<svg"));
     // No temporary folders left behind.
-    let leftovers: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name() != "run")
-        .collect();
+    let leftovers: Vec<_> =
+        std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name() != "run").collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -116,16 +94,9 @@ fn same_scenario_and_seed_give_byte_identical_outputs() {
     run_to(&b, &["--reproducible"]);
     run_to(&c, &[]);
     for f in ["trajectory.csv", "summary.json", "events.jsonl"] {
-        assert_eq!(
-            std::fs::read(a.join(f)).unwrap(),
-            std::fs::read(b.join(f)).unwrap(),
-            "{f} differs"
-        );
+        assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f} differs");
     }
-    assert_eq!(
-        std::fs::read(a.join("trajectory.csv")).unwrap(),
-        std::fs::read(c.join("trajectory.csv")).unwrap()
-    );
+    assert_eq!(std::fs::read(a.join("trajectory.csv")).unwrap(), std::fs::read(c.join("trajectory.csv")).unwrap());
     // Without --reproducible only wall_time differs.
     let mut sa: Value = serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
     let sc: Value = serde_json::from_str(&std::fs::read_to_string(c.join("summary.json")).unwrap()).unwrap();
@@ -134,10 +105,7 @@ fn same_scenario_and_seed_give_byte_identical_outputs() {
     assert_eq!(sa, sc);
     // Re-running into an existing folder replaces it completely.
     run_to(&a, &["--reproducible"]);
-    assert_eq!(
-        std::fs::read(a.join("summary.json")).unwrap(),
-        std::fs::read(b.join("summary.json")).unwrap()
-    );
+    assert_eq!(std::fs::read(a.join("summary.json")).unwrap(), std::fs::read(b.join("summary.json")).unwrap());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -146,12 +114,7 @@ fn check_json_reports_gain_lambda_min_and_mu_min() {
     let o = skein(&["check", free_space().to_str().unwrap(), "--json"]);
     assert!(o.status.success());
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
-    let k: Vec<f64> = v["consensus_gain"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let k: Vec<f64> = v["consensus_gain"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
     let k_ref = [0.316227766017, 1.010484915471, 1.456354981089];
     for i in 0..3 {
         assert!((k[i] - k_ref[i]).abs() < 1e-11);
@@ -174,10 +137,7 @@ fn check_warns_when_epsilon_is_outside_the_verified_range() {
     let o = skein(&["check", p.to_str().unwrap()]);
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains("warning: epsilon = 1 is outside (0, 0.7]"));
-    let fast = base.replace(
-        "position = [0.4, 0.4, 1.0]",
-        "position = [0.4, 0.4, 1.0]\nvelocity = [1.0, 0.0, 0.0]",
-    );
+    let fast = base.replace("position = [0.4, 0.4, 1.0]", "position = [0.4, 0.4, 1.0]\nvelocity = [1.0, 0.0, 0.0]");
     std::fs::write(&p, fast).unwrap();
     let o = skein(&["check", p.to_str().unwrap(), "--json"]);
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -194,58 +154,22 @@ fn bad_cases() -> Vec<BadCase> {
         Box::new(move |s: &str| s.replacen(a, b, 1))
     };
     vec![
-        (
-            "malformed",
-            Box::new(|s: &str| s.replacen("[vehicle]", "[vehicle", 1)),
-            ":7:",
-        ),
+        ("malformed", Box::new(|s: &str| s.replacen("[vehicle]", "[vehicle", 1)), ":7:"),
         ("empty", Box::new(|_: &str| String::new()), "missing field `name`"),
-        (
-            "unknown_field",
-            rep("radius = 0.1 ", "radius = 0.1\nspeed = 3.0 "),
-            "vehicle.speed: unknown field `speed`",
-        ),
-        (
-            "missing_field",
-            rep("j_max = 5.0", ""),
-            "vehicle: missing field `j_max`",
-        ),
-        (
-            "nan",
-            rep("v_max = 2.0", "v_max = nan"),
-            "vehicle.v_max: must be a finite number, got NaN",
-        ),
-        (
-            "inf",
-            rep("mu = 2.0", "mu = inf"),
-            "control.mu: must be a finite number, got inf",
-        ),
-        (
-            "inf_position",
-            rep("position = [0.4, 0.4, 1.0]", "position = [0.4, -inf, 1.0]"),
-            "agents[0].position[1]",
-        ),
-        (
-            "negative_limit",
-            rep("a_max = 3.0", "a_max = -3.0"),
-            "vehicle.a_max: must be > 0, got -3",
-        ),
-        (
-            "zero_radius",
-            rep("radius = 0.1", "radius = 0.0"),
-            "vehicle.radius: must be > 0",
-        ),
+        ("unknown_field", rep("radius = 0.1 ", "radius = 0.1\nspeed = 3.0 "), "vehicle.speed: unknown field `speed`"),
+        ("missing_field", rep("j_max = 5.0", ""), "vehicle: missing field `j_max`"),
+        ("nan", rep("v_max = 2.0", "v_max = nan"), "vehicle.v_max: must be a finite number, got NaN"),
+        ("inf", rep("mu = 2.0", "mu = inf"), "control.mu: must be a finite number, got inf"),
+        ("inf_position", rep("position = [0.4, 0.4, 1.0]", "position = [0.4, -inf, 1.0]"), "agents[0].position[1]"),
+        ("negative_limit", rep("a_max = 3.0", "a_max = -3.0"), "vehicle.a_max: must be > 0, got -3"),
+        ("zero_radius", rep("radius = 0.1", "radius = 0.0"), "vehicle.radius: must be > 0"),
         (
             "leader_not_below",
             rep("v_max = 1.0", "v_max = 2.5"),
             "leader.v_max: the leader's limit must be below the followers'",
         ),
         ("leader_equal", rep("j_max = 4.0", "j_max = 5.0"), "leader.j_max"),
-        (
-            "duplicate_id",
-            rep("id = 3", "id = 2"),
-            "agents[2].id: duplicate agent id 2",
-        ),
+        ("duplicate_id", rep("id = 3", "id = 2"), "agents[2].id: duplicate agent id 2"),
         ("id_zero", rep("id = 1", "id = 0"), "agents[0].id: ids must be 1..=4"),
         (
             "offset_count",
@@ -268,43 +192,19 @@ fn bad_cases() -> Vec<BadCase> {
             ),
             "followers [4] are not connected",
         ),
-        (
-            "no_leader_link",
-            rep("leader_links = [1, 2, 3, 4]", "leader_links = []"),
-            "graph.leader_links",
-        ),
+        ("no_leader_link", rep("leader_links = [1, 2, 3, 4]", "leader_links = []"), "graph.leader_links"),
         ("edge_unknown_agent", rep("[4, 1]]", "[4, 7]]"), "graph.edges"),
-        (
-            "mu_below_bound",
-            rep("mu = 2.0", "mu = 0.1"),
-            "control.mu: mu = 0.1 is below the smallest admissible value",
-        ),
+        ("mu_below_bound", rep("mu = 2.0", "mu = 0.1"), "control.mu: mu = 0.1 is below the smallest admissible value"),
         (
             "unknown_formation",
             rep("formation = \"square\"", "formation = \"circle\""),
             "control.formation: unknown formation \"circle\"",
         ),
         ("horizon", rep("dt3 = 2.0", "dt3 = 0.1"), "timing.dt3"),
-        (
-            "cycle",
-            rep("dt1 = 0.05", "dt1 = 0.1"),
-            "timing.dt2: one cycle is dt1 + dt2",
-        ),
-        (
-            "record_rate",
-            rep("record_rate = 50.0", "record_rate = 33.0"),
-            "simulation.record_rate",
-        ),
-        (
-            "sim_dt",
-            rep("dt = 0.01 ", "dt = 0.003 "),
-            "simulation.dt: must divide the control period",
-        ),
-        (
-            "overlap_start",
-            rep("position = [-0.4, 0.4, 1.0]", "position = [0.35, 0.4, 1.0]"),
-            "agents 1 and 2 start",
-        ),
+        ("cycle", rep("dt1 = 0.05", "dt1 = 0.1"), "timing.dt2: one cycle is dt1 + dt2"),
+        ("record_rate", rep("record_rate = 50.0", "record_rate = 33.0"), "simulation.record_rate"),
+        ("sim_dt", rep("dt = 0.01 ", "dt = 0.003 "), "simulation.dt: must divide the control period"),
+        ("overlap_start", rep("position = [-0.4, 0.4, 1.0]", "position = [0.35, 0.4, 1.0]"), "agents 1 and 2 start"),
         (
             "slots_too_close",
             rep("[[0.0, 0.6, 0.0], [0.0, 0.2, 0.0]", "[[0.0, 0.3, 0.0], [0.0, 0.2, 0.0]"),
@@ -329,10 +229,7 @@ fn bad_cases() -> Vec<BadCase> {
         ),
         (
             "too_fast_start",
-            rep(
-                "position = [0.4, 0.4, 1.0]",
-                "position = [0.4, 0.4, 1.0]\nvelocity = [3.0, 0.0, 0.0]",
-            ),
+            rep("position = [0.4, 0.4, 1.0]", "position = [0.4, 0.4, 1.0]\nvelocity = [3.0, 0.0, 0.0]"),
             "agents[0].velocity: speed 3 exceeds vehicle.v_max 2",
         ),
     ]
@@ -359,10 +256,7 @@ fn bad_scenarios_give_one_line_errors_exit_2_and_write_nothing() {
             assert_eq!(err.trim_end().lines().count(), 1, "case {name}: not one line: {err}");
             assert!(err.starts_with("error: "), "case {name}: {err}");
             assert!(err.contains(expect), "case {name}: expected {expect:?} in {err}");
-            assert!(
-                err.contains(&format!("{name}.toml")),
-                "case {name}: error must name the file: {err}"
-            );
+            assert!(err.contains(&format!("{name}.toml")), "case {name}: error must name the file: {err}");
             assert!(o.stdout.is_empty(), "case {name}: printed to stdout");
         }
         assert!(!out.exists(), "case {name}: output written");

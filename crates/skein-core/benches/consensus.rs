@@ -17,26 +17,10 @@ use skein_core::riccati::ConsensusGain;
 fn bench(c: &mut Criterion) {
     let gain = ConsensusGain::triple_integrator(0.1).unwrap();
     let law = ConsensusLaw::new(&gain, 2.0, 4.0, 5.0, SignMode::Exact);
-    let own = State {
-        p: Vec3::new(0.41, 0.39, 1.0),
-        v: Vec3::new(0.5, 0.01, 0.0),
-        a: Vec3::new(0.1, 0.0, 0.02),
-    };
-    let n1 = State {
-        p: Vec3::new(-0.39, 0.4, 1.0),
-        v: Vec3::new(0.49, 0.0, 0.0),
-        a: Vec3::new(0.1, 0.01, 0.0),
-    };
-    let n2 = State {
-        p: Vec3::new(0.4, -0.41, 1.01),
-        v: Vec3::new(0.51, 0.0, 0.0),
-        a: Vec3::new(0.09, 0.0, 0.0),
-    };
-    let x0 = State {
-        p: Vec3::new(0.0, 0.0, 1.0),
-        v: Vec3::new(0.5, 0.0, 0.0),
-        a: Vec3::new(0.1, 0.0, 0.0),
-    };
+    let own = State { p: Vec3::new(0.41, 0.39, 1.0), v: Vec3::new(0.5, 0.01, 0.0), a: Vec3::new(0.1, 0.0, 0.02) };
+    let n1 = State { p: Vec3::new(-0.39, 0.4, 1.0), v: Vec3::new(0.49, 0.0, 0.0), a: Vec3::new(0.1, 0.01, 0.0) };
+    let n2 = State { p: Vec3::new(0.4, -0.41, 1.01), v: Vec3::new(0.51, 0.0, 0.0), a: Vec3::new(0.09, 0.0, 0.0) };
+    let x0 = State { p: Vec3::new(0.0, 0.0, 1.0), v: Vec3::new(0.5, 0.0, 0.0), a: Vec3::new(0.1, 0.0, 0.0) };
     c.bench_function("consensus_law_eval", |b| {
         b.iter(|| {
             let z = ConsensusLaw::zeta(black_box(&own), [black_box(&n1), black_box(&n2)], Some(black_box(&x0)));
@@ -56,16 +40,8 @@ fn bench(c: &mut Criterion) {
     };
     let params = AgentParams {
         id: AgentId(1),
-        limits: Limits {
-            v_max: 2.0,
-            a_max: 3.0,
-            j_max: 5.0,
-        },
-        leader_limits: Limits {
-            v_max: 1.0,
-            a_max: 2.0,
-            j_max: 4.0,
-        },
+        limits: Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 },
+        leader_limits: Limits { v_max: 1.0, a_max: 2.0, j_max: 4.0 },
         neighbours: vec![AgentId(2), AgentId(4)],
         leader_link: true,
         formations: vec![square.clone()],
@@ -101,14 +77,7 @@ fn bench(c: &mut Criterion) {
                 let Payload::State(r) = &mut m.payload;
                 r.stamp = t - 0.01;
             }
-            agent.step(
-                &AgentInput {
-                    t,
-                    measured: own,
-                    inbox: black_box(&inbox),
-                },
-                &mut out,
-            );
+            agent.step(&AgentInput { t, measured: own, inbox: black_box(&inbox) }, &mut out);
             black_box(out.jerk)
         })
     });

@@ -261,14 +261,12 @@ impl<P: LeaderPlanner> Agent<P> {
     fn translate_leader_events(&self, lev: &[LeaderEvent], out: &mut Vec<AgentEvent>) {
         for e in lev {
             out.push(match e {
-                LeaderEvent::TargetReached { index, distance } => AgentEvent::TargetReached {
-                    index: *index,
-                    distance: *distance,
-                },
-                LeaderEvent::PlanFailed { index, reason } => AgentEvent::LeaderPlanFailed {
-                    index: *index,
-                    reason: reason.to_string(),
-                },
+                LeaderEvent::TargetReached { index, distance } => {
+                    AgentEvent::TargetReached { index: *index, distance: *distance }
+                }
+                LeaderEvent::PlanFailed { index, reason } => {
+                    AgentEvent::LeaderPlanFailed { index: *index, reason: reason.to_string() }
+                }
             });
         }
     }
@@ -282,10 +280,7 @@ impl<P: LeaderPlanner> Agent<P> {
             return;
         }
         let Some(slot) = self.params.neighbours.iter().position(|&n| n == msg.from) else {
-            events.push(AgentEvent::MessageDropped {
-                from: msg.from,
-                reason: DropReason::NotNeighbour,
-            });
+            events.push(AgentEvent::MessageDropped { from: msg.from, reason: DropReason::NotNeighbour });
             return;
         };
         match &msg.payload {
@@ -294,18 +289,12 @@ impl<P: LeaderPlanner> Agent<P> {
                     && r.state.is_finite()
                     && r.jerk.iter().chain(r.offset.iter()).all(|c| c.is_finite()))
                 {
-                    events.push(AgentEvent::MessageDropped {
-                        from: msg.from,
-                        reason: DropReason::NonFinite,
-                    });
+                    events.push(AgentEvent::MessageDropped { from: msg.from, reason: DropReason::NonFinite });
                     return;
                 }
                 if let Some(old) = &self.reports[slot] {
                     if r.stamp < old.stamp {
-                        events.push(AgentEvent::MessageDropped {
-                            from: msg.from,
-                            reason: DropReason::OutOfOrder,
-                        });
+                        events.push(AgentEvent::MessageDropped { from: msg.from, reason: DropReason::OutOfOrder });
                         return;
                     }
                 }
@@ -372,17 +361,8 @@ impl<P: LeaderPlanner> Agent<P> {
             zeta.add_difference(&own, &x0);
         }
         let c = self.params.law.evaluate(&zeta);
-        if let Some(JerkGuard {
-            requested,
-            applied,
-            linear_part,
-        }) = c.guard
-        {
-            out.events.push(AgentEvent::JerkGuard {
-                requested,
-                applied,
-                linear_part,
-            });
+        if let Some(JerkGuard { requested, applied, linear_part }) = c.guard {
+            out.events.push(AgentEvent::JerkGuard { requested, applied, linear_part });
         }
         out.jerk = c.jerk;
         out.outbox.push(self.report(t, &input.measured, c.jerk));

@@ -93,11 +93,7 @@ pub struct Zeta {
 impl Zeta {
     /// ζ = 0.
     pub fn zero() -> Self {
-        Self {
-            p: Vec3::zeros(),
-            v: Vec3::zeros(),
-            a: Vec3::zeros(),
-        }
+        Self { p: Vec3::zeros(), v: Vec3::zeros(), a: Vec3::zeros() }
     }
     /// Adds the term (x̂_i − x̂_other) with unit weight.
     #[inline]
@@ -111,13 +107,7 @@ impl Zeta {
 impl ConsensusLaw {
     /// The law for follower limits `j_max`, leader jerk bound `gamma`, gain and μ.
     pub fn new(gain: &ConsensusGain, mu: f64, gamma: f64, j_max: f64, sign: SignMode) -> Self {
-        Self {
-            k: gain.k,
-            mu,
-            gamma,
-            j_max,
-            sign,
-        }
+        Self { k: gain.k, mu, gamma, j_max, sign }
     }
 
     /// ζ_i from the own formation-relative state, the neighbours' ones and (if a_i0 = 1) the leader's.
@@ -154,18 +144,10 @@ impl ConsensusLaw {
             ConsensusOutput {
                 jerk,
                 s,
-                guard: Some(JerkGuard {
-                    requested: nu,
-                    applied: jerk.norm(),
-                    linear_part: self.mu * ns,
-                }),
+                guard: Some(JerkGuard { requested: nu, applied: jerk.norm(), linear_part: self.mu * ns }),
             }
         } else {
-            ConsensusOutput {
-                jerk: u,
-                s,
-                guard: None,
-            }
+            ConsensusOutput { jerk: u, s, guard: None }
         }
     }
 }

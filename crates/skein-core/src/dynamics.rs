@@ -37,11 +37,7 @@ pub struct State {
 impl State {
     /// A state at rest (zero velocity and acceleration) at position `p` (m).
     pub fn at_rest(p: Vec3) -> Self {
-        Self {
-            p,
-            v: Vec3::zeros(),
-            a: Vec3::zeros(),
-        }
+        Self { p, v: Vec3::zeros(), a: Vec3::zeros() }
     }
 
     /// Exact state after holding the jerk `j` (m/s³) for `dt` seconds (zero-order hold):
@@ -69,11 +65,7 @@ impl State {
 
     /// Whether every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.p
-            .iter()
-            .chain(self.v.iter())
-            .chain(self.a.iter())
-            .all(|c| c.is_finite())
+        self.p.iter().chain(self.v.iter()).chain(self.a.iter()).all(|c| c.is_finite())
     }
 }
 
@@ -155,11 +147,7 @@ mod tests {
 
     #[test]
     fn propagate_equals_zoh_per_axis_and_composes() {
-        let x = State {
-            p: Vec3::new(1.0, -2.0, 0.5),
-            v: Vec3::new(0.3, 0.1, -0.2),
-            a: Vec3::new(-0.5, 0.7, 0.05),
-        };
+        let x = State { p: Vec3::new(1.0, -2.0, 0.5), v: Vec3::new(0.3, 0.1, -0.2), a: Vec3::new(-0.5, 0.7, 0.05) };
         let j = Vec3::new(2.0, -1.0, 0.25);
         let dt = 0.37;
         let y = x.propagate(&j, dt);
@@ -178,16 +166,8 @@ mod tests {
 
     #[test]
     fn margins() {
-        let f = Limits {
-            v_max: 2.0,
-            a_max: 3.0,
-            j_max: 5.0,
-        };
-        let l = Limits {
-            v_max: 1.0,
-            a_max: 2.0,
-            j_max: 4.0,
-        };
+        let f = Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 };
+        let l = Limits { v_max: 1.0, a_max: 2.0, j_max: 4.0 };
         assert_eq!(f.margins_over(&l), (1.0, 1.0));
     }
 }

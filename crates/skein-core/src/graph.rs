@@ -98,11 +98,7 @@ impl CommGraph {
             }
             leader_link[i as usize - 1] = true;
         }
-        let g = Self {
-            n,
-            neighbours,
-            leader_link,
-        };
+        let g = Self { n, neighbours, leader_link };
         g.validate_connected()?;
         Ok(g)
     }
@@ -229,10 +225,7 @@ mod tests {
         let lm = g.lambda_min();
         assert!(lm > 0.0 && lm < 1.0);
         assert!(g.check_mu(g.mu_min()).is_ok());
-        assert!(matches!(
-            g.check_mu(g.mu_min() * 0.99),
-            Err(GraphError::MuTooSmall { .. })
-        ));
+        assert!(matches!(g.check_mu(g.mu_min() * 0.99), Err(GraphError::MuTooSmall { .. })));
     }
 
     #[test]
@@ -253,27 +246,14 @@ mod tests {
     fn disconnected_follower_is_named() {
         let err = CommGraph::from_edges(4, &[(1, 2), (2, 3)], &[1]).unwrap_err();
         assert_eq!(err, GraphError::Disconnected(vec![4]));
-        assert_eq!(
-            CommGraph::from_edges(2, &[(1, 2)], &[]).unwrap_err(),
-            GraphError::NoLeaderLink
-        );
-        assert!(matches!(
-            CommGraph::from_edges(2, &[(1, 3)], &[1]),
-            Err(GraphError::UnknownAgent(1, 3, 2))
-        ));
-        assert!(matches!(
-            CommGraph::from_edges(2, &[(1, 1)], &[1]),
-            Err(GraphError::SelfLoop(1))
-        ));
+        assert_eq!(CommGraph::from_edges(2, &[(1, 2)], &[]).unwrap_err(), GraphError::NoLeaderLink);
+        assert!(matches!(CommGraph::from_edges(2, &[(1, 3)], &[1]), Err(GraphError::UnknownAgent(1, 3, 2))));
+        assert!(matches!(CommGraph::from_edges(2, &[(1, 1)], &[1]), Err(GraphError::SelfLoop(1))));
     }
 
     #[test]
     fn radius_graph() {
-        let p = [
-            Vector3::new(0.0, 0.0, 0.0),
-            Vector3::new(1.0, 0.0, 0.0),
-            Vector3::new(3.0, 0.0, 0.0),
-        ];
+        let p = [Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0), Vector3::new(3.0, 0.0, 0.0)];
         let g = CommGraph::from_radius(&p, 1.5, &[1]);
         assert_eq!(g.unwrap_err(), GraphError::Disconnected(vec![3]));
         let g = CommGraph::from_radius(&p, 2.0, &[1]).unwrap();

@@ -87,15 +87,7 @@ pub fn double_s_profile(d: f64, v: f64, a: f64, j: f64) -> [(f64, f64); 7] {
         (vp.min(v), 0.0)
     };
     let (tj, tc) = phase(vp);
-    [
-        (tj, j),
-        (tc, 0.0),
-        (tj, -j),
-        (cruise, 0.0),
-        (tj, -j),
-        (tc, 0.0),
-        (tj, j),
-    ]
+    [(tj, j), (tc, 0.0), (tj, -j), (cruise, 0.0), (tj, -j), (tc, 0.0), (tj, j)]
 }
 
 /// Straight-line, rest-to-rest, jerk-limited leader planner (cost = duration, s).
@@ -108,31 +100,20 @@ pub const REST_TOL: f64 = 1e-9;
 impl LeaderPlanner for StraightLinePlanner {
     fn plan(&self, r: &LeaderPlanRequest<'_>) -> LeaderPlanOutcome {
         if r.state.v.norm() > REST_TOL || r.state.a.norm() > REST_TOL {
-            return LeaderPlanOutcome::Infeasible {
-                reason: "the straight-line planner starts from rest",
-            };
+            return LeaderPlanOutcome::Infeasible { reason: "the straight-line planner starts from rest" };
         }
         let delta = r.target - r.state.p;
         let d = delta.norm();
         if !d.is_finite() {
-            return LeaderPlanOutcome::Infeasible {
-                reason: "target is not finite",
-            };
+            return LeaderPlanOutcome::Infeasible { reason: "target is not finite" };
         }
         if d == 0.0 {
-            return LeaderPlanOutcome::Solved {
-                trajectory: Trajectory::hold(r.t0, *r.state),
-                cost: 0.0,
-            };
+            return LeaderPlanOutcome::Solved { trajectory: Trajectory::hold(r.t0, *r.state), cost: 0.0 };
         }
         let u = delta / d;
         let phases = double_s_profile(d, r.limits.v_max, r.limits.a_max, r.limits.j_max);
         let pieces: Vec<(f64, Vec3)> = phases.iter().map(|&(dt, js)| (dt, u * js)).collect();
-        let start = State {
-            p: r.state.p,
-            v: Vec3::zeros(),
-            a: Vec3::zeros(),
-        };
+        let start = State { p: r.state.p, v: Vec3::zeros(), a: Vec3::zeros() };
         let trajectory = Trajectory::from_jerks(r.t0, start, &pieces);
         let cost = trajectory.end_time() - r.t0;
         LeaderPlanOutcome::Solved { trajectory, cost }
@@ -208,12 +189,7 @@ impl<P: LeaderPlanner> VirtualLeader<P> {
         };
         let t0 = t.max(self.plan.end_time());
         let state = self.plan.state_at(t0);
-        let req = LeaderPlanRequest {
-            t0,
-            state: &state,
-            target,
-            limits: &self.limits,
-        };
+        let req = LeaderPlanRequest { t0, state: &state, target, limits: &self.limits };
         match self.planner.plan(&req) {
             LeaderPlanOutcome::Solved { trajectory, .. } => {
                 // Keep the executed past, then the new plan (continuous: it starts at state(t0)).
@@ -223,10 +199,7 @@ impl<P: LeaderPlanner> VirtualLeader<P> {
                 self.plan = merged;
             }
             LeaderPlanOutcome::Infeasible { reason } => {
-                events.push(LeaderEvent::PlanFailed {
-                    index: self.current,
-                    reason,
-                });
+                events.push(LeaderEvent::PlanFailed { index: self.current, reason });
             }
         }
     }
@@ -245,10 +218,7 @@ impl<P: LeaderPlanner> VirtualLeader<P> {
             let distance = (self.plan.state_at(t).p - target).norm();
             if distance <= self.reach_radius {
                 self.reached_at[self.current] = Some(t);
-                events.push(LeaderEvent::TargetReached {
-                    index: self.current,
-                    distance,
-                });
+                events.push(LeaderEvent::TargetReached { index: self.current, distance });
                 self.current += 1;
                 self.replan(t, events);
             }
@@ -287,25 +257,15 @@ mod tests {
     use crate::poly;
 
     fn leader_limits() -> Limits {
-        Limits {
-            v_max: 1.0,
-            a_max: 2.0,
-            j_max: 4.0,
-        }
+        Limits { v_max: 1.0, a_max: 2.0, j_max: 4.0 }
     }
 
     /// Checks a trajectory against limits exactly per segment (continuous in time).
     fn check_limits(tr: &Trajectory, l: &Limits) {
         for s in tr.segments() {
             assert!(s.jerk.norm() <= l.j_max * (1.0 + 1e-12));
-            assert!(
-                poly::max_speed(&s.start, &s.jerk, s.duration) <= l.v_max * (1.0 + 1e-9),
-                "speed"
-            );
-            assert!(
-                poly::max_accel(&s.start, &s.jerk, s.duration) <= l.a_max * (1.0 + 1e-9),
-                "accel"
-            );
+            assert!(poly::max_speed(&s.start, &s.jerk, s.duration) <= l.v_max * (1.0 + 1e-9), "speed");
+            assert!(poly::max_accel(&s.start, &s.jerk, s.duration) <= l.a_max * (1.0 + 1e-9), "accel");
         }
     }
 
@@ -315,20 +275,13 @@ mod tests {
         for &d in &[1e-4, 0.01, 0.1, 0.5, 1.0, 1.5, 2.0, 3.0, 10.0, 100.0] {
             let x0 = State::at_rest(Vec3::new(0.5, -1.0, 1.0));
             let target = x0.p + Vec3::new(2.0, 1.0, -0.5).normalize() * d;
-            let LeaderPlanOutcome::Solved { trajectory, cost } = StraightLinePlanner.plan(&LeaderPlanRequest {
-                t0: 1.0,
-                state: &x0,
-                target: &target,
-                limits: &l,
-            }) else {
+            let LeaderPlanOutcome::Solved { trajectory, cost } =
+                StraightLinePlanner.plan(&LeaderPlanRequest { t0: 1.0, state: &x0, target: &target, limits: &l })
+            else {
                 panic!("infeasible")
             };
             let xf = trajectory.final_state();
-            assert!(
-                (xf.p - target).norm() < 1e-9 * d.max(1.0),
-                "d {d}: miss {}",
-                (xf.p - target).norm()
-            );
+            assert!((xf.p - target).norm() < 1e-9 * d.max(1.0), "d {d}: miss {}", (xf.p - target).norm());
             assert!(xf.v.norm() < 1e-9 && xf.a.norm() < 1e-9, "d {d}: not at rest");
             check_limits(&trajectory, &l);
             assert!(cost > 0.0);
@@ -359,11 +312,7 @@ mod tests {
 
     #[test]
     fn leader_visits_targets_in_order_and_stays_within_limits() {
-        let targets = vec![
-            Vec3::new(2.0, 0.0, 1.0),
-            Vec3::new(2.0, 2.0, 1.0),
-            Vec3::new(0.0, 0.0, 1.5),
-        ];
+        let targets = vec![Vec3::new(2.0, 0.0, 1.0), Vec3::new(2.0, 2.0, 1.0), Vec3::new(0.0, 0.0, 1.5)];
         let (mut leader, ev) = VirtualLeader::new(
             StraightLinePlanner,
             0.0,

@@ -66,10 +66,6 @@ pub struct Message {
 impl Message {
     /// A current-version message from `from`.
     pub fn new(from: AgentId, payload: Payload) -> Self {
-        Self {
-            version: WIRE_VERSION,
-            from,
-            payload,
-        }
+        Self { version: WIRE_VERSION, from, payload }
     }
 }

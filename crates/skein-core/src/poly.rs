@@ -71,11 +71,7 @@ fn critical_point<const N: usize>(p: &Poly<N>, mut a: f64, mut b: f64, mut da: f
         }
         let dd = p.second_deriv_eval(t);
         let newton = if dd != 0.0 { t - d / dd } else { f64::NAN };
-        t = if newton > a && newton < b {
-            newton
-        } else {
-            0.5 * (a + b)
-        };
+        t = if newton > a && newton < b { newton } else { 0.5 * (a + b) };
     }
     t
 }
@@ -92,11 +88,7 @@ fn extremes(p: &Poly<7>, h: f64) -> (f64, f64) {
         let t = h * k as f64 / n as f64;
         let d = p.deriv_eval(t);
         if d_prev == 0.0 || d_prev.signum() != d.signum() {
-            let tc = if d_prev == 0.0 {
-                t_prev
-            } else {
-                critical_point(p, t_prev, t, d_prev, h)
-            };
+            let tc = if d_prev == 0.0 { t_prev } else { critical_point(p, t_prev, t, d_prev, h) };
             let v = p.eval(tc);
             lo = lo.min(v);
             hi = hi.max(v);
@@ -142,11 +134,7 @@ mod tests {
     #[test]
     fn speed_peak_inside_step_is_found() {
         // v(τ) = (1 - τ)² style: accelerate then brake within one step.
-        let x = State {
-            p: Vec3::zeros(),
-            v: Vec3::new(0.5, 0.0, 0.0),
-            a: Vec3::new(2.0, 1.0, 0.0),
-        };
+        let x = State { p: Vec3::zeros(), v: Vec3::new(0.5, 0.0, 0.0), a: Vec3::new(2.0, 1.0, 0.0) };
         let j = Vec3::new(-8.0, 0.0, 0.0);
         let h = 0.6;
         let m = max_speed(&x, &j, h);
@@ -157,16 +145,8 @@ mod tests {
 
     #[test]
     fn closest_approach_inside_step_is_found() {
-        let a = State {
-            p: Vec3::new(0.0, 0.0, 0.0),
-            v: Vec3::new(1.0, 0.0, 0.0),
-            a: Vec3::zeros(),
-        };
-        let b = State {
-            p: Vec3::new(1.0, 0.3, 0.0),
-            v: Vec3::new(-1.0, 0.0, 0.0),
-            a: Vec3::new(0.0, 0.2, 0.0),
-        };
+        let a = State { p: Vec3::new(0.0, 0.0, 0.0), v: Vec3::new(1.0, 0.0, 0.0), a: Vec3::zeros() };
+        let b = State { p: Vec3::new(1.0, 0.3, 0.0), v: Vec3::new(-1.0, 0.0, 0.0), a: Vec3::new(0.0, 0.2, 0.0) };
         let (ja, jb) = (Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.5, -0.5, 0.0));
         let h = 1.0;
         let m = min_distance(&a, &ja, &b, &jb, h);
@@ -194,11 +174,7 @@ mod tests {
 
     #[test]
     fn accel_max_is_endpoint() {
-        let x = State {
-            p: Vec3::zeros(),
-            v: Vec3::zeros(),
-            a: Vec3::new(1.0, 0.0, 0.0),
-        };
+        let x = State { p: Vec3::zeros(), v: Vec3::zeros(), a: Vec3::new(1.0, 0.0, 0.0) };
         let j = Vec3::new(-3.0, 0.0, 0.0);
         let (_, d) = dense(|t| x.propagate(&j, t).a.norm(), 1.0);
         assert!((max_accel(&x, &j, 1.0) - d).abs() < 1e-12);

@@ -152,23 +152,14 @@ pub fn solve_care(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Resul
         let m = q + k.transpose() * &k;
         let p = solve_lyapunov(&f, &m).ok_or(RiccatiError::SingularLyapunov { iteration: it })?;
         k = b.transpose() * &p;
-        let converged = p_prev
-            .as_ref()
-            .is_some_and(|pp| (&p - pp).norm() <= 1e-15 * p.norm().max(1.0));
+        let converged = p_prev.as_ref().is_some_and(|pp| (&p - pp).norm() <= 1e-15 * p.norm().max(1.0));
         if converged || it == MAX_IT {
             let residual = care_residual(a, b, q, &p);
             if residual <= RESIDUAL_TOL * q_scale {
-                return Ok(CareSolution {
-                    p,
-                    residual,
-                    iterations: it,
-                });
+                return Ok(CareSolution { p, residual, iterations: it });
             }
             if it == MAX_IT {
-                return Err(RiccatiError::NotConverged {
-                    iterations: it,
-                    residual,
-                });
+                return Err(RiccatiError::NotConverged { iterations: it, residual });
             }
         }
         p_prev = Some(p);
@@ -206,12 +197,7 @@ impl ConsensusGain {
                 *v = sol.p[(r, c)];
             }
         }
-        Ok(Self {
-            epsilon,
-            p3,
-            k: p3[2],
-            residual: sol.residual,
-        })
+        Ok(Self { epsilon, p3, k: p3[2], residual: sol.residual })
     }
 
     /// P₃ as a matrix.
@@ -244,11 +230,7 @@ mod tests {
         for i in 0..3 {
             assert!((g.k[i] - k_ref[i]).abs() < 1e-11, "k[{i}] = {}", g.k[i]);
             for j in 0..3 {
-                assert!(
-                    (g.p3[i][j] - P3_REF[i][j]).abs() < 1e-11,
-                    "P3[{i}][{j}] = {}",
-                    g.p3[i][j]
-                );
+                assert!((g.p3[i][j] - P3_REF[i][j]).abs() < 1e-11, "P3[{i}][{j}] = {}", g.p3[i][j]);
             }
         }
         assert!(g.residual < 1e-12, "residual {}", g.residual);
@@ -311,22 +293,10 @@ mod tests {
         let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 1.0]);
         let b = DMatrix::from_row_slice(2, 1, &[1.0, 0.0]);
         let q = DMatrix::<f64>::identity(2, 2);
-        assert!(matches!(
-            solve_care(&a, &b, &q),
-            Err(RiccatiError::NotStabilisable { rank: 1, n: 2 })
-        ));
+        assert!(matches!(solve_care(&a, &b, &q), Err(RiccatiError::NotStabilisable { rank: 1, n: 2 })));
         let q3 = DMatrix::<f64>::identity(3, 3);
-        assert!(matches!(
-            solve_care(&a, &b, &q3),
-            Err(RiccatiError::DimensionMismatch { .. })
-        ));
-        assert!(matches!(
-            ConsensusGain::triple_integrator(0.0),
-            Err(RiccatiError::InvalidEpsilon(_))
-        ));
-        assert!(matches!(
-            ConsensusGain::triple_integrator(f64::NAN),
-            Err(RiccatiError::InvalidEpsilon(_))
-        ));
+        assert!(matches!(solve_care(&a, &b, &q3), Err(RiccatiError::DimensionMismatch { .. })));
+        assert!(matches!(ConsensusGain::triple_integrator(0.0), Err(RiccatiError::InvalidEpsilon(_))));
+        assert!(matches!(ConsensusGain::triple_integrator(f64::NAN), Err(RiccatiError::InvalidEpsilon(_))));
     }
 }

@@ -47,11 +47,7 @@ pub struct Trajectory {
 impl Trajectory {
     /// A trajectory that stays in `state` (which should be at rest) from time `t` (s).
     pub fn hold(t: f64, state: State) -> Self {
-        Self {
-            segments: Vec::new(),
-            origin: state,
-            origin_t: t,
-        }
+        Self { segments: Vec::new(), origin: state, origin_t: t }
     }
 
     /// Builds a trajectory from `start` at `t0` by holding each (duration, jerk) in turn.
@@ -68,12 +64,7 @@ impl Trajectory {
         let mut x = self.final_state();
         for &(d, j) in pieces {
             if d > 0.0 {
-                self.segments.push(Segment {
-                    t0: t,
-                    duration: d,
-                    start: x,
-                    jerk: j,
-                });
+                self.segments.push(Segment { t0: t, duration: d, start: x, jerk: j });
                 x = x.propagate(&j, d);
                 t += d;
             }
@@ -164,11 +155,7 @@ mod tests {
         let tr = Trajectory::from_jerks(
             2.0,
             x0,
-            &[
-                (0.5, Vec3::new(1.0, 0.0, 0.0)),
-                (0.0, Vec3::zeros()),
-                (0.5, Vec3::new(-1.0, 0.0, 0.0)),
-            ],
+            &[(0.5, Vec3::new(1.0, 0.0, 0.0)), (0.0, Vec3::zeros()), (0.5, Vec3::new(-1.0, 0.0, 0.0))],
         );
         assert_eq!(tr.segments().len(), 2);
         assert_eq!(tr.end_time(), 3.0);

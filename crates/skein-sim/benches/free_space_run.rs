@@ -14,9 +14,7 @@ fn bench(c: &mut Criterion) {
     sc.duration = 60.0;
     let mut g = c.benchmark_group("free_space_60s");
     g.sample_size(20);
-    g.bench_function("engine_null_sink", |b| {
-        b.iter(|| black_box(skein_sim::run(&sc, &mut NullSink, |_, _| {})))
-    });
+    g.bench_function("engine_null_sink", |b| b.iter(|| black_box(skein_sim::run(&sc, &mut NullSink, |_, _| {}))));
     g.bench_function("engine_memory_sink", |b| {
         b.iter(|| {
             let mut sink = MemorySink::default();

@@ -26,9 +26,7 @@ fn main() {
         "{:>8} {:>8} {:>8} {:>10} {:>10} {:>10} {:>12}",
         "epsilon", "k3", "guarded", "max_v", "max_a", "max_lin", "final_err"
     );
-    for &eps in &[
-        1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 0.01, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0,
-    ] {
+    for &eps in &[1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 0.01, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0] {
         let sc = base.with_epsilon(eps).expect("riccati");
         let mut guarded = 0;
         let (mut mv, mut ma, mut ml, mut fe) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
@@ -40,16 +38,9 @@ fn main() {
             }
             mv = mv.max(s.max_speed_ratio);
             ma = ma.max(s.max_accel_ratio);
-            ml = ml.max(
-                skein_sim::study::initial_jerk_demand(&case)
-                    .into_iter()
-                    .fold(0.0, f64::max),
-            );
+            ml = ml.max(skein_sim::study::initial_jerk_demand(&case).into_iter().fold(0.0, f64::max));
             fe = fe.max(s.final_formation_error);
         }
-        println!(
-            "{eps:>8} {:>8.4} {guarded:>8} {mv:>10.4} {ma:>10.4} {ml:>10.4} {fe:>12.3e}",
-            sc.gain.k[2]
-        );
+        println!("{eps:>8} {:>8.4} {guarded:>8} {mv:>10.4} {ma:>10.4} {ml:>10.4} {fe:>12.3e}", sc.gain.k[2]);
     }
 }

@@ -168,27 +168,13 @@ mod tests {
 
     #[test]
     fn violations_and_contacts_are_events_once_per_episode() {
-        let lim = Limits {
-            v_max: 1.0,
-            a_max: 1.0,
-            j_max: 1.0,
-        };
+        let lim = Limits { v_max: 1.0, a_max: 1.0, j_max: 1.0 };
         let mut m = Metrics::new(2, lim, 0.1);
         let mut sink = MemorySink::default();
-        let fast = State {
-            p: Vec3::zeros(),
-            v: Vec3::new(1.5, 0.0, 0.0),
-            a: Vec3::zeros(),
-        };
+        let fast = State { p: Vec3::zeros(), v: Vec3::new(1.5, 0.0, 0.0), a: Vec3::zeros() };
         let near = State::at_rest(Vec3::new(0.15, 0.0, 0.0));
         for k in 0..3 {
-            m.observe(
-                k as f64,
-                0.01,
-                &[fast, near],
-                &[Vec3::zeros(), Vec3::zeros()],
-                &mut sink,
-            );
+            m.observe(k as f64, 0.01, &[fast, near], &[Vec3::zeros(), Vec3::zeros()], &mut sink);
         }
         assert_eq!(m.limit_violations(), 1);
         assert_eq!(m.collisions(), 1);

@@ -38,10 +38,7 @@ pub enum OutputError {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
-    move |source| OutputError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| OutputError::Io { path: path.to_path_buf(), source }
 }
 
 fn push_f64(s: &mut String, x: f64) {
@@ -102,11 +99,7 @@ pub fn write_run_folder(
     rec: &MemorySink,
     summary: &RunSummary,
 ) -> Result<(), OutputError> {
-    let name = out
-        .file_name()
-        .ok_or_else(|| OutputError::BadPath(out.to_path_buf()))?
-        .to_string_lossy()
-        .into_owned();
+    let name = out.file_name().ok_or_else(|| OutputError::BadPath(out.to_path_buf()))?.to_string_lossy().into_owned();
     let parent = match out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),

@@ -1,5 +1,5 @@
-//! Pictures of a run: the top view (the paper's Fig. 7, without obstacles yet) and the speed
-//! norms over time (Fig. 11). Drawn with plotters; text uses the DejaVu Sans font shipped in
+//! Pictures of a run: the top view (the paper's Fig. 7, without obstacles yet), the speed
+//! norms over time (Fig. 11), and each follower's formation error over time (log scale). Drawn with plotters; text uses the DejaVu Sans font shipped in
 //! `assets/fonts/` (embedded in the binary), so no system font is needed.
 
 use std::collections::BTreeMap;
@@ -99,14 +99,18 @@ fn draw_topview<DB: DrawingBackend>(
 
     let groups = by_agent(samples);
     // Formation snapshots at several instants: slots joined in order, vehicles as discs.
-    let times: Vec<f64> = groups
-        .get(&1)
-        .map(|v| v.iter().map(|s| s.t).collect())
-        .unwrap_or_default();
+    // Snapshots evenly spaced over the part of the run in which the team moves (until one
+    // second after the leader last moved), so they do not pile up at the final target.
+    let times: Vec<f64> = groups.get(&1).map(|v| v.iter().map(|s| s.t).collect()).unwrap_or_default();
+    let moving_until = groups
+        .get(&0)
+        .and_then(|rows| rows.iter().rev().find(|r| r.state.v.norm() > 1e-6).map(|r| r.t + 1.0))
+        .unwrap_or(f64::INFINITY);
+    let last = times.iter().rposition(|&t| t <= moving_until).unwrap_or(times.len().saturating_sub(1));
     let snapshots = 7usize;
-    if times.len() > 1 {
+    if last > 0 {
         for s in 0..snapshots {
-            let idx = (s * (times.len() - 1)) / (snapshots - 1);
+            let idx = (s * last) / (snapshots - 1);
             let mut poly: Vec<(f64, f64)> = Vec::new();
             for id in 1..=sc.n() as u32 {
                 if let Some(r) = groups.get(&id).and_then(|v| v.get(idx)) {
@@ -116,10 +120,7 @@ fn draw_topview<DB: DrawingBackend>(
             if poly.len() >= 3 {
                 poly.push(poly[0]);
             }
-            chart.draw_series(std::iter::once(PathElement::new(
-                poly.clone(),
-                BLACK.mix(0.45).stroke_width(1),
-            )))?;
+            chart.draw_series(std::iter::once(PathElement::new(poly.clone(), BLACK.mix(0.45).stroke_width(1))))?;
             for (k, &(px, py)) in poly.iter().enumerate().take(sc.n()) {
                 let c = agent_color(k as u32 + 1);
                 let disc: Vec<(f64, f64)> = (0..=24)
@@ -197,12 +198,7 @@ fn draw_speeds<DB: DrawingBackend>(
         (sc.leader_limits.v_max, "v0_max (leader)", RGBColor(230, 140, 0)),
     ] {
         chart
-            .draw_series(DashedLineSeries::new(
-                vec![(0.0, lim), (t_end, lim)],
-                8,
-                5,
-                color.stroke_width(2),
-            ))?
+            .draw_series(DashedLineSeries::new(vec![(0.0, lim), (t_end, lim)], 8, 5, color.stroke_width(2)))?
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
     }
@@ -231,13 +227,65 @@ fn draw_speeds<DB: DrawingBackend>(
     root.present()
 }
 
+fn draw_formation_error<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    sc: &Scenario,
+    samples: &[SampleRow],
+) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let groups = by_agent(samples);
+    let t_end = samples.iter().map(|s| s.t).fold(0.0, f64::max).max(1e-3);
+    let formation = &sc.formations[sc.formation.0 as usize];
+    let leader = groups.get(&0).cloned().unwrap_or_default();
+    // Floor for the log axis: errors below it are drawn on it.
+    const FLOOR: f64 = 1e-7;
+    let mut series: Vec<(u32, Vec<(f64, f64)>)> = Vec::new();
+    let mut top = 1e-3f64;
+    for (&id, rows) in &groups {
+        if id == 0 {
+            continue;
+        }
+        let off = formation.offset(id as usize - 1);
+        let pts: Vec<(f64, f64)> =
+            rows.iter().zip(&leader).map(|(r, l)| (r.t, (r.state.p - l.state.p - off).norm().max(FLOOR))).collect();
+        top = pts.iter().map(|p| p.1).fold(top, f64::max);
+        series.push((id, pts));
+    }
+    let mut chart = ChartBuilder::on(root)
+        .caption(format!("{}: formation error ‖p_i − p₀ − Δp_i‖", sc.name), ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(72)
+        .build_cartesian_2d(0.0..t_end, (FLOOR..top * 2.0).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc("error [m]")
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .label_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for (id, pts) in series {
+        let c = agent_color(id);
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+            .label(format!("agent {id}"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.5))
+        .draw()?;
+    root.present()
+}
+
 /// Bounds of the top view (m) with margins, and an image size with the same aspect ratio.
 fn topview_frame(sc: &Scenario, samples: &[SampleRow]) -> ((f64, f64, f64, f64), (u32, u32)) {
     let mut b = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    let pts = samples
-        .iter()
-        .map(|s| (s.state.p.x, s.state.p.y))
-        .chain(sc.targets.iter().map(|t| (t.x, t.y)));
+    let pts = samples.iter().map(|s| (s.state.p.x, s.state.p.y)).chain(sc.targets.iter().map(|t| (t.x, t.y)));
     for (x, y) in pts {
         b = (b.0.min(x), b.1.max(x), b.2.min(y), b.3.max(y));
     }
@@ -253,13 +301,10 @@ fn topview_frame(sc: &Scenario, samples: &[SampleRow]) -> ((f64, f64, f64, f64),
 }
 
 fn err(file: &Path, e: impl std::fmt::Display) -> PlotError {
-    PlotError {
-        file: file.display().to_string(),
-        message: e.to_string(),
-    }
+    PlotError { file: file.display().to_string(), message: e.to_string() }
 }
 
-/// Writes topview.png, topview.svg, speeds.png and speeds.svg into `dir`.
+/// Writes topview, speeds and formation_error pictures, each as PNG and SVG, into `dir`.
 pub fn write_plots(dir: &Path, sc: &Scenario, samples: &[SampleRow]) -> Result<(), PlotError> {
     if !register_font() {
         return Err(PlotError {
@@ -276,5 +321,10 @@ pub fn write_plots(dir: &Path, sc: &Scenario, samples: &[SampleRow]) -> Result<(
     draw_speeds(&BitMapBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
     let f = dir.join("speeds.svg");
     draw_speeds(&SVGBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
+    let f = dir.join("formation_error.png");
+    draw_formation_error(&BitMapBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples)
+        .map_err(|e| err(&f, e))?;
+    let f = dir.join("formation_error.svg");
+    draw_formation_error(&SVGBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
     Ok(())
 }

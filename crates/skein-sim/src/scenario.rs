@@ -289,11 +289,7 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn err(&self, field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
-        ScenarioError::Invalid {
-            path: self.path.to_path_buf(),
-            field: field.into(),
-            message: message.into(),
-        }
+        ScenarioError::Invalid { path: self.path.to_path_buf(), field: field.into(), message: message.into() }
     }
     fn finite(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
         if v.is_finite() {
@@ -332,11 +328,7 @@ fn field_at(text: &str, line: usize) -> Option<String> {
     if key.is_empty() || key.starts_with('#') {
         return None;
     }
-    let table = lines[..line - 1]
-        .iter()
-        .rev()
-        .map(|l| l.trim())
-        .find(|l| l.starts_with('['));
+    let table = lines[..line - 1].iter().rev().map(|l| l.trim()).find(|l| l.starts_with('['));
     Some(match table {
         Some(t) => format!("{}.{key}", t.trim_matches(|c| c == '[' || c == ']').trim()),
         None => key.to_string(),
@@ -353,10 +345,8 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: path.to_path_buf(), source })?;
         Self::from_toml_str(&text, path)
     }
 
@@ -369,12 +359,7 @@ impl Scenario {
                 Some(f) => format!("{f}: {message}"),
                 None => message,
             };
-            ScenarioError::Parse {
-                path: path.to_path_buf(),
-                line,
-                column,
-                message,
-            }
+            ScenarioError::Parse { path: path.to_path_buf(), line, column, message }
         })?;
         Self::validate(raw, &Ctx { path })
     }
@@ -391,10 +376,7 @@ impl Scenario {
             a_max: c.positive("vehicle.a_max", v.a_max)?,
             j_max: c.positive("vehicle.j_max", v.j_max)?,
         };
-        let field_of_view = v
-            .field_of_view
-            .map(|f| c.positive("vehicle.field_of_view", f))
-            .transpose()?;
+        let field_of_view = v.field_of_view.map(|f| c.positive("vehicle.field_of_view", f)).transpose()?;
         let l = &raw.leader;
         let leader_limits = Limits {
             v_max: c.positive("leader.v_max", l.v_max)?,
@@ -424,10 +406,9 @@ impl Scenario {
         for (k, a) in raw.agents.iter().enumerate() {
             let f = format!("agents[{k}]");
             if a.id == 0 || a.id as usize > n {
-                return Err(c.err(
-                    format!("{f}.id"),
-                    format!("ids must be 1..={n} (0 is the virtual leader), got {}", a.id),
-                ));
+                return Err(
+                    c.err(format!("{f}.id"), format!("ids must be 1..={n} (0 is the virtual leader), got {}", a.id))
+                );
             }
             let slot = &mut agents[a.id as usize - 1];
             if slot.is_some() {
@@ -450,15 +431,10 @@ impl Scenario {
                     format!("norm {} exceeds vehicle.a_max {}", initial.a.norm(), limits.a_max),
                 ));
             }
-            *slot = Some(AgentSpec {
-                id: AgentId(a.id),
-                initial,
-            });
+            *slot = Some(AgentSpec { id: AgentId(a.id), initial });
         }
-        let agents: Vec<AgentSpec> = agents
-            .into_iter()
-            .map(|a| a.expect("every id 1..=n filled: n distinct ids in range"))
-            .collect();
+        let agents: Vec<AgentSpec> =
+            agents.into_iter().map(|a| a.expect("every id 1..=n filled: n distinct ids in range")).collect();
         for i in 0..n {
             for j in (i + 1)..n {
                 let d = (agents[i].initial.p - agents[j].initial.p).norm();
@@ -486,10 +462,7 @@ impl Scenario {
         };
         for (k, &id) in g.leader_links.iter().enumerate() {
             if id == 0 || id as usize > n {
-                return Err(c.err(
-                    format!("graph.leader_links[{k}]"),
-                    format!("must name an agent 1..={n}, got {id}"),
-                ));
+                return Err(c.err(format!("graph.leader_links[{k}]"), format!("must name an agent 1..={n}, got {id}")));
             }
         }
         let graph = match (&g.edges, g.comm_radius) {
@@ -517,10 +490,7 @@ impl Scenario {
                 return Err(c.err(format!("{field}.name"), "must not be empty"));
             }
             if formations.iter().any(|o: &FormationTemplate| o.name == f.name) {
-                return Err(c.err(
-                    format!("{field}.name"),
-                    format!("duplicate formation name {:?}", f.name),
-                ));
+                return Err(c.err(format!("{field}.name"), format!("duplicate formation name {:?}", f.name)));
             }
             if f.offsets.len() != n {
                 return Err(c.err(
@@ -534,19 +504,12 @@ impl Scenario {
                 .enumerate()
                 .map(|(i, o)| c.vec3(&format!("{field}.offsets[{i}]"), *o))
                 .collect::<Result<Vec<_>, _>>()?;
-            let t = FormationTemplate {
-                name: f.name.clone(),
-                priority: f.priority,
-                offsets,
-            };
+            let t = FormationTemplate { name: f.name.clone(), priority: f.priority, offsets };
             let spacing = t.min_slot_spacing();
             if spacing < 2.0 * vehicle_radius {
                 return Err(c.err(
                     format!("{field}.offsets"),
-                    format!(
-                        "slots {spacing} m apart are closer than 2 * vehicle.radius = {}",
-                        2.0 * vehicle_radius
-                    ),
+                    format!("slots {spacing} m apart are closer than 2 * vehicle.radius = {}", 2.0 * vehicle_radius),
                 ));
             }
             formations.push(t);
@@ -582,9 +545,7 @@ impl Scenario {
         };
         let sign = match ctl.boundary_layer {
             None => SignMode::Exact,
-            Some(w) => SignMode::BoundaryLayer {
-                width: c.positive("control.boundary_layer", w)?,
-            },
+            Some(w) => SignMode::BoundaryLayer { width: c.positive("control.boundary_layer", w)? },
         };
         let gain = ConsensusGain::triple_integrator(epsilon)
             .map_err(|e: RiccatiError| c.err("control.epsilon", e.to_string()))?;
@@ -612,10 +573,7 @@ impl Scenario {
         if ((timing.dt1 + timing.dt2) - cycle).abs() > 1e-9 * cycle {
             return Err(c.err(
                 "timing.dt2",
-                format!(
-                    "one cycle is dt1 + dt2 = {} s but 1 / planner_rate = {cycle} s",
-                    timing.dt1 + timing.dt2
-                ),
+                format!("one cycle is dt1 + dt2 = {} s but 1 / planner_rate = {cycle} s", timing.dt1 + timing.dt2),
             ));
         }
         if timing.prediction_rate > timing.planner_rate {
@@ -663,10 +621,7 @@ impl Scenario {
             ));
         }
         if duration / control_period > 1e8 {
-            return Err(c.err(
-                "simulation.duration",
-                format!("{duration} s is more than 1e8 control periods"),
-            ));
+            return Err(c.err("simulation.duration", format!("{duration} s is more than 1e8 control periods")));
         }
 
         // Obstacles.
@@ -684,11 +639,7 @@ impl Scenario {
                             ));
                         }
                     }
-                    Obstacle::Box {
-                        min: lo,
-                        max: hi,
-                        velocity: c.vec3(&format!("{f}.velocity"), *velocity)?,
-                    }
+                    Obstacle::Box { min: lo, max: hi, velocity: c.vec3(&format!("{f}.velocity"), *velocity)? }
                 }
                 RawObstacle::Polytope { vertices, velocity } => {
                     if vertices.len() < 4 {
@@ -702,10 +653,7 @@ impl Scenario {
                         .enumerate()
                         .map(|(i, p)| c.vec3(&format!("{f}.vertices[{i}]"), *p))
                         .collect::<Result<Vec<_>, _>>()?;
-                    Obstacle::Polytope {
-                        vertices: vs,
-                        velocity: c.vec3(&format!("{f}.velocity"), *velocity)?,
-                    }
+                    Obstacle::Polytope { vertices: vs, velocity: c.vec3(&format!("{f}.velocity"), *velocity)? }
                 }
                 RawObstacle::Points { points } => {
                     if points.is_empty() {
@@ -784,13 +732,7 @@ impl Scenario {
 
     /// The consensus law of eq. (12) for this scenario.
     pub fn law(&self) -> ConsensusLaw {
-        ConsensusLaw::new(
-            &self.gain,
-            self.mu,
-            self.leader_limits.j_max,
-            self.limits.j_max,
-            self.sign,
-        )
+        ConsensusLaw::new(&self.gain, self.mu, self.leader_limits.j_max, self.limits.j_max, self.sign)
     }
 
     /// The parameters of follower `id`.

@@ -27,18 +27,10 @@ pub enum InitialClass {
 
 fn in_ball(rng: &mut ChaCha8Rng, radius: f64) -> Vec3 {
     loop {
-        let v = Vec3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
+        let v = Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
         if v.norm() <= 1.0 {
             // Half the draws on the sphere itself: the boundary is where limits are tested.
-            return if rng.random::<bool>() && v.norm() > 0.0 {
-                v.normalize() * radius
-            } else {
-                v * radius
-            };
+            return if rng.random::<bool>() && v.norm() > 0.0 { v.normalize() * radius } else { v * radius };
         }
     }
 }

@@ -185,11 +185,7 @@ impl<L: LinkModel> Simulation<L> {
             sink,
             0.0,
             0,
-            EventKind::Sim(SimEvent::RunStarted {
-                scenario: scenario.name.clone(),
-                seed: scenario.seed,
-                agents: n,
-            }),
+            EventKind::Sim(SimEvent::RunStarted { scenario: scenario.name.clone(), seed: scenario.seed, agents: n }),
         );
         for spec in &scenario.agents {
             let (agent, events) = Agent::new(scenario.agent_params(spec.id), StraightLinePlanner, 0.0);
@@ -214,8 +210,7 @@ impl<L: LinkModel> Simulation<L> {
 
     fn route(&mut self, t: f64, from: AgentId, msg: &Message) {
         for &to in self.scenario.graph.neighbours(from) {
-            self.links
-                .transmit(t, from, to, msg, &mut self.next_inboxes[to.index()]);
+            self.links.transmit(t, from, to, msg, &mut self.next_inboxes[to.index()]);
         }
     }
 
@@ -251,13 +246,7 @@ impl<L: LinkModel> Simulation<L> {
 
     fn record(&self, sink: &mut dyn Sink, t: f64) {
         let (x0, j0) = self.leader.sample(t);
-        sink.sample(&SampleRow {
-            t,
-            agent: 0,
-            mode: "leader",
-            state: x0,
-            jerk: j0,
-        });
+        sink.sample(&SampleRow { t, agent: 0, mode: "leader", state: x0, jerk: j0 });
         for (i, a) in self.agents.iter().enumerate() {
             sink.sample(&SampleRow {
                 t,
@@ -280,20 +269,15 @@ impl<L: LinkModel> Simulation<L> {
         for e in std::mem::take(&mut self.leader_events) {
             let ev = match e {
                 LeaderEvent::TargetReached { index, distance } => AgentEvent::TargetReached { index, distance },
-                LeaderEvent::PlanFailed { index, reason } => AgentEvent::LeaderPlanFailed {
-                    index,
-                    reason: reason.to_string(),
-                },
+                LeaderEvent::PlanFailed { index, reason } => {
+                    AgentEvent::LeaderPlanFailed { index, reason: reason.to_string() }
+                }
             };
             self.emit(sink, t, 0, EventKind::Agent(ev));
         }
         // 1–2: measure and step every agent.
         for i in 0..n {
-            let input = AgentInput {
-                t,
-                measured: self.plants[i],
-                inbox: &self.inboxes[i],
-            };
+            let input = AgentInput { t, measured: self.plants[i], inbox: &self.inboxes[i] };
             self.agents[i].step(&input, &mut self.outputs[i]);
             sink.agent_step(AgentId::from_index(i), &input, &self.outputs[i]);
             self.jerks[i] = self.outputs[i].jerk;
@@ -345,9 +329,7 @@ impl<L: LinkModel> Simulation<L> {
         let sc = &self.scenario;
         let (x0, _) = self.leader.sample(t);
         let formation = &sc.formations[sc.formation.0 as usize];
-        let errors: Vec<f64> = (0..sc.n())
-            .map(|i| (self.plants[i].p - x0.p - formation.offset(i)).norm())
-            .collect();
+        let errors: Vec<f64> = (0..sc.n()).map(|i| (self.plants[i].p - x0.p - formation.offset(i)).norm()).collect();
         // The leader's own limits, exactly per plan segment.
         let mut lr = [0.0f64; 3];
         for seg in self.leader.plan().segments() {
@@ -388,11 +370,7 @@ impl<L: LinkModel> Simulation<L> {
                 .targets
                 .iter()
                 .enumerate()
-                .map(|(k, p)| TargetSummary {
-                    index: k,
-                    position: [p.x, p.y, p.z],
-                    reached_at: reached[k],
-                })
+                .map(|(k, p)| TargetSummary { index: k, position: [p.x, p.y, p.z], reached_at: reached[k] })
                 .collect(),
             per_agent: self
                 .metrics

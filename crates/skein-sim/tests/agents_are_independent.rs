@@ -46,10 +46,7 @@ fn bits(o: &AgentOutput) -> [u64; 3] {
 fn agent_fed_recorded_inbox_replays_bit_identically() {
     let sc = free_space();
     for watch in 1..=sc.n() as u32 {
-        let mut tap = Tap {
-            watch,
-            ..Default::default()
-        };
+        let mut tap = Tap { watch, ..Default::default() };
         let mut sim = Simulation::new(&sc, &mut tap);
         for _ in 0..1200 {
             sim.step(&mut tap);
@@ -59,14 +56,7 @@ fn agent_fed_recorded_inbox_replays_bit_identically() {
         let mut out = AgentOutput::default();
         for (t, measured, wire, recorded) in &tap.steps {
             let inbox: Vec<Message> = serde_json::from_str(wire).unwrap();
-            agent.step(
-                &skein_core::AgentInput {
-                    t: *t,
-                    measured: *measured,
-                    inbox: &inbox,
-                },
-                &mut out,
-            );
+            agent.step(&skein_core::AgentInput { t: *t, measured: *measured, inbox: &inbox }, &mut out);
             assert_eq!(bits(&out), bits(recorded), "agent {watch} at t = {t}");
             assert_eq!(&out, recorded, "agent {watch} at t = {t}");
         }
@@ -136,23 +126,11 @@ fn silent_neighbour_and_malformed_messages_are_reported_and_survived() {
     };
     for nb in [1, 3] {
         assert!(
-            agent_events(nb).iter().any(|e| matches!(
-                e,
-                AgentEvent::NeighbourStale {
-                    neighbour: AgentId(2),
-                    ..
-                }
-            )),
+            agent_events(nb).iter().any(|e| matches!(e, AgentEvent::NeighbourStale { neighbour: AgentId(2), .. })),
             "agent {nb} must flag agent 2 as stale"
         );
     }
-    assert_eq!(
-        agent_events(4)
-            .iter()
-            .filter(|e| matches!(e, AgentEvent::MessageDropped { .. }))
-            .count(),
-        3
-    );
+    assert_eq!(agent_events(4).iter().filter(|e| matches!(e, AgentEvent::MessageDropped { .. })).count(), 3);
     // Everyone is still linked to the leader, so the team flies on safely.
     assert_eq!(s.targets_reached, s.targets_total);
     assert_eq!(s.collisions, 0);
