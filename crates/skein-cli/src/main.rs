@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use skein_sim::output::write_run_folder;
+use skein_sim::output::{check_out_path, write_run_folder, OutputError};
 use skein_sim::{MemorySink, Scenario};
 
 mod check;
@@ -69,6 +69,7 @@ fn load(path: &Path) -> Result<(Scenario, String), Failure> {
 fn run(scenario: &Path, out: Option<PathBuf>, reproducible: bool, quiet: bool) -> Result<(), Failure> {
     let (sc, text) = load(scenario)?;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sc.name));
+    check_out_path(&out).map_err(bad_input)?;
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(sc.steps() as u64) };
     bar.set_style(
         ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent:>3}% sim {prefix} eta {eta}")
@@ -86,7 +87,10 @@ fn run(scenario: &Path, out: Option<PathBuf>, reproducible: bool, quiet: bool) -
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
     summary.wall_time = if reproducible { None } else { Some(wall) };
-    write_run_folder(&out, &text, &sc, &sink, &summary).map_err(failure)?;
+    write_run_folder(&out, &text, &sc, &sink, &summary).map_err(|e| match e {
+        OutputError::NotARunFolder(_) | OutputError::BadPath(_) => bad_input(e),
+        _ => failure(e),
+    })?;
     if !quiet {
         println!(
             "{}: {:.1} s simulated in {:.3} s ({:.0}x real time)",

@@ -271,6 +271,27 @@ fn bad_scenarios_give_one_line_errors_exit_2_and_write_nothing() {
 }
 
 #[test]
+fn an_existing_folder_that_is_not_a_run_is_never_replaced() {
+    let dir = tmp("keep");
+    let precious = dir.join("precious");
+    std::fs::create_dir_all(&precious).unwrap();
+    std::fs::write(precious.join("thesis.tex"), "years of work").unwrap();
+    let scenario = free_space();
+    let o = skein(&["run", scenario.to_str().unwrap(), "--out", precious.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is not a skein run folder"));
+    assert_eq!(std::fs::read_to_string(precious.join("thesis.tex")).unwrap(), "years of work");
+    let file = dir.join("file.txt");
+    std::fs::write(&file, "x").unwrap();
+    let o = skein(&["run", scenario.to_str().unwrap(), "--out", file.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
+    let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).map(|e| e.file_name()).collect();
+    assert_eq!(leftovers.len(), 2, "{leftovers:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn missing_file_and_bad_arguments_exit_2() {
     let o = skein(&["run", "/nonexistent/scenario.toml"]);
     assert_eq!(o.status.code(), Some(2));

@@ -35,6 +35,9 @@ pub enum OutputError {
     /// The output path has no file name (e.g. `/` or `..`).
     #[error("{0}: not a usable output folder name")]
     BadPath(PathBuf),
+    /// The output path exists and is not a skein run folder, so it is not replaced.
+    #[error("{0}: exists and is not a skein run folder (no summary.json and trajectory.csv); refusing to replace it")]
+    NotARunFolder(PathBuf),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
@@ -91,6 +94,28 @@ pub fn summary_json(summary: &RunSummary) -> String {
     s
 }
 
+/// An existing path may be replaced only if it is an empty folder or an earlier run folder, so
+/// that `--out ~` or `--out src` never deletes anything of the user's.
+fn is_replaceable(out: &Path) -> bool {
+    if !out.is_dir() {
+        return false;
+    }
+    let empty = fs::read_dir(out).map(|mut d| d.next().is_none()).unwrap_or(false);
+    empty || (out.join("summary.json").is_file() && out.join("trajectory.csv").is_file())
+}
+
+/// Checks, before a run, that `out` can receive a run folder: it has a name and is either absent,
+/// an empty folder, or an earlier run folder.
+pub fn check_out_path(out: &Path) -> Result<(), OutputError> {
+    if out.file_name().is_none() {
+        return Err(OutputError::BadPath(out.to_path_buf()));
+    }
+    if out.exists() && !is_replaceable(out) {
+        return Err(OutputError::NotARunFolder(out.to_path_buf()));
+    }
+    Ok(())
+}
+
 /// Writes the complete run folder at `out` (atomically replaced).
 pub fn write_run_folder(
     out: &Path,
@@ -99,6 +124,7 @@ pub fn write_run_folder(
     rec: &MemorySink,
     summary: &RunSummary,
 ) -> Result<(), OutputError> {
+    check_out_path(out)?;
     let name = out.file_name().ok_or_else(|| OutputError::BadPath(out.to_path_buf()))?.to_string_lossy().into_owned();
     let parent = match out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
