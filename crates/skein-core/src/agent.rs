@@ -112,6 +112,19 @@ pub enum AgentEvent {
     },
 }
 
+impl From<&LeaderEvent> for AgentEvent {
+    fn from(e: &LeaderEvent) -> Self {
+        match e {
+            LeaderEvent::TargetReached { index, distance } => {
+                AgentEvent::TargetReached { index: *index, distance: *distance }
+            }
+            LeaderEvent::PlanFailed { index, reason } => {
+                AgentEvent::LeaderPlanFailed { index: *index, reason: reason.to_string() }
+            }
+        }
+    }
+}
+
 /// Everything an agent is configured with (shared, static data of the scenario).
 #[derive(Debug, Clone, PartialEq)]
 pub struct AgentParams {
@@ -259,16 +272,7 @@ impl<P: LeaderPlanner> Agent<P> {
     }
 
     fn translate_leader_events(&self, lev: &[LeaderEvent], out: &mut Vec<AgentEvent>) {
-        for e in lev {
-            out.push(match e {
-                LeaderEvent::TargetReached { index, distance } => {
-                    AgentEvent::TargetReached { index: *index, distance: *distance }
-                }
-                LeaderEvent::PlanFailed { index, reason } => {
-                    AgentEvent::LeaderPlanFailed { index: *index, reason: reason.to_string() }
-                }
-            });
-        }
+        out.extend(lev.iter().map(AgentEvent::from));
     }
 
     fn receive(&mut self, msg: &Message, events: &mut Vec<AgentEvent>) {

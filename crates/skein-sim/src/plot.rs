@@ -58,6 +58,53 @@ fn by_agent(samples: &[SampleRow]) -> BTreeMap<u32, Vec<&SampleRow>> {
 
 type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
+type Chart<'a, DB, X, Y> = ChartContext<'a, DB, Cartesian2d<X, Y>>;
+
+/// Draws one run line: the virtual leader (id 0) dashed black, follower `id` in its colour, each
+/// with its legend entry.
+fn agent_line<'a, DB, X, Y>(
+    chart: &mut Chart<'a, DB, X, Y>,
+    id: u32,
+    pts: Vec<(X::ValueType, Y::ValueType)>,
+) -> DrawResult<DB>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged,
+    Y: Ranged,
+    X::ValueType: Clone + 'static,
+    Y::ValueType: Clone + 'static,
+{
+    if id == 0 {
+        chart
+            .draw_series(DashedLineSeries::new(pts, 6, 4, BLACK.stroke_width(2)))?
+            .label("virtual leader")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    } else {
+        let c = agent_color(id);
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+            .label(format!("agent {id}"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    Ok(())
+}
+
+/// The legend box, upper right, as on every picture.
+fn legend<'a, DB, X, Y>(chart: &mut Chart<'a, DB, X, Y>) -> DrawResult<DB>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged,
+    Y: Ranged,
+{
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.5))
+        .draw()
+}
+
 fn draw_topview<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     sc: &Scenario,
@@ -148,26 +195,9 @@ fn draw_topview<DB: DrawingBackend>(
     // Trajectories.
     for (&id, rows) in &groups {
         let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.state.p.x, r.state.p.y)).collect();
-        if id == 0 {
-            chart
-                .draw_series(DashedLineSeries::new(pts, 6, 4, BLACK.stroke_width(2)))?
-                .label("virtual leader")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        } else {
-            let c = agent_color(id);
-            chart
-                .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
-                .label(format!("agent {id}"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-        }
+        agent_line(&mut chart, id, pts)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.5))
-        .draw()?;
+    legend(&mut chart)?;
     root.present()
 }
 
@@ -204,26 +234,9 @@ fn draw_speeds<DB: DrawingBackend>(
     }
     for (&id, rows) in &groups {
         let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.state.v.norm())).collect();
-        if id == 0 {
-            chart
-                .draw_series(DashedLineSeries::new(pts, 6, 4, BLACK.stroke_width(2)))?
-                .label("virtual leader")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        } else {
-            let c = agent_color(id);
-            chart
-                .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
-                .label(format!("agent {id}"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-        }
+        agent_line(&mut chart, id, pts)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.5))
-        .draw()?;
+    legend(&mut chart)?;
     root.present()
 }
 
@@ -266,19 +279,9 @@ fn draw_formation_error<DB: DrawingBackend>(
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
     for (id, pts) in series {
-        let c = agent_color(id);
-        chart
-            .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
-            .label(format!("agent {id}"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        agent_line(&mut chart, id, pts)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.5))
-        .draw()?;
+    legend(&mut chart)?;
     root.present()
 }
 

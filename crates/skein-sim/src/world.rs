@@ -267,13 +267,7 @@ impl<L: LinkModel> Simulation<L> {
         self.leader_events.clear();
         self.leader.update(t, &mut self.leader_events);
         for e in std::mem::take(&mut self.leader_events) {
-            let ev = match e {
-                LeaderEvent::TargetReached { index, distance } => AgentEvent::TargetReached { index, distance },
-                LeaderEvent::PlanFailed { index, reason } => {
-                    AgentEvent::LeaderPlanFailed { index, reason: reason.to_string() }
-                }
-            };
-            self.emit(sink, t, 0, EventKind::Agent(ev));
+            self.emit(sink, t, 0, EventKind::Agent(AgentEvent::from(&e)));
         }
         // 1–2: measure and step every agent.
         for i in 0..n {
