@@ -26,6 +26,7 @@ pub mod agent;
 pub mod consensus;
 pub mod dynamics;
 pub mod formation;
+pub mod geometry;
 pub mod graph;
 pub mod leader;
 pub mod message;

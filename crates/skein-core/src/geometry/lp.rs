@@ -1,0 +1,267 @@
+//! An exact low-dimensional linear program: Seidel's randomised incremental algorithm.
+//!
+//! maximise cᵀx subject to a_iᵀx ≤ b_i, for dimension n ≤ ~6 and a few hundred constraints,
+//! in expected O(n!·m) time. Constraints are processed in a fixed pseudo-random order (seeded,
+//! so results are deterministic); when the current optimum violates constraint i, the optimum
+//! of the first i constraints lies on its hyperplane, so the problem is solved again in one
+//! dimension less on that hyperplane (eliminating the variable with the largest coefficient).
+//!
+//! Problems must be bounded in the direction c: callers add a bounding box (every region in
+//! skein lives in a bounded domain). Tolerances are relative to the constraint scale.
+
+/// Outcome of an LP.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LpStatus {
+    /// An optimal point and its value cᵀx.
+    Optimal {
+        /// The optimum.
+        x: Vec<f64>,
+        /// cᵀx.
+        value: f64,
+    },
+    /// No point satisfies every constraint.
+    Infeasible,
+    /// The objective grows without bound (a constraint set without a bounding box).
+    Unbounded,
+}
+
+/// Feasibility slack: a point with a_iᵀx ≤ b_i + FEAS_TOL·(1 + |b_i|) counts as feasible.
+pub const FEAS_TOL: f64 = 1e-9;
+
+/// Bound on |x_j| used internally to detect unbounded problems, before scaling.
+const BIG: f64 = 1e9;
+
+/// maximise cᵀx s.t. rows[i]·x ≤ b[i]. `rows` are dense rows of length `c.len()`.
+pub fn maximize(c: &[f64], rows: &[Vec<f64>], b: &[f64]) -> LpStatus {
+    let n = c.len();
+    assert!(rows.len() == b.len(), "rows and b differ in length");
+    // Deterministic shuffle (xorshift) for the expected running time.
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    let mut state = 0x9E37_79B9_7F4A_7C15u64 ^ rows.len() as u64;
+    for i in (1..order.len()).rev() {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        order.swap(i, (state % (i as u64 + 1)) as usize);
+    }
+    let cons: Vec<(Vec<f64>, f64)> = order.iter().map(|&i| (rows[i].clone(), b[i])).collect();
+    // A big box keeps every sub-problem bounded; touching it means unbounded.
+    let mut boxed = Vec::with_capacity(cons.len() + 2 * n);
+    for j in 0..n {
+        let mut e = vec![0.0; n];
+        e[j] = 1.0;
+        boxed.push((e.clone(), BIG));
+        e[j] = -1.0;
+        boxed.push((e, BIG));
+    }
+    let nbox = boxed.len();
+    boxed.extend(cons);
+    match solve(c, &boxed, nbox) {
+        None => LpStatus::Infeasible,
+        Some(x) => {
+            if x.iter().any(|v| v.abs() >= BIG * (1.0 - 1e-9)) {
+                LpStatus::Unbounded
+            } else {
+                let value = c.iter().zip(&x).map(|(a, b)| a * b).sum();
+                LpStatus::Optimal { x, value }
+            }
+        }
+    }
+}
+
+fn dot(a: &[f64], x: &[f64]) -> f64 {
+    a.iter().zip(x).map(|(p, q)| p * q).sum()
+}
+
+fn violated(a: &[f64], b: f64, x: &[f64]) -> bool {
+    let scale = 1.0 + b.abs() + a.iter().zip(x).map(|(p, q)| (p * q).abs()).sum::<f64>();
+    dot(a, x) > b + FEAS_TOL * scale
+}
+
+/// Solves max cᵀx over `cons`, whose first `nbox` entries are a bounding box that is always
+/// satisfied by the initial point.
+fn solve(c: &[f64], cons: &[(Vec<f64>, f64)], nbox: usize) -> Option<Vec<f64>> {
+    let n = c.len();
+    if n == 1 {
+        return solve_1d(c[0], cons);
+    }
+    // Optimum of the box alone (the box constraints come first; they bound every coordinate).
+    let mut x = initial_point(c, &cons[..nbox]);
+    for i in nbox..cons.len() {
+        let (a, b) = (&cons[i].0, cons[i].1);
+        if !violated(a, b, &x) {
+            continue;
+        }
+        // Restrict to a·x = b: eliminate x_k with the largest |a_k|.
+        let k = (0..n).max_by(|&p, &q| a[p].abs().total_cmp(&a[q].abs())).expect("n >= 1");
+        if a[k].abs() < 1e-300 {
+            // 0·x ≤ b with b < 0: infeasible.
+            return None;
+        }
+        // x_k = (b − Σ_{j≠k} a_j x_j) / a_k
+        let project = |row: &[f64]| -> (Vec<f64>, f64) {
+            let f = row[k] / a[k];
+            let mut r = Vec::with_capacity(n - 1);
+            for j in 0..n {
+                if j != k {
+                    r.push(row[j] - f * a[j]);
+                }
+            }
+            (r, f * b)
+        };
+        let (c_red, c_off) = project(c);
+        let _ = c_off;
+        let mut sub: Vec<(Vec<f64>, f64)> = Vec::with_capacity(i);
+        for (row, rb) in &cons[..i] {
+            let (r, off) = project(row);
+            sub.push((r, rb - off));
+        }
+        // In the sub-problem the box rows are no longer a box, so solve with none assumed.
+        let y = solve_general(&c_red, &sub)?;
+        let mut full = Vec::with_capacity(n);
+        let mut yi = y.iter();
+        let mut acc = 0.0;
+        for j in 0..n {
+            if j == k {
+                full.push(0.0);
+            } else {
+                let v = *yi.next().expect("n-1 values");
+                acc += a[j] * v;
+                full.push(v);
+            }
+        }
+        full[k] = (b - acc) / a[k];
+        x = full;
+    }
+    Some(x)
+}
+
+/// max cᵀx over general constraints that together are bounded (they contain a projected box).
+fn solve_general(c: &[f64], cons: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
+    let n = c.len();
+    if n == 1 {
+        return solve_1d(c[0], cons);
+    }
+    // Re-box the sub-problem so that the incremental algorithm has a bounded start.
+    let mut boxed = Vec::with_capacity(cons.len() + 2 * n);
+    for j in 0..n {
+        let mut e = vec![0.0; n];
+        e[j] = 1.0;
+        boxed.push((e.clone(), BIG * 4.0));
+        e[j] = -1.0;
+        boxed.push((e, BIG * 4.0));
+    }
+    let nbox = boxed.len();
+    boxed.extend_from_slice(cons);
+    solve(c, &boxed, nbox)
+}
+
+fn initial_point(c: &[f64], bx: &[(Vec<f64>, f64)]) -> Vec<f64> {
+    let n = c.len();
+    let mut x = vec![0.0; n];
+    for (row, b) in bx {
+        for j in 0..n {
+            if row[j] != 0.0 && (row[j] > 0.0) == (c[j] > 0.0) && c[j] != 0.0 {
+                x[j] = b / row[j];
+            }
+        }
+    }
+    x
+}
+
+/// max c·x over a_i x ≤ b_i in one dimension.
+fn solve_1d(c: f64, cons: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for (row, b) in cons {
+        let a = row[0];
+        let scale = 1.0 + b.abs();
+        if a.abs() <= 1e-14 * scale {
+            if *b < -FEAS_TOL * scale {
+                return None;
+            }
+        } else if a > 0.0 {
+            hi = hi.min(b / a);
+        } else {
+            lo = lo.max(b / a);
+        }
+    }
+    if lo > hi + FEAS_TOL * (1.0 + lo.abs().max(hi.abs()).min(1e12)) {
+        return None;
+    }
+    let x = if c > 0.0 {
+        hi
+    } else if c < 0.0 {
+        lo
+    } else if lo.is_finite() {
+        lo
+    } else if hi.is_finite() {
+        hi
+    } else {
+        0.0
+    };
+    if !x.is_finite() {
+        return Some(vec![if c >= 0.0 { BIG * 4.0 } else { -BIG * 4.0 }]);
+    }
+    Some(vec![x])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opt(s: LpStatus) -> (Vec<f64>, f64) {
+        match s {
+            LpStatus::Optimal { x, value } => (x, value),
+            other => panic!("not optimal: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn unit_square_corner() {
+        let rows = vec![vec![1.0, 0.0], vec![-1.0, 0.0], vec![0.0, 1.0], vec![0.0, -1.0]];
+        let b = vec![1.0, 0.0, 1.0, 0.0];
+        let (x, v) = opt(maximize(&[1.0, 1.0], &rows, &b));
+        assert!((x[0] - 1.0).abs() < 1e-12 && (x[1] - 1.0).abs() < 1e-12 && (v - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn infeasible_and_unbounded() {
+        let rows = vec![vec![1.0, 0.0], vec![-1.0, 0.0]];
+        assert_eq!(maximize(&[0.0, 1.0], &rows, &[1.0, -2.0]), LpStatus::Infeasible);
+        assert_eq!(maximize(&[0.0, 1.0], &rows, &[1.0, 1.0]), LpStatus::Unbounded);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 300, ..Default::default() })]
+        /// Random bounded LPs in 2–5 dimensions: the optimum is feasible, and no vertex of the
+        /// box-plus-cuts found by a brute-force check beats it (checked by comparing with the
+        /// best of many random feasible points).
+        #[test]
+        fn random_bounded_lps(n in 2usize..6, m in 1usize..40, seed in 0u64..u64::MAX) {
+            let mut s = seed | 1;
+            let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s as f64 / u64::MAX as f64) * 2.0 - 1.0 };
+            let mut rows = Vec::new();
+            let mut b = Vec::new();
+            for j in 0..n {
+                let mut e = vec![0.0; n]; e[j] = 1.0; rows.push(e.clone()); b.push(1.0);
+                e[j] = -1.0; rows.push(e); b.push(1.0);
+            }
+            for _ in 0..m {
+                let a: Vec<f64> = (0..n).map(|_| rnd()).collect();
+                rows.push(a); b.push(0.2 + rnd().abs());   // contains the origin
+            }
+            let c: Vec<f64> = (0..n).map(|_| rnd()).collect();
+            let (x, v) = opt(maximize(&c, &rows, &b));
+            for (r, bi) in rows.iter().zip(&b) {
+                proptest::prop_assert!(dot(r, &x) <= bi + 1e-7);
+            }
+            // No random feasible point is better.
+            for _ in 0..2000 {
+                let y: Vec<f64> = (0..n).map(|_| rnd()).collect();
+                if rows.iter().zip(&b).all(|(r, bi)| dot(r, &y) <= *bi) {
+                    proptest::prop_assert!(dot(&c, &y) <= v + 1e-7);
+                }
+            }
+        }
+    }
+}
