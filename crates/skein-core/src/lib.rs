@@ -31,6 +31,7 @@ pub mod graph;
 pub mod leader;
 pub mod message;
 pub mod poly;
+pub mod region;
 pub mod riccati;
 pub mod trajectory;
 
