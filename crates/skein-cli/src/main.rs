@@ -12,6 +12,7 @@ use skein_sim::output::{check_out_path, write_run_folder, OutputError};
 use skein_sim::{MemorySink, Scenario};
 
 mod check;
+mod region;
 
 #[derive(Parser)]
 #[command(name = "skein", version, about = "Distributed formation flight of rotorcraft swarms (Zhou et al.)")]
@@ -35,6 +36,17 @@ enum Command {
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
+    },
+    /// Grow one obstacle-free convex region (IRIS) per seed of a region scene (convex-region-boxes/v1 JSON).
+    Region {
+        /// Scene file (JSON).
+        scene: PathBuf,
+        /// Also write the regions to this JSON file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Timed repeats per region (the median CPU time is reported).
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
     },
     /// Validate a scenario and print what the controller will use.
     Check {
@@ -129,6 +141,9 @@ fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Run { scenario, out, reproducible, quiet } => run(&scenario, out, reproducible, quiet),
+        Command::Region { scene, json, repeats } => {
+            region::region(&scene, json.as_deref(), repeats).map_err(|(code, message)| Failure { code, message })
+        }
         Command::Check { scenario, json } => {
             load(&scenario).and_then(|(sc, _)| check::check(&sc, json).map_err(failure))
         }

@@ -9,6 +9,7 @@
 pub mod metrics;
 pub mod output;
 pub mod plot;
+pub mod region_scene;
 pub mod scenario;
 pub mod sink;
 pub mod study;

@@ -25,7 +25,8 @@ pub fn min_norm_point<const D: usize>(points: &[Point<D>]) -> MinNorm<D> {
     assert!(!points.is_empty(), "min_norm_point of an empty set");
     let scale = points.iter().map(|p| p.norm_squared()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
     let tol = 1e-12 * scale;
-    let first = (0..points.len()).min_by(|&i, &j| points[i].norm_squared().total_cmp(&points[j].norm_squared())).unwrap();
+    let first =
+        (0..points.len()).min_by(|&i, &j| points[i].norm_squared().total_cmp(&points[j].norm_squared())).unwrap();
     let mut corral: Vec<usize> = vec![first];
     let mut lambda: Vec<f64> = vec![1.0];
     let mut x = points[first];

@@ -22,8 +22,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::mvie::{mvie, MvieError, MvieSettings};
+use super::Obstacle;
 use crate::geometry::minnorm::min_norm_point;
-use crate::geometry::{Ellipsoid, HPolytope, Point, VPolytope};
+use crate::geometry::{Ellipsoid, HPolytope, Point};
 
 /// Why a region could not be grown.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -66,10 +67,12 @@ pub enum IrisError {
     Mvie(#[from] MvieError),
 }
 
-/// IRIS options.
+/// IRIS options. The defaults are Drake's (`IrisOptions`), so that regions can be compared.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct IrisOptions {
-    /// Stop when det C grows by less than this fraction in one iteration (Drake's default 0.02).
+    /// Stop when the ellipsoid's volume grows by less than this (m³, or m³·s in 4-D; Drake 0.02).
+    pub absolute_termination: f64,
+    /// … or by less than this fraction of the previous volume (Drake 1e-3).
     pub relative_termination: f64,
     /// At most this many iterations.
     pub max_iterations: usize,
@@ -79,7 +82,7 @@ pub struct IrisOptions {
 
 impl Default for IrisOptions {
     fn default() -> Self {
-        Self { relative_termination: 2e-2, max_iterations: 100, initial_radius: 1e-3 }
+        Self { absolute_termination: 2e-2, relative_termination: 1e-3, max_iterations: 100, initial_radius: 1e-2 }
     }
 }
 
@@ -98,7 +101,7 @@ pub struct Region<const D: usize> {
 /// ball is placed; all seeds stay inside the region).
 pub fn iris<const D: usize>(
     domain: &HPolytope<D>,
-    obstacles: &[VPolytope<D>],
+    obstacles: &[Obstacle<D>],
     seeds: &[Point<D>],
     options: &IrisOptions,
 ) -> Result<Region<D>, IrisError> {
@@ -118,6 +121,7 @@ pub fn iris<const D: usize>(
         return Err(IrisError::NonFinite { what: "domain".into() });
     }
     for (k, o) in obstacles.iter().enumerate() {
+        let o = &o.hull;
         if o.vertices.is_empty() {
             return Err(IrisError::EmptyObstacle(k));
         }
@@ -143,20 +147,24 @@ pub fn iris<const D: usize>(
         return Err(IrisError::EmptyDomain);
     }
     let settings = MvieSettings::default();
-    let mut ellipsoid = Ellipsoid::ball(seeds[0], options.initial_radius);
-    let mut polytope = separating_planes(domain, obstacles, seeds, &ellipsoid);
+    let ball = Ellipsoid::ball(seeds[0], options.initial_radius);
+    let mut polytope = separating_planes(domain, obstacles, seeds, &ball);
     let mut best = mvie(&polytope, None, &settings)?.ellipsoid;
     let mut iterations = 1;
-    ellipsoid = best.clone();
     while iterations < options.max_iterations {
-        let p_next = separating_planes(domain, obstacles, seeds, &ellipsoid);
-        let e_next = mvie(&p_next, Some(&ellipsoid), &settings)?.ellipsoid;
+        let p_next = separating_planes(domain, obstacles, seeds, &best);
+        let e_next = mvie(&p_next, Some(&best), &settings)?.ellipsoid;
         iterations += 1;
-        let grew = e_next.det() / best.det() - 1.0;
+        let (v_new, v_old) = (e_next.volume(), best.volume());
+        if v_new < v_old {
+            // A seed-keeping plane shrank the region: keep the previous polytope, which is
+            // obstacle-free and holds every seed too (Drake stops likewise when a plane would
+            // cut the seed off).
+            break;
+        }
         polytope = p_next;
-        best = e_next.clone();
-        ellipsoid = e_next;
-        if grew < options.relative_termination {
+        best = e_next;
+        if v_new - v_old <= options.absolute_termination || (v_new - v_old) / v_old <= options.relative_termination {
             break;
         }
     }
@@ -166,7 +174,7 @@ pub fn iris<const D: usize>(
 /// Step (a): the domain's faces plus one plane per obstacle not already excluded.
 pub fn separating_planes<const D: usize>(
     domain: &HPolytope<D>,
-    obstacles: &[VPolytope<D>],
+    obstacles: &[Obstacle<D>],
     seeds: &[Point<D>],
     e: &Ellipsoid<D>,
 ) -> HPolytope<D> {
@@ -188,17 +196,17 @@ pub fn separating_planes<const D: usize>(
         .iter()
         .enumerate()
         .map(|(k, o)| {
-            let u: Vec<Point<D>> = o.vertices.iter().map(|v| e.to_unit(v)).collect();
+            let u: Vec<Point<D>> = o.hull.vertices.iter().map(|v| e.to_unit(v)).collect();
             let mn = min_norm_point(&u);
             (k, mn.distance, mn.point, u)
         })
         .collect();
     order.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
     for (k, dist, ustar, u) in order {
-        let o = &obstacles[k];
-        if p.a.iter().zip(&p.b).any(|(a, b)| o.beyond(a, *b)) {
+        if obstacles[k].excluded_by(&p) {
             continue;
         }
+        let o = &obstacles[k].hull;
         // Tangent plane of the ellipsoid's level set at the closest point x* = C u* + d.
         let mut plane = None;
         if dist > 1e-12 {
@@ -229,8 +237,8 @@ mod tests {
     use super::*;
     use nalgebra::Vector3;
 
-    fn boxv(lo: [f64; 3], hi: [f64; 3]) -> VPolytope<3> {
-        VPolytope::from_box(&Vector3::from(lo), &Vector3::from(hi))
+    fn boxv(lo: [f64; 3], hi: [f64; 3]) -> Obstacle<3> {
+        Obstacle::from_box(&Vector3::from(lo), &Vector3::from(hi))
     }
 
     #[test]
@@ -244,7 +252,7 @@ mod tests {
         assert!(!r.polytope.contains(&Vector3::new(2.5, 1.9, 1.0), 1e-9));
         assert!(!r.polytope.contains(&Vector3::new(2.5, 3.1, 1.0), 1e-9));
         for o in &obs {
-            assert!(r.polytope.a.iter().zip(&r.polytope.b).any(|(a, b)| o.beyond(a, *b)));
+            assert!(r.polytope.a.iter().zip(&r.polytope.b).any(|(a, b)| o.hull.beyond(a, *b)));
         }
         assert!(r.ellipsoid.volume() > 0.1, "{}", r.ellipsoid.volume());
     }
@@ -257,7 +265,7 @@ mod tests {
         let r = iris(&domain, &obs, &[seed], &IrisOptions::default()).unwrap();
         assert!(r.polytope.contains(&seed, 1e-12));
         assert!(r.polytope.faces() > domain.faces(), "the obstacle must get a plane");
-        assert!(r.polytope.a.iter().zip(&r.polytope.b).any(|(a, b)| obs[0].beyond(a, *b)));
+        assert!(r.polytope.a.iter().zip(&r.polytope.b).any(|(a, b)| obs[0].hull.beyond(a, *b)));
     }
 
     #[test]
@@ -271,7 +279,7 @@ mod tests {
         for s in &seeds {
             assert!(r.polytope.contains(s, 1e-12), "{s:?}");
         }
-        assert!(r.polytope.a.iter().zip(&r.polytope.b).any(|(a, b)| obs[0].beyond(a, *b)));
+        assert!(r.polytope.a.iter().zip(&r.polytope.b).any(|(a, b)| obs[0].hull.beyond(a, *b)));
     }
 
     #[test]
@@ -293,7 +301,7 @@ mod tests {
             Err(IrisError::NonFinite { .. })
         ));
         assert!(matches!(
-            iris(&domain, &[VPolytope::new(vec![])], &[Vector3::new(0.5, 0.5, 0.5)], &o),
+            iris(&domain, &[Obstacle::from_vertices(vec![])], &[Vector3::new(0.5, 0.5, 0.5)], &o),
             Err(IrisError::EmptyObstacle(0))
         ));
         // Seeds whose hull crosses the obstacle.

@@ -224,7 +224,15 @@ pub fn mvie<const D: usize>(
                     grad[pi] += cp * gu[rp];
                     for (qi, &(rq, aq, sq)) in lay.map.iter().enumerate().take(pi + 1) {
                         let cq = sq * a[aq];
-                        let qdiag = if rp == rq { if rp == 0 { 1.0 } else { -1.0 } } else { 0.0 };
+                        let qdiag = if rp == rq {
+                            if rp == 0 {
+                                1.0
+                            } else {
+                                -1.0
+                            }
+                        } else {
+                            0.0
+                        };
                         let h = -2.0 * inv_g * qdiag + 4.0 * inv_g * inv_g * qu[rp] * qu[rq];
                         hess[(pi, qi)] += cp * cq * h;
                     }
@@ -277,9 +285,7 @@ pub fn mvie<const D: usize>(
 /// containment): the reference for [`mvie`].
 pub fn mvie_clarabel<const D: usize>(p: &HPolytope<D>) -> Result<Ellipsoid<D>, MvieError> {
     use clarabel::algebra::CscMatrix;
-    use clarabel::solver::{
-        DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT::*,
-    };
+    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT::*};
     let p = &p.normalized();
     let lay = Layout::<D>::new();
     let nl = lay.p() - D; // L entries
