@@ -44,13 +44,15 @@ pub struct MvieSettings {
     pub gap_tol: f64,
     /// Factor by which t grows between centring steps.
     pub t_factor: f64,
-    /// Newton decrement² / 2 at which a centring step stops.
+    /// Newton decrement² / 2 at which a centring step stops. The decrement is invariant to the
+    /// barrier's scale, but at large t rounding keeps it from going much below ~1e-9, so a
+    /// tighter value only wastes steps (the final gap bound is set by `gap_tol`).
     pub newton_tol: f64,
 }
 
 impl Default for MvieSettings {
     fn default() -> Self {
-        Self { gap_tol: 1e-9, t_factor: 20.0, newton_tol: 1e-10 }
+        Self { gap_tol: 1e-9, t_factor: 50.0, newton_tol: 1e-7 }
     }
 }
 
@@ -194,7 +196,7 @@ pub fn mvie<const D: usize>(
     let mut hess = DMatrix::<f64>::zeros(np, np);
     loop {
         // Centring by damped Newton.
-        for _ in 0..100 {
+        for _ in 0..50 {
             grad.fill(0.0);
             hess.fill(0.0);
             let (l, d) = lay.unpack(&z);

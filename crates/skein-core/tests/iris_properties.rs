@@ -1,0 +1,82 @@
+//! IRIS on thousands of random scenes: the region never overlaps an obstacle (exact LP: the
+//! largest ball inside region ∩ obstacle has radius ≤ 1e-9), always contains every seed, and
+//! the ellipsoid lies inside the region. 3-D boxes, 4-D static prisms and 4-D moving boxes.
+
+use nalgebra::{SVector, Vector3, Vector4};
+use proptest::prelude::*;
+use skein_core::geometry::HPolytope;
+use skein_core::region::iris::{iris, IrisError, IrisOptions, Region};
+use skein_core::region::{domain_4d, sweep, Obstacle};
+
+fn check<const D: usize>(
+    r: &Region<D>,
+    obstacles: &[Obstacle<D>],
+    seeds: &[SVector<f64, D>],
+) -> Result<(), TestCaseError> {
+    for s in seeds {
+        prop_assert!(r.polytope.contains(s, 1e-12), "seed {:?} outside (violation {:e})", s, r.polytope.violation(s));
+    }
+    for (k, o) in obstacles.iter().enumerate() {
+        let f = o.faces.as_ref().expect("boxes have faces");
+        let overlap = r.polytope.intersect(f).chebyshev_center().map_or(0.0, |(_, rad)| rad.max(0.0));
+        prop_assert!(overlap <= 1e-9, "obstacle {} overlaps by {:e}", k, overlap);
+    }
+    for (a, b) in r.polytope.a.iter().zip(&r.polytope.b) {
+        prop_assert!(r.ellipsoid.support(a) <= b + 1e-9);
+    }
+    Ok(())
+}
+
+fn boxes(raw: &[(f64, f64, f64, f64, f64, f64)]) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+    raw.iter()
+        .map(|&(x, y, z, w, h, d)| (Vector3::new(x, y, z), Vector3::new(x + 0.05 + w, y + 0.05 + h, z + 0.05 + d)))
+        .collect()
+}
+
+fn seed_is_free(s: &Vector3<f64>, bx: &[(Vector3<f64>, Vector3<f64>)]) -> bool {
+    bx.iter().all(|(lo, hi)| (0..3).any(|k| s[k] < lo[k] - 0.02 || s[k] > hi[k] + 0.02))
+}
+
+fn raw_boxes() -> impl Strategy<Value = Vec<(f64, f64, f64, f64, f64, f64)>> {
+    proptest::collection::vec((0.0..5.5f64, 0.0..4.5f64, 0.0..1.5f64, 0.0..1.2f64, 0.0..1.2f64, 0.0..1.0f64), 1..30)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+    #[test]
+    fn random_3d_scenes(raw in raw_boxes(), sx in 0.0..6.0f64, sy in 0.0..5.0f64, sz in 0.0..2.0f64) {
+        let bx = boxes(&raw);
+        let seed = Vector3::new(sx, sy, sz);
+        prop_assume!(seed_is_free(&seed, &bx));
+        let domain = HPolytope::<3>::from_box(&Vector3::zeros(), &Vector3::new(6.0, 5.0, 2.0));
+        let obs: Vec<Obstacle<3>> = bx.iter().map(|(lo, hi)| Obstacle::from_box(lo, hi)).collect();
+        let r = iris(&domain, &obs, &[seed], &IrisOptions::default()).unwrap();
+        check(&r, &obs, &[seed])?;
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+    /// Moving boxes in 4-D, with a second required seed (the seed point at the horizon's end).
+    #[test]
+    fn random_4d_moving_scenes(raw in raw_boxes(), vel in proptest::collection::vec((-1.0..1.0f64, -1.0..1.0f64), 30),
+                               sx in 0.0..6.0f64, sy in 0.0..5.0f64, sz in 0.0..2.0f64) {
+        let tau = 2.0;
+        let bx = boxes(&raw);
+        let seed3 = Vector3::new(sx, sy, sz);
+        prop_assume!(seed_is_free(&seed3, &bx));
+        let domain = domain_4d(&Vector3::zeros(), &Vector3::new(6.0, 5.0, 2.0), tau);
+        let obs: Vec<Obstacle<4>> = bx
+            .iter()
+            .zip(&vel)
+            .map(|((lo, hi), &(vx, vy))| sweep(&Obstacle::from_box(lo, hi), &Vector3::new(vx, vy, 0.0), tau))
+            .collect();
+        let seeds = [Vector4::new(sx, sy, sz, 0.0), Vector4::new(sx, sy, sz, 0.1)];
+        match iris(&domain, &obs, &seeds, &IrisOptions::default()) {
+            Ok(r) => check(&r, &obs, &seeds)?,
+            // A box may sweep over the seed's point within the first 0.1 s.
+            Err(IrisError::SeedInObstacle { .. }) => {}
+            Err(e) => prop_assert!(false, "{}", e),
+        }
+    }
+}
