@@ -9,6 +9,9 @@
 //! Problems must be bounded in the direction c: callers add a bounding box (every region in
 //! skein lives in a bounded domain). Tolerances are relative to the constraint scale.
 
+// Index loops mirror the algebra (rows, columns, eliminated variable) and are clearer here.
+#![allow(clippy::needless_range_loop)]
+
 /// Outcome of an LP.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LpStatus {
@@ -190,9 +193,7 @@ fn solve_1d(c: f64, cons: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
     }
     let x = if c > 0.0 {
         hi
-    } else if c < 0.0 {
-        lo
-    } else if lo.is_finite() {
+    } else if c < 0.0 || lo.is_finite() {
         lo
     } else if hi.is_finite() {
         hi

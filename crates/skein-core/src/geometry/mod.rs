@@ -7,6 +7,8 @@
 //!
 //! Units: metres for spatial coordinates, seconds for time.
 
+#![allow(clippy::needless_range_loop)]
+
 pub mod lp;
 pub mod minnorm;
 

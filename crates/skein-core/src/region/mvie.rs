@@ -16,7 +16,9 @@
 //! problem with Clarabel (exponential and second-order cones) as the reference the native
 //! solver is tested against.
 
-use nalgebra::{DMatrix, DVector, SMatrix};
+#![allow(clippy::needless_range_loop)]
+
+use nalgebra::{DVector, SMatrix};
 
 use crate::geometry::{Ellipsoid, HPolytope, Point};
 
@@ -65,6 +67,48 @@ pub struct MvieSolution<const D: usize> {
     pub newton_steps: usize,
 }
 
+/// Largest number of variables (D = 4: 10 entries of L and 4 of d).
+const PMAX: usize = 14;
+
+/// Solves H x = g for the lower triangle of the symmetric positive-definite `h` (row-major,
+/// n×n; overwritten by its Cholesky factor). Returns false if H is not positive definite.
+fn cholesky_solve(h: &mut [f64], n: usize, g: &[f64], x: &mut [f64]) -> bool {
+    for j in 0..n {
+        let mut d = h[j * n + j];
+        for k in 0..j {
+            d -= h[j * n + k] * h[j * n + k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return false;
+        }
+        let d = d.sqrt();
+        h[j * n + j] = d;
+        for i in (j + 1)..n {
+            let mut v = h[i * n + j];
+            for k in 0..j {
+                v -= h[i * n + k] * h[j * n + k];
+            }
+            h[i * n + j] = v / d;
+        }
+    }
+    // L y = g, then Lᵀ x = y.
+    for i in 0..n {
+        let mut v = g[i];
+        for k in 0..i {
+            v -= h[i * n + k] * x[k];
+        }
+        x[i] = v / h[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut v = x[i];
+        for k in (i + 1)..n {
+            v -= h[k * n + i] * x[k];
+        }
+        x[i] = v / h[i * n + i];
+    }
+    true
+}
+
 /// Variable layout: the lower-triangular entries of L row by row, then d.
 struct Layout<const D: usize> {
     /// For each variable: (row of u = (s, w), index into a, sign).
@@ -75,7 +119,7 @@ struct Layout<const D: usize> {
 
 impl<const D: usize> Layout<D> {
     fn new() -> Self {
-        assert!(D <= 8, "MVIE supports up to 8 dimensions");
+        assert!(D <= 4, "the MVIE solver supports up to 4 dimensions");
         let mut map = Vec::new();
         let mut diag = [0usize; 8];
         for i in 0..D {
@@ -192,42 +236,40 @@ pub fn mvie<const D: usize>(
     // Start t so that the two parts of the objective are of similar size.
     let mut t = 1.0f64.max(nu / D as f64 * 0.1);
     let mut steps = 0usize;
-    let mut grad = DVector::<f64>::zeros(np);
-    let mut hess = DMatrix::<f64>::zeros(np, np);
+    // Stack storage for the Newton system (p ≤ 14 for D ≤ 4): no allocation in the loop.
+    let mut grad = [0.0f64; PMAX];
+    let mut hess = [0.0f64; PMAX * PMAX];
+    let mut dz = [0.0f64; PMAX];
+    let mut coef = [0.0f64; PMAX];
+    let mut hu = [0.0f64; 25];
     loop {
         // Centring by damped Newton.
         for _ in 0..50 {
-            grad.fill(0.0);
-            hess.fill(0.0);
+            grad[..np].fill(0.0);
+            hess[..np * np].fill(0.0);
             let (l, d) = lay.unpack(&z);
             for j in 0..D {
                 let v = l[(j, j)];
                 let k = lay.diag[j];
                 grad[k] -= t / v;
-                hess[(k, k)] += t / (v * v);
+                hess[k * np + k] += t / (v * v);
             }
-            let mut gu = [0.0f64; 9];
-            let mut qu = [0.0f64; 9];
+            let r = D + 1;
             for (a, b) in p.a.iter().zip(&p.b) {
                 let s = b - a.dot(&d);
                 let w = l.transpose() * a;
                 let g = s * s - w.norm_squared();
-                // Qu = (s, −w); ∇φ = −(2/g) Qu; ∇²φ = −(2/g) Q + (4/g²) Qu Quᵀ.
+                // u = (s, w), Qu = (s, −w); ∇φ = −(2/g) Qu; ∇²φ = −(2/g) Q + (4/g²) Qu Quᵀ.
+                let mut qu = [0.0f64; 5];
                 qu[0] = s;
                 for c in 0..D {
                     qu[1 + c] = -w[c];
                 }
-                for r in 0..=D {
-                    gu[r] = -2.0 / g * qu[r];
-                }
                 let inv_g = 1.0 / g;
-                for (pi, &(rp, ap, sp)) in lay.map.iter().enumerate() {
-                    let cp = sp * a[ap];
-                    grad[pi] += cp * gu[rp];
-                    for (qi, &(rq, aq, sq)) in lay.map.iter().enumerate().take(pi + 1) {
-                        let cq = sq * a[aq];
-                        let qdiag = if rp == rq {
-                            if rp == 0 {
+                for i in 0..r {
+                    for j in 0..r {
+                        let qd = if i == j {
+                            if i == 0 {
                                 1.0
                             } else {
                                 -1.0
@@ -235,21 +277,26 @@ pub fn mvie<const D: usize>(
                         } else {
                             0.0
                         };
-                        let h = -2.0 * inv_g * qdiag + 4.0 * inv_g * inv_g * qu[rp] * qu[rq];
-                        hess[(pi, qi)] += cp * cq * h;
+                        hu[i * r + j] = -2.0 * inv_g * qd + 4.0 * inv_g * inv_g * qu[i] * qu[j];
+                    }
+                }
+                for (pi, &(rp, ap, sp)) in lay.map.iter().enumerate() {
+                    coef[pi] = sp * a[ap];
+                    grad[pi] += coef[pi] * (-2.0 * inv_g * qu[rp]);
+                }
+                for (pi, &(rp, _, _)) in lay.map.iter().enumerate() {
+                    let cp = coef[pi];
+                    let row = &hu[rp * r..rp * r + r];
+                    let hrow = &mut hess[pi * np..pi * np + pi + 1];
+                    for (qi, h) in hrow.iter_mut().enumerate() {
+                        *h += cp * coef[qi] * row[lay.map[qi].0];
                     }
                 }
             }
-            for pi in 0..np {
-                for qi in 0..pi {
-                    hess[(qi, pi)] = hess[(pi, qi)];
-                }
-            }
-            let Some(chol) = hess.clone().cholesky() else {
+            if !cholesky_solve(&mut hess[..np * np], np, &grad[..np], &mut dz[..np]) {
                 return Err(MvieError::Stalled { t });
-            };
-            let dz = chol.solve(&(-&grad));
-            let lambda2 = -grad.dot(&dz);
+            }
+            let lambda2: f64 = (0..np).map(|i| grad[i] * dz[i]).sum();
             steps += 1;
             if lambda2 / 2.0 <= settings.newton_tol {
                 break;
@@ -259,7 +306,7 @@ pub fn mvie<const D: usize>(
             let mut step = 1.0;
             let mut moved = false;
             for _ in 0..60 {
-                let cand = &z + &dz * step;
+                let cand = DVector::from_fn(np, |i, _| z[i] - step * dz[i]);
                 if let Some(f) = barrier(&lay, p, &cand, t) {
                     if f <= f0 - 0.25 * step * lambda2 {
                         z = cand;
