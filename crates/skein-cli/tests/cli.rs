@@ -301,3 +301,80 @@ fn missing_file_and_bad_arguments_exit_2() {
     let o = skein(&["run"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn region_command_grows_obstacle_free_regions_and_writes_json() {
+    let dir = tmp("region");
+    let out = dir.join("box6_3d.json");
+    let scene = repo().join("scenarios/regions/box6_3d.json");
+    let o = skein(&["region", scene.to_str().unwrap(), "--repeats", "1", "--json", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(v["scene"], "box6_3d");
+    let regions = v["regions"].as_array().unwrap();
+    assert_eq!(regions.len(), 5);
+    for r in regions {
+        for k in [
+            "seed_index",
+            "A",
+            "b",
+            "ellipsoid_l",
+            "ellipsoid_d",
+            "ellipsoid_volume",
+            "faces",
+            "seed_inside",
+            "max_overlap",
+            "iterations",
+            "cpu_ms",
+        ] {
+            assert!(!r[k].is_null(), "{k} missing");
+        }
+        assert_eq!(r["seed_inside"], true);
+        assert!(r["max_overlap"].as_f64().unwrap() <= 1e-9);
+        assert_eq!(r["A"].as_array().unwrap().len(), r["faces"].as_u64().unwrap() as usize);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_region_scenes_give_one_line_errors_and_exit_2() {
+    let dir = tmp("badregion");
+    let base = std::fs::read_to_string(repo().join("scenarios/regions/box6_3d.json")).unwrap();
+    let cases: Vec<(&str, String, &str)> = vec![
+        ("malformed", base.replacen("{", "{{", 1), "bad1.json:1:"),
+        ("format", base.replacen("convex-region-boxes/v1", "boxes/v9", 1), "format: expected"),
+        ("dim", base.replacen("\"dim\": 3", "\"dim\": 5", 1), "dim: must be 3 or 4, got 5"),
+        (
+            "min_gt_max",
+            base.replacen("\"max\": [2.7161, 5.0, 1.7395]", "\"max\": [1.0, 5.0, 1.7395]", 1),
+            "obstacles[0].max[0]: must exceed min[0]",
+        ),
+        (
+            "wrong_len",
+            base.replacen("[5.2893, 0.3868, 0.5299]", "[5.2893, 0.3868]", 1),
+            "seed_points[0]: has 2 coordinates, dim is 3",
+        ),
+        (
+            "seed_outside",
+            base.replacen("[5.2893, 0.3868, 0.5299]", "[7.0, 0.3868, 0.5299]", 1),
+            "seed_points[0]: seed 0 lies outside the domain",
+        ),
+        (
+            "seed_in_obstacle",
+            base.replacen("[5.2893, 0.3868, 0.5299]", "[2.0, 4.8, 1.0]", 1),
+            "seed_points[0]: obstacle 0 contains or touches",
+        ),
+        ("unknown_field", base.replacen("\"notes\"", "\"nodes\"", 1), "unknown field `nodes`"),
+    ];
+    for (k, (name, text, expect)) in cases.iter().enumerate() {
+        let f = dir.join(format!("bad{}.json", k + 1));
+        std::fs::write(&f, text).unwrap();
+        let o = skein(&["region", f.to_str().unwrap(), "--repeats", "1"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{name}: {err}");
+        assert!(err.contains(expect), "{name}: expected {expect:?} in {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
