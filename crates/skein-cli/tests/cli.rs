@@ -136,7 +136,7 @@ fn check_warns_when_epsilon_is_outside_the_verified_range() {
     std::fs::write(&p, base.replace("epsilon = 0.1", "epsilon = 1.0")).unwrap();
     let o = skein(&["check", p.to_str().unwrap()]);
     assert!(o.status.success());
-    assert!(String::from_utf8_lossy(&o.stdout).contains("warning: epsilon = 1 is outside (0, 0.7]"));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("warning: epsilon = 1 is outside (0, 0.4]"));
     let fast = base.replace("position = [0.4, 0.4, 1.0]", "position = [0.4, 0.4, 1.0]\nvelocity = [1.0, 0.0, 0.0]");
     std::fs::write(&p, fast).unwrap();
     let o = skein(&["check", p.to_str().unwrap(), "--json"]);

@@ -152,12 +152,13 @@ impl ConsensusLaw {
     }
 }
 
-/// The largest ε for which the closed loop was verified (by `examples/epsilon_study.rs`, 100
-/// random cases per ε, see docs/consensus.md) to keep μ‖BᵀPζ_i‖ ≤ j_max − γ, i.e. never need the
-/// jerk guard, when the followers start in the switching sets T_i of eq. (14) (r = 0.05 m,
-/// ρ = 0.02 m/s, κ = 0.02 m/s²) with the paper's limits (eq. 15) and μ = 2. At ε = 1 the guard
-/// fired in 9 of 100 cases. `skein check` warns outside (0, VERIFIED_EPSILON_MAX].
-pub const VERIFIED_EPSILON_MAX: f64 = 0.7;
+/// The largest ε for which the closed loop was verified (by `examples/epsilon_study.rs`, see
+/// docs/consensus.md) to keep μ‖BᵀPζ_i‖ ≤ j_max − γ, i.e. never need the jerk guard, when the
+/// followers start in the switching sets T_i of eq. (14) (r = 0.05 m, ρ = 0.02 m/s,
+/// κ = 0.02 m/s²) with the paper's limits (eq. 15) and μ = 2: no guard use in 10 000 random
+/// cases at ε = 0.3 and 0.4, against 1, 2 and 13 uses in 2 000 cases at ε = 0.5, 0.6 and 0.7.
+/// `skein check` warns outside (0, VERIFIED_EPSILON_MAX].
+pub const VERIFIED_EPSILON_MAX: f64 = 0.4;
 
 #[cfg(test)]
 mod tests {

@@ -3,7 +3,7 @@
 //! than j_max (jerk guard), whether ‖v‖, ‖a‖ stayed within limits, and whether the formation
 //! error decayed.
 //!
-//! `cargo run --release -p skein-sim --example epsilon_study -- [samples] [class]`
+//! `cargo run --release -p skein-sim --example epsilon_study -- [samples] [class] [eps,eps,...]`
 //! class: `theorem` (‖v_i(0) − v_0(0)‖ ≤ δ_v, ‖a_i(0) − a_0(0)‖ ≤ δ_a, positions within 0.1 m of
 //! the slots) or `switching` (the switching set T_i of eq. 14: 0.05 m, 0.02 m/s, 0.02 m/s²).
 
@@ -26,7 +26,11 @@ fn main() {
         "{:>8} {:>8} {:>8} {:>10} {:>10} {:>10} {:>12}",
         "epsilon", "k3", "guarded", "max_v", "max_a", "max_lin", "final_err"
     );
-    for &eps in &[1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 0.01, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0] {
+    let grid: Vec<f64> = match args.get(3) {
+        Some(list) => list.split(',').filter_map(|e| e.trim().parse().ok()).collect(),
+        None => vec![1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 0.01, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0],
+    };
+    for &eps in &grid {
         let sc = base.with_epsilon(eps).expect("riccati");
         let mut guarded = 0;
         let (mut mv, mut ma, mut ml, mut fe) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);

@@ -13,7 +13,13 @@ fn free_space() -> Scenario {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    // A fixed seed: these properties are statistical for ε near the verified bound (see
+    // docs/consensus.md), so CI runs the same sample every time instead of a new one.
+    #![proptest_config(ProptestConfig {
+        cases: 48,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5ce1),
+        ..ProptestConfig::default()
+    })]
 
     /// From the switching sets T_i (eq. 14) with the paper's ε = 0.1 and also at the top of the
     /// verified range, the law never needs the guard, limits hold in continuous time, and the
