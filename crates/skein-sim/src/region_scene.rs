@@ -19,42 +19,18 @@ use skein_core::region::iris::{iris, IrisError, IrisOptions, Region};
 use skein_core::region::Obstacle;
 use thiserror::Error;
 
+use crate::scenario::ScenarioError;
+
 /// The only format version understood.
 pub const SCENE_FORMAT: &str = "convex-region-boxes/v1";
 
-/// A problem with a scene file or with growing its regions.
+/// A problem with a scene file (the same file/field/value errors as scenario files) or with
+/// growing its regions.
 #[derive(Debug, Error)]
 pub enum SceneError {
-    /// The file could not be read.
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// Not valid JSON for the schema.
-    #[error("{path}:{line}:{column}: {message}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// What is wrong.
-        message: String,
-    },
-    /// A value is out of range.
-    #[error("{path}: {field}: {message}")]
-    Invalid {
-        /// The file.
-        path: PathBuf,
-        /// Field, e.g. `obstacles[3].max[1]`.
-        field: String,
-        /// What is wrong.
-        message: String,
-    },
+    /// The file cannot be read, is not valid JSON for the schema, or holds a bad value.
+    #[error(transparent)]
+    Input(#[from] ScenarioError),
     /// IRIS refused a seed (outside the domain, inside an obstacle, …).
     #[error("{path}: seed_points[{seed}]: {source}")]
     Region {
@@ -125,19 +101,21 @@ impl AnyScene {
 
 fn vec_of<const D: usize>(path: &Path, field: &str, v: &[f64]) -> Result<SVector<f64, D>, SceneError> {
     if v.len() != D {
-        return Err(SceneError::Invalid {
+        return Err(ScenarioError::Invalid {
             path: path.into(),
             field: field.into(),
             message: format!("has {} coordinates, dim is {D}", v.len()),
-        });
+        }
+        .into());
     }
     for (k, c) in v.iter().enumerate() {
         if !c.is_finite() {
-            return Err(SceneError::Invalid {
+            return Err(ScenarioError::Invalid {
                 path: path.into(),
                 field: format!("{field}[{k}]"),
                 message: format!("must be finite, got {c}"),
-            });
+            }
+            .into());
         }
     }
     Ok(SVector::<f64, D>::from_column_slice(v))
@@ -152,14 +130,15 @@ fn box_of<const D: usize>(
     let hi = vec_of::<D>(path, &format!("{field}.max"), &b.max)?;
     for k in 0..D {
         if lo[k] >= hi[k] {
-            return Err(SceneError::Invalid {
+            return Err(ScenarioError::Invalid {
                 path: path.into(),
                 field: format!("{field}.max[{k}]"),
                 message: format!(
                     "must exceed min[{k}] = {} (a box needs positive extent on every axis), got {}",
                     lo[k], hi[k]
                 ),
-            });
+            }
+            .into());
         }
     }
     Ok((lo, hi))
@@ -175,7 +154,12 @@ fn build<const D: usize>(path: &Path, raw: &RawScene) -> Result<Scene<D>, SceneE
         obstacle_faces.push(HPolytope::from_box(&lo, &hi));
     }
     if raw.seed_points.is_empty() {
-        return Err(SceneError::Invalid { path: path.into(), field: "seed_points".into(), message: "is empty".into() });
+        return Err(ScenarioError::Invalid {
+            path: path.into(),
+            field: "seed_points".into(),
+            message: "is empty".into(),
+        }
+        .into());
     }
     let seeds = raw
         .seed_points
@@ -188,7 +172,7 @@ fn build<const D: usize>(path: &Path, raw: &RawScene) -> Result<Scene<D>, SceneE
 
 /// Parses a scene from JSON text; `path` is used in messages.
 pub fn parse_scene(text: &str, path: &Path) -> Result<AnyScene, SceneError> {
-    let raw: RawScene = serde_json::from_str(text).map_err(|e| SceneError::Parse {
+    let raw: RawScene = serde_json::from_str(text).map_err(|e| ScenarioError::Parse {
         path: path.into(),
         line: e.line(),
         column: e.column(),
@@ -196,26 +180,28 @@ pub fn parse_scene(text: &str, path: &Path) -> Result<AnyScene, SceneError> {
     })?;
     let _ = (&raw.rng_seed, &raw.notes);
     if raw.format != SCENE_FORMAT {
-        return Err(SceneError::Invalid {
+        return Err(ScenarioError::Invalid {
             path: path.into(),
             field: "format".into(),
             message: format!("expected {SCENE_FORMAT:?}, got {:?}", raw.format),
-        });
+        }
+        .into());
     }
     match raw.dim {
         3 => Ok(AnyScene::D3(build::<3>(path, &raw)?)),
         4 => Ok(AnyScene::D4(build::<4>(path, &raw)?)),
-        d => Err(SceneError::Invalid {
+        d => Err(ScenarioError::Invalid {
             path: path.into(),
             field: "dim".into(),
             message: format!("must be 3 or 4, got {d}"),
-        }),
+        }
+        .into()),
     }
 }
 
 /// Reads a scene file.
 pub fn read_scene(path: &Path) -> Result<AnyScene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: path.into(), source })?;
     parse_scene(&text, path)
 }
 

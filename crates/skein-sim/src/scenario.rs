@@ -16,7 +16,7 @@ use skein_core::riccati::{ConsensusGain, RiccatiError};
 use skein_core::AgentParams;
 use thiserror::Error;
 
-/// A problem with a scenario file.
+/// A problem with an input file (scenario TOML, region-scene JSON): what and where.
 #[derive(Debug, Error)]
 pub enum ScenarioError {
     /// The file could not be read.
@@ -27,7 +27,7 @@ pub enum ScenarioError {
         /// The OS error.
         source: std::io::Error,
     },
-    /// The TOML is malformed or does not match the schema (unknown/missing field, wrong type).
+    /// The file is malformed or does not match the schema (unknown/missing field, wrong type).
     #[error("{path}:{line}:{column}: {message}")]
     Parse {
         /// The file.
