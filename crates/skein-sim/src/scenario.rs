@@ -314,6 +314,10 @@ impl Ctx<'_> {
         }
         Ok(Vec3::new(v[0], v[1], v[2]))
     }
+    /// A list of vectors, each checked as `{field}[k]`.
+    fn vec3s(&self, field: &str, vs: &[[f64; 3]]) -> Result<Vec<Vec3>, ScenarioError> {
+        vs.iter().enumerate().map(|(k, v)| self.vec3(&format!("{field}[{k}]"), *v)).collect()
+    }
 }
 
 /// The dotted field a TOML error points at (`simulation.seed`), from the key on the error's line
@@ -498,12 +502,7 @@ impl Scenario {
                     format!("has {} offsets but there are {n} agents", f.offsets.len()),
                 ));
             }
-            let offsets = f
-                .offsets
-                .iter()
-                .enumerate()
-                .map(|(i, o)| c.vec3(&format!("{field}.offsets[{i}]"), *o))
-                .collect::<Result<Vec<_>, _>>()?;
+            let offsets = c.vec3s(&format!("{field}.offsets"), &f.offsets)?;
             let t = FormationTemplate { name: f.name.clone(), priority: f.priority, offsets };
             let spacing = t.min_slot_spacing();
             if spacing < 2.0 * vehicle_radius {
@@ -520,12 +519,7 @@ impl Scenario {
         if t.points.is_empty() {
             return Err(c.err("targets.points", "at least one target is required"));
         }
-        let targets = t
-            .points
-            .iter()
-            .enumerate()
-            .map(|(k, p)| c.vec3(&format!("targets.points[{k}]"), *p))
-            .collect::<Result<Vec<_>, _>>()?;
+        let targets = c.vec3s("targets.points", &t.points)?;
         let reach_radius = c.positive("targets.reach_radius", t.reach_radius)?;
 
         // Control.
@@ -648,22 +642,14 @@ impl Scenario {
                             format!("a 3-D polytope needs at least 4 vertices, got {}", vertices.len()),
                         ));
                     }
-                    let vs = vertices
-                        .iter()
-                        .enumerate()
-                        .map(|(i, p)| c.vec3(&format!("{f}.vertices[{i}]"), *p))
-                        .collect::<Result<Vec<_>, _>>()?;
+                    let vs = c.vec3s(&format!("{f}.vertices"), vertices)?;
                     Obstacle::Polytope { vertices: vs, velocity: c.vec3(&format!("{f}.velocity"), *velocity)? }
                 }
                 RawObstacle::Points { points } => {
                     if points.is_empty() {
                         return Err(c.err(format!("{f}.points"), "must not be empty"));
                     }
-                    let ps = points
-                        .iter()
-                        .enumerate()
-                        .map(|(i, p)| c.vec3(&format!("{f}.points[{i}]"), *p))
-                        .collect::<Result<Vec<_>, _>>()?;
+                    let ps = c.vec3s(&format!("{f}.points"), points)?;
                     Obstacle::Points { points: ps }
                 }
             });
