@@ -78,11 +78,20 @@ pub struct IrisOptions {
     pub max_iterations: usize,
     /// Radius of the initial ball around the first seed (m).
     pub initial_radius: f64,
+    /// Settings of the inscribed-ellipsoid solver. IRIS's own termination is relative 1e-3 in
+    /// volume, so a duality-gap bound of 1e-7 is ample; warm starts begin at t = 100.
+    pub mvie: MvieSettings,
 }
 
 impl Default for IrisOptions {
     fn default() -> Self {
-        Self { absolute_termination: 2e-2, relative_termination: 1e-3, max_iterations: 100, initial_radius: 1e-2 }
+        Self {
+            absolute_termination: 2e-2,
+            relative_termination: 1e-3,
+            max_iterations: 100,
+            initial_radius: 1e-2,
+            mvie: MvieSettings { gap_tol: 1e-7, warm_t: 100.0, ..MvieSettings::default() },
+        }
     }
 }
 
@@ -146,7 +155,7 @@ pub fn iris<const D: usize>(
     if domain.chebyshev_center().is_none_or(|(_, r)| r <= 0.0) {
         return Err(IrisError::EmptyDomain);
     }
-    let settings = MvieSettings::default();
+    let settings = options.mvie;
     let ball = Ellipsoid::ball(seeds[0], options.initial_radius);
     let mut polytope = separating_planes(domain, obstacles, seeds, &ball);
     let mut best = mvie(&polytope, None, &settings)?.ellipsoid;
@@ -203,7 +212,11 @@ pub fn separating_planes<const D: usize>(
         .collect();
     order.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
     for (k, dist, ustar, u) in order {
-        if obstacles[k].excluded_by(&p) {
+        // The closest point is a point of the obstacle: strictly inside the current polytope
+        // it proves the obstacle still meets the region, without the exclusion LP.
+        let xstar = e.from_unit(&ustar);
+        let meets = p.a.iter().zip(&p.b).all(|(a, b)| a.dot(&xstar) < b - 1e-12);
+        if !meets && obstacles[k].excluded_by(&p) {
             continue;
         }
         let o = &obstacles[k].hull;

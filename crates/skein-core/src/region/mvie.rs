@@ -40,7 +40,7 @@ pub enum MvieError {
 }
 
 /// Settings of the native solver.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MvieSettings {
     /// Stop when the duality-gap bound 2m/t on log det L is below this (≈ relative volume error).
     pub gap_tol: f64,
@@ -50,11 +50,14 @@ pub struct MvieSettings {
     /// barrier's scale, but at large t rounding keeps it from going much below ~1e-9, so a
     /// tighter value only wastes steps (the final gap bound is set by `gap_tol`).
     pub newton_tol: f64,
+    /// Barrier parameter at which a warm-started solve begins (a guess that was optimal for a
+    /// nearby polytope is close to the central path only at large t).
+    pub warm_t: f64,
 }
 
 impl Default for MvieSettings {
     fn default() -> Self {
-        Self { gap_tol: 1e-9, t_factor: 50.0, newton_tol: 1e-7 }
+        Self { gap_tol: 1e-9, t_factor: 50.0, newton_tol: 1e-7, warm_t: 1.0 }
     }
 }
 
@@ -70,34 +73,59 @@ pub struct MvieSolution<const D: usize> {
 /// Largest number of variables (D = 4: 10 entries of L and 4 of d).
 const PMAX: usize = 14;
 
-/// Solves H x = g for the lower triangle of the symmetric positive-definite `h` (row-major,
-/// n×n; overwritten by its Cholesky factor). Returns false if H is not positive definite.
-fn cholesky_solve(h: &mut [f64], n: usize, g: &[f64], x: &mut [f64]) -> bool {
+/// Cholesky factorisation in place of the lower triangle of the symmetric `h` (row-major,
+/// n×n). Returns false if H is not positive definite.
+fn cholesky_factor(h: &mut [f64], n: usize) -> bool {
+    #[inline(always)]
+    fn dot(x: &[f64], y: &[f64]) -> f64 {
+        x.iter().zip(y).map(|(a, b)| a * b).sum()
+    }
     for j in 0..n {
-        let mut d = h[j * n + j];
-        for k in 0..j {
-            d -= h[j * n + k] * h[j * n + k];
-        }
+        let (head, tail) = h.split_at_mut((j + 1) * n);
+        let rj = &mut head[j * n..j * n + j + 1];
+        let d = rj[j] - dot(&rj[..j], &rj[..j]);
         if d.is_nan() || d <= 0.0 {
             return false;
         }
         let d = d.sqrt();
-        h[j * n + j] = d;
+        rj[j] = d;
+        let rj = &rj[..j];
         for i in (j + 1)..n {
-            let mut v = h[i * n + j];
-            for k in 0..j {
-                v -= h[i * n + k] * h[j * n + k];
-            }
-            h[i * n + j] = v / d;
+            let ri = &mut tail[(i - j - 1) * n..(i - j - 1) * n + j + 1];
+            ri[j] = (ri[j] - dot(&ri[..j], rj)) / d;
         }
     }
-    // L y = g, then Lᵀ x = y.
-    for i in 0..n {
-        let mut v = g[i];
-        for k in 0..i {
-            v -= h[i * n + k] * x[k];
+    true
+}
+
+/// Factors the Hessian; if rounding made it indefinite (near the boundary at large t, where
+/// its condition number is large), retries with a diagonal shift of growing relative size.
+fn factor_regularised(hess: &mut [f64; PMAX * PMAX], np: usize) -> bool {
+    let saved = *hess;
+    if cholesky_factor(&mut hess[..np * np], np) {
+        return true;
+    }
+    let scale = (0..np).map(|i| saved[i * np + i].abs()).fold(0.0, f64::max);
+    let mut shift = 1e-14 * scale;
+    for _ in 0..8 {
+        *hess = saved;
+        for i in 0..np {
+            hess[i * np + i] += shift;
         }
-        x[i] = v / h[i * n + i];
+        if cholesky_factor(&mut hess[..np * np], np) {
+            return true;
+        }
+        shift *= 100.0;
+    }
+    false
+}
+
+/// Solves L Lᵀ x = g with the factor from [`cholesky_factor`].
+fn cholesky_solve(h: &[f64], n: usize, g: &[f64], x: &mut [f64]) {
+    for i in 0..n {
+        let row = &h[i * n..i * n + i + 1];
+        let v = g[i] - row[..i].iter().zip(&x[..i]).map(|(a, b)| a * b).sum::<f64>();
+        x[i] = v / row[i];
     }
     for i in (0..n).rev() {
         let mut v = x[i];
@@ -106,7 +134,6 @@ fn cholesky_solve(h: &mut [f64], n: usize, g: &[f64], x: &mut [f64]) -> bool {
         }
         x[i] = v / h[i * n + i];
     }
-    true
 }
 
 /// Variable layout: the lower-triangular entries of L row by row, then d.
@@ -115,6 +142,9 @@ struct Layout<const D: usize> {
     map: Vec<(usize, usize, f64)>,
     /// Variable index of Lⱼⱼ.
     diag: [usize; 8],
+    /// Pairs (p, q), q ≤ p, of variables that enter the same component of u (where the
+    /// constraint's Hessian has its diagonal part).
+    pairs: Vec<(usize, usize)>,
 }
 
 impl<const D: usize> Layout<D> {
@@ -135,7 +165,15 @@ impl<const D: usize> Layout<D> {
             // s = b − aᵀd
             map.push((0, j, -1.0));
         }
-        Self { map, diag }
+        let mut pairs = Vec::new();
+        for pi in 0..map.len() {
+            for qi in 0..=pi {
+                if map[pi].0 == map[qi].0 {
+                    pairs.push((pi, qi));
+                }
+            }
+        }
+        Self { map, diag, pairs }
     }
     fn p(&self) -> usize {
         self.map.len()
@@ -168,27 +206,112 @@ impl<const D: usize> Layout<D> {
     }
 }
 
-/// Barrier value at z, or None outside the domain.
-fn barrier<const D: usize>(lay: &Layout<D>, p: &HPolytope<D>, z: &DVector<f64>, t: f64) -> Option<f64> {
-    let (l, d) = lay.unpack(z);
-    let mut f = 0.0;
+/// The lower-triangular L and the centre d stored in the variable vector z.
+#[inline]
+fn unpack<const D: usize>(z: &[f64; PMAX]) -> (SMatrix<f64, D, D>, Point<D>) {
+    let mut l = SMatrix::<f64, D, D>::zeros();
+    let mut k = 0;
+    for i in 0..D {
+        for c in 0..=i {
+            l[(i, c)] = z[k];
+            k += 1;
+        }
+    }
+    (l, Point::<D>::from_fn(|j, _| z[k + j]))
+}
+
+/// Barrier value t·(−Σ log Lⱼⱼ) − Σₖ log(sₖ² − ‖wₖ‖²) at z, or None outside the domain.
+/// The logarithms are taken of running products (one `ln` per many faces), rescaled before
+/// they could leave the floating-point range.
+fn barrier<const D: usize>(p: &HPolytope<D>, z: &[f64; PMAX], t: f64) -> Option<f64> {
+    let (l, d) = unpack::<D>(z);
+    let mut diag = 1.0;
     for j in 0..D {
         let v = l[(j, j)];
         if v <= 0.0 {
             return None;
         }
-        f -= t * v.ln();
+        diag *= v;
     }
+    let mut f = -t * diag.ln();
+    let mut prod = 1.0f64;
     for (a, b) in p.a.iter().zip(&p.b) {
         let s = b - a.dot(&d);
-        let w = l.transpose() * a;
-        let g = s * s - w.norm_squared();
+        let g = s * s - l.tr_mul(a).norm_squared();
         if s <= 0.0 || g <= 0.0 {
             return None;
         }
-        f -= g.ln();
+        prod *= g;
+        if !(1e-150..=1e150).contains(&prod) {
+            f -= prod.ln();
+            prod = 1.0;
+        }
     }
-    Some(f)
+    Some(f - prod.ln())
+}
+
+/// Gradient and Hessian (lower triangle, row-major np×np) of the barrier at a feasible z.
+fn newton_system<const D: usize>(
+    lay: &Layout<D>,
+    p: &HPolytope<D>,
+    z: &[f64; PMAX],
+    t: f64,
+    grad: &mut [f64; PMAX],
+    hess: &mut [f64; PMAX * PMAX],
+) {
+    let np = lay.p();
+    grad[..np].fill(0.0);
+    hess[..np * np].fill(0.0);
+    let (l, d) = unpack::<D>(z);
+    for j in 0..D {
+        let v = l[(j, j)];
+        let k = lay.diag[j];
+        grad[k] -= t / v;
+        hess[k * np + k] += t / (v * v);
+    }
+    let mut coef = [0.0f64; PMAX];
+    let mut y = [0.0f64; PMAX];
+    for (a, b) in p.a.iter().zip(&p.b) {
+        let s = b - a.dot(&d);
+        let w = l.tr_mul(a);
+        let g = s * s - w.norm_squared();
+        // u = (s, w), Qu = (s, −w), φ = −log(uᵀQu): ∇φ = −(2/g) Qu (chain rule through
+        // u = M z) and ∇²φ = (4/g²) Qu Quᵀ − (2/g) Q. With yₚ = (∂u/∂zₚ)ᵀ Qu the Hessian is
+        // the rank-one (4/g²) y yᵀ plus −(2/g) Q on pairs of variables in the same component.
+        let mut qu = [0.0f64; 5];
+        qu[0] = s;
+        for c in 0..D {
+            qu[1 + c] = -w[c];
+        }
+        let inv_g = 1.0 / g;
+        for (pi, &(rp, ap, sp)) in lay.map.iter().enumerate() {
+            coef[pi] = sp * a[ap];
+            y[pi] = coef[pi] * qu[rp];
+            grad[pi] -= 2.0 * inv_g * y[pi];
+        }
+        let alpha = 4.0 * inv_g * inv_g;
+        for pi in 0..np {
+            let ay = alpha * y[pi];
+            let hrow = &mut hess[pi * np..pi * np + pi + 1];
+            for (h, yq) in hrow.iter_mut().zip(&y[..=pi]) {
+                *h += ay * yq;
+            }
+        }
+        for &(pi, qi) in &lay.pairs {
+            let beta = if lay.map[pi].0 == 0 { -2.0 * inv_g } else { 2.0 * inv_g };
+            hess[pi * np + qi] += beta * coef[pi] * coef[qi];
+        }
+    }
+}
+
+/// Whether z is strictly inside the barrier's domain (Lⱼⱼ > 0, bₖ − aₖᵀd > ‖Lᵀaₖ‖).
+fn feasible<const D: usize>(p: &HPolytope<D>, z: &[f64; PMAX]) -> bool {
+    let (l, d) = unpack::<D>(z);
+    (0..D).all(|j| l[(j, j)] > 0.0)
+        && p.a.iter().zip(&p.b).all(|(a, b)| {
+            let s = b - a.dot(&d);
+            s > 0.0 && s * s > l.tr_mul(a).norm_squared()
+        })
 }
 
 /// A strictly feasible start: the given ellipsoid if its centre is strictly inside (shrunk to
@@ -221,6 +344,11 @@ fn start<const D: usize>(p: &HPolytope<D>, guess: Option<&Ellipsoid<D>>) -> Resu
 
 /// The MVIE of `p` (which must be bounded with a non-empty interior), starting from `guess`
 /// when it is strictly inside.
+///
+/// Path following with a predictor: after centring at t, the central path's tangent
+/// dz/dt = −H⁻¹∇f₀ (H the barrier's Hessian, already factored) extrapolates z to the next t,
+/// using the 1/t behaviour of the path near the optimum, so that each centring needs only one
+/// or two Newton corrections.
 pub fn mvie<const D: usize>(
     p: &HPolytope<D>,
     guess: Option<&Ellipsoid<D>>,
@@ -230,87 +358,50 @@ pub fn mvie<const D: usize>(
     let lay = Layout::<D>::new();
     let np = lay.p();
     let e0 = start(p, guess)?;
-    let mut z = lay.pack(&e0.c, &e0.d);
+    let mut z = [0.0f64; PMAX];
+    z[..np].copy_from_slice(lay.pack(&e0.c, &e0.d).as_slice());
     let m = p.faces() as f64;
     let nu = 2.0 * m;
     // Start t so that the two parts of the objective are of similar size.
     let mut t = 1.0f64.max(nu / D as f64 * 0.1);
+    if guess.is_some() && settings.warm_t > t {
+        t = settings.warm_t;
+    }
     let mut steps = 0usize;
     // Stack storage for the Newton system (p ≤ 14 for D ≤ 4): no allocation in the loop.
     let mut grad = [0.0f64; PMAX];
     let mut hess = [0.0f64; PMAX * PMAX];
     let mut dz = [0.0f64; PMAX];
-    let mut coef = [0.0f64; PMAX];
-    let mut hu = [0.0f64; 25];
+    let mut cand = [0.0f64; PMAX];
     loop {
-        // Centring by damped Newton.
+        // Centring by damped Newton. `factored` says whether `hess` holds the Cholesky factor
+        // at the current z (needed by the predictor).
+        let mut factored = false;
         for _ in 0..50 {
-            grad[..np].fill(0.0);
-            hess[..np * np].fill(0.0);
-            let (l, d) = lay.unpack(&z);
-            for j in 0..D {
-                let v = l[(j, j)];
-                let k = lay.diag[j];
-                grad[k] -= t / v;
-                hess[k * np + k] += t / (v * v);
-            }
-            let r = D + 1;
-            for (a, b) in p.a.iter().zip(&p.b) {
-                let s = b - a.dot(&d);
-                let w = l.transpose() * a;
-                let g = s * s - w.norm_squared();
-                // u = (s, w), Qu = (s, −w); ∇φ = −(2/g) Qu; ∇²φ = −(2/g) Q + (4/g²) Qu Quᵀ.
-                let mut qu = [0.0f64; 5];
-                qu[0] = s;
-                for c in 0..D {
-                    qu[1 + c] = -w[c];
-                }
-                let inv_g = 1.0 / g;
-                for i in 0..r {
-                    for j in 0..r {
-                        let qd = if i == j {
-                            if i == 0 {
-                                1.0
-                            } else {
-                                -1.0
-                            }
-                        } else {
-                            0.0
-                        };
-                        hu[i * r + j] = -2.0 * inv_g * qd + 4.0 * inv_g * inv_g * qu[i] * qu[j];
-                    }
-                }
-                for (pi, &(rp, ap, sp)) in lay.map.iter().enumerate() {
-                    coef[pi] = sp * a[ap];
-                    grad[pi] += coef[pi] * (-2.0 * inv_g * qu[rp]);
-                }
-                for (pi, &(rp, _, _)) in lay.map.iter().enumerate() {
-                    let cp = coef[pi];
-                    let row = &hu[rp * r..rp * r + r];
-                    let hrow = &mut hess[pi * np..pi * np + pi + 1];
-                    for (qi, h) in hrow.iter_mut().enumerate() {
-                        *h += cp * coef[qi] * row[lay.map[qi].0];
-                    }
-                }
-            }
-            if !cholesky_solve(&mut hess[..np * np], np, &grad[..np], &mut dz[..np]) {
+            newton_system(&lay, p, &z, t, &mut grad, &mut hess);
+            if !factor_regularised(&mut hess, np) {
                 return Err(MvieError::Stalled { t });
             }
+            cholesky_solve(&hess[..np * np], np, &grad[..np], &mut dz[..np]);
+            factored = true;
             let lambda2: f64 = (0..np).map(|i| grad[i] * dz[i]).sum();
             steps += 1;
             if lambda2 / 2.0 <= settings.newton_tol {
                 break;
             }
-            // Backtracking line search: stay in the domain, Armijo decrease.
-            let f0 = barrier(&lay, p, &z, t).ok_or(MvieError::Stalled { t })?;
+            // Backtracking line search from the full step: stay in the domain, Armijo decrease.
+            let f0 = barrier(p, &z, t).ok_or(MvieError::Stalled { t })?;
             let mut step = 1.0;
             let mut moved = false;
             for _ in 0..60 {
-                let cand = DVector::from_fn(np, |i, _| z[i] - step * dz[i]);
-                if let Some(f) = barrier(&lay, p, &cand, t) {
+                for i in 0..np {
+                    cand[i] = z[i] - step * dz[i];
+                }
+                if let Some(f) = barrier(p, &cand, t) {
                     if f <= f0 - 0.25 * step * lambda2 {
                         z = cand;
                         moved = true;
+                        factored = false;
                         break;
                     }
                 }
@@ -324,9 +415,31 @@ pub fn mvie<const D: usize>(
         if nu / t < settings.gap_tol {
             break;
         }
-        t *= settings.t_factor;
+        let t_next = t * settings.t_factor;
+        if factored {
+            // Predictor: z(t') ≈ z + (dz/dt)·t·(1 − t/t'), with ∇f₀ = −1/Lⱼⱼ on the diagonal.
+            let (l, _) = unpack::<D>(&z);
+            let mut g0 = [0.0f64; PMAX];
+            for j in 0..D {
+                g0[lay.diag[j]] = -1.0 / l[(j, j)];
+            }
+            cholesky_solve(&hess[..np * np], np, &g0[..np], &mut dz[..np]);
+            let scale = t * (1.0 - t / t_next);
+            let mut step = 1.0;
+            for _ in 0..30 {
+                for i in 0..np {
+                    cand[i] = z[i] - step * scale * dz[i];
+                }
+                if feasible(p, &cand) {
+                    z = cand;
+                    break;
+                }
+                step *= 0.5;
+            }
+        }
+        t = t_next;
     }
-    let (l, d) = lay.unpack(&z);
+    let (l, d) = unpack::<D>(&z);
     Ok(MvieSolution { ellipsoid: Ellipsoid { c: l, d }, newton_steps: steps })
 }
 
@@ -458,6 +571,23 @@ mod tests {
             }
         }
         let _ = Vector4::<f64>::zeros();
+    }
+
+    /// IRIS's settings (gap 1e-7, warm start at t = 100 from the previous ellipsoid, here the
+    /// MVIE of the polytope before its last few faces) still agree with Clarabel to 1e-6.
+    #[test]
+    fn warm_started_iris_settings_match_clarabel() {
+        let iris = crate::region::iris::IrisOptions::default().mvie;
+        for seed in 1..=40u64 {
+            let full = random_polytope::<4>(seed + 77, 6 + (seed as usize % 30));
+            let mut before = full.clone();
+            before.a.truncate(full.faces() - 3);
+            before.b.truncate(full.faces() - 3);
+            let guess = mvie(&before, None, &MvieSettings::default()).unwrap().ellipsoid;
+            let a = mvie(&full, Some(&guess), &iris).unwrap().ellipsoid;
+            let b = mvie_clarabel(&full).unwrap();
+            assert!((a.det() / b.det() - 1.0).abs() < 1e-6, "seed {seed}: {} vs {}", a.det(), b.det());
+        }
     }
 
     #[test]
