@@ -304,6 +304,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 }
                 self.reports[slot] = Some(*r);
             }
+            Payload::Planes(_) => {}
         }
     }
 

@@ -160,6 +160,36 @@ impl CommGraph {
         self.neighbours[i.index()].binary_search(&j).is_ok()
     }
 
+    /// Hop distances from follower `id` to every follower (None: unreachable), by BFS.
+    pub fn hops_from(&self, id: AgentId) -> Vec<Option<usize>> {
+        let mut dist = vec![None; self.n];
+        let mut queue = std::collections::VecDeque::new();
+        dist[id.index()] = Some(0);
+        queue.push_back(id.index());
+        while let Some(i) = queue.pop_front() {
+            let d = dist[i].unwrap_or(0);
+            for &j in &self.neighbours[i] {
+                if dist[j.index()].is_none() {
+                    dist[j.index()] = Some(d + 1);
+                    queue.push_back(j.index());
+                }
+            }
+        }
+        dist
+    }
+
+    /// The diameter of the follower graph in hops (the rounds Algorithm 1 needs for every agent
+    /// to hold the common region); None if the follower graph is disconnected.
+    pub fn diameter(&self) -> Option<usize> {
+        let mut d = 0;
+        for i in 0..self.n {
+            for h in self.hops_from(AgentId::from_index(i)) {
+                d = d.max(h?);
+            }
+        }
+        Some(d)
+    }
+
     /// Undirected follower edges (i < j).
     pub fn edges(&self) -> Vec<(AgentId, AgentId)> {
         let mut e = Vec::new();

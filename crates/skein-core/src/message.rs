@@ -45,11 +45,35 @@ impl StateReport {
     }
 }
 
+/// A half-space {x : aᵀx ≤ b} on the wire (a has 3 or 4 components: x, y, z (m) and, in
+/// position-time, t (s)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Halfspace {
+    /// Normal.
+    pub a: Vec<f64>,
+    /// Offset.
+    pub b: f64,
+}
+
+/// One round of Algorithm 1: the faces of the sender's current region that it has not sent
+/// before in this epoch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlaneBatch {
+    /// Region epoch (cycle counter; every agent starts epoch k at the same time).
+    pub epoch: u64,
+    /// 1-based round of Algorithm 1.
+    pub round: u32,
+    /// The new faces.
+    pub planes: Vec<Halfspace>,
+}
+
 /// What a message carries.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Payload {
     /// A state broadcast (consensus phase).
     State(StateReport),
+    /// Faces of the sender's region (Algorithm 1).
+    Planes(PlaneBatch),
 }
 
 /// A message on the wire: schema version, sender, payload.
@@ -67,5 +91,20 @@ impl Message {
     /// A current-version message from `from`.
     pub fn new(from: AgentId, payload: Payload) -> Self {
         Self { version: WIRE_VERSION, from, payload }
+    }
+
+    /// The wire encoding (postcard).
+    pub fn to_wire(&self) -> Vec<u8> {
+        postcard::to_allocvec(self).expect("a message always serialises")
+    }
+
+    /// Decodes a wire message.
+    pub fn from_wire(bytes: &[u8]) -> Result<Self, postcard::Error> {
+        postcard::from_bytes(bytes)
+    }
+
+    /// Length of the wire encoding, bytes.
+    pub fn wire_len(&self) -> usize {
+        self.to_wire().len()
     }
 }

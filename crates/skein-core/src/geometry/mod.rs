@@ -165,6 +165,157 @@ impl<const D: usize> HPolytope<D> {
     }
 }
 
+/// Solves M x = r by Gaussian elimination with partial pivoting; None if M is (numerically)
+/// singular.
+fn solve_square<const D: usize>(mut m: SMatrix<f64, D, D>, mut r: SVector<f64, D>) -> Option<SVector<f64, D>> {
+    let scale = m.amax().max(f64::MIN_POSITIVE);
+    for c in 0..D {
+        let piv = (c..D).max_by(|&i, &j| m[(i, c)].abs().total_cmp(&m[(j, c)].abs()))?;
+        if m[(piv, c)].abs() <= 1e-12 * scale {
+            return None;
+        }
+        m.swap_rows(c, piv);
+        r.swap_rows(c, piv);
+        for i in c + 1..D {
+            let f = m[(i, c)] / m[(c, c)];
+            for j in c..D {
+                m[(i, j)] -= f * m[(c, j)];
+            }
+            r[i] -= f * r[c];
+        }
+    }
+    for c in (0..D).rev() {
+        let mut v = r[c];
+        for j in c + 1..D {
+            v -= m[(c, j)] * r[j];
+        }
+        r[c] = v / m[(c, c)];
+    }
+    Some(r)
+}
+
+impl<const D: usize> HPolytope<D> {
+    /// The vertices of a bounded polytope, by enumerating every choice of D faces whose
+    /// hyperplanes meet in one point inside all faces (O(m^D) — meant for the small polytopes
+    /// of sensing and plotting). Points closer than `1e-9·(1 + scale)` are merged.
+    pub fn vertices(&self) -> Vec<Point<D>> {
+        let p = self.normalized();
+        let m = p.faces();
+        let mut out: Vec<Point<D>> = Vec::new();
+        if m < D {
+            return out;
+        }
+        let scale = p.b.iter().fold(1.0f64, |s, b| s.max(b.abs()));
+        let tol = 1e-9 * scale;
+        let mut idx: Vec<usize> = (0..D).collect();
+        loop {
+            let mut mat = SMatrix::<f64, D, D>::zeros();
+            let mut rhs = SVector::<f64, D>::zeros();
+            for (r, &k) in idx.iter().enumerate() {
+                mat.set_row(r, &p.a[k].transpose());
+                rhs[r] = p.b[k];
+            }
+            if let Some(x) = solve_square(mat, rhs) {
+                if x.iter().all(|v| v.is_finite())
+                    && p.contains(&x, tol)
+                    && !out.iter().any(|v| (v - x).norm() <= 10.0 * tol)
+                {
+                    out.push(x);
+                }
+            }
+            // Next combination of D indices out of m.
+            let mut i = D;
+            loop {
+                if i == 0 {
+                    return out;
+                }
+                i -= 1;
+                if idx[i] < m - D + i {
+                    idx[i] += 1;
+                    for j in i + 1..D {
+                        idx[j] = idx[j - 1] + 1;
+                    }
+                    break;
+                }
+            }
+        }
+    }
+
+    /// The 2-D slice in the first two coordinates with the others fixed to `rest`
+    /// (z in 3-D; z, t in 4-D): {(x, y) : aₖ,xy·(x, y) ≤ bₖ − aₖ,rest·rest}.
+    pub fn slice_xy(&self, rest: &[f64]) -> HPolytope<2> {
+        assert_eq!(rest.len() + 2, D, "slice_xy fixes every coordinate after x and y");
+        let mut out = HPolytope::<2>::new(Vec::new(), Vec::new());
+        for (a, b) in self.a.iter().zip(&self.b) {
+            let shift: f64 = rest.iter().enumerate().map(|(j, r)| a[2 + j] * r).sum();
+            out.push(Point::<2>::new(a[0], a[1]), b - shift);
+        }
+        out
+    }
+}
+
+impl HPolytope<2> {
+    /// The vertices of a bounded polygon in counter-clockwise order (empty if it is empty).
+    pub fn polygon(&self) -> Vec<Point<2>> {
+        let mut v = self.vertices();
+        if v.is_empty() {
+            return v;
+        }
+        let c = v.iter().sum::<Point<2>>() / v.len() as f64;
+        v.sort_by(|p, q| (p.y - c.y).atan2(p.x - c.x).total_cmp(&(q.y - c.y).atan2(q.x - c.x)));
+        v
+    }
+}
+
+/// Why a set of points does not span a full-dimensional hull.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the points are coplanar (their hull has no interior)")]
+pub struct DegenerateHull;
+
+impl VPolytope<3> {
+    /// The facets of the hull of the vertices (brute force over vertex triples, O(n⁴) for the
+    /// few vertices of an obstacle): each plane through three vertices with all others on one
+    /// side, oriented outwards; duplicate planes are merged.
+    pub fn facets(&self) -> Result<HPolytope<3>, DegenerateHull> {
+        let v = &self.vertices;
+        let n = v.len();
+        let scale = v.iter().fold(1.0f64, |s, p| s.max(p.amax()));
+        let tol = 1e-9 * scale;
+        let mut h = HPolytope::<3>::new(Vec::new(), Vec::new());
+        for i in 0..n {
+            for j in i + 1..n {
+                for k in j + 1..n {
+                    let nrm = (v[j] - v[i]).cross(&(v[k] - v[i]));
+                    let len = nrm.norm();
+                    if len <= tol * scale {
+                        continue;
+                    }
+                    let a = nrm / len;
+                    let b = a.dot(&v[i]);
+                    let (mut above, mut below) = (false, false);
+                    for p in v {
+                        let s = a.dot(p) - b;
+                        above |= s > tol;
+                        below |= s < -tol;
+                    }
+                    let (a, b) = match (above, below) {
+                        (false, true) => (a, b),
+                        (true, false) => (-a, -b),
+                        _ => continue,
+                    };
+                    if !h.a.iter().zip(&h.b).any(|(a2, b2)| (a2 - a).norm() < 1e-9 && (b2 - b).abs() <= tol) {
+                        h.push(a, b);
+                    }
+                }
+            }
+        }
+        if h.faces() < 4 {
+            return Err(DegenerateHull);
+        }
+        Ok(h)
+    }
+}
+
 /// A V-polytope: the convex hull of its vertices.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VPolytope<const D: usize> {
@@ -316,5 +467,46 @@ mod tests {
         assert!((e.volume() - 2.0 * 4.0 / 3.0 * std::f64::consts::PI).abs() < 1e-12);
         assert!((unit_ball_volume(4) - std::f64::consts::PI.powi(2) / 2.0).abs() < 1e-15);
         assert!((unit_ball_volume(5) - 8.0 * std::f64::consts::PI.powi(2) / 15.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn vertices_facets_and_slices_round_trip() {
+        let lo = Vector3::new(-1.0, 0.0, 0.5);
+        let hi = Vector3::new(2.0, 1.0, 1.5);
+        let h = HPolytope::<3>::from_box(&lo, &hi);
+        let v = h.vertices();
+        assert_eq!(v.len(), 8);
+        let f = VPolytope::new(v).facets().unwrap();
+        assert_eq!(f.faces(), 6);
+        for corner in VPolytope::<3>::from_box(&lo, &hi).vertices {
+            assert!(f.contains(&corner, 1e-9));
+        }
+        assert!(!f.contains(&Vector3::new(2.1, 0.5, 1.0), 1e-9));
+        // A tetrahedron: 4 facets, 4 vertices back.
+        let tet = VPolytope::new(vec![
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(0.0, 1.0, 0.0),
+            Vector3::new(0.0, 0.0, 1.0),
+            Vector3::new(0.1, 0.1, 0.1), // interior point: not a vertex
+        ]);
+        let th = tet.facets().unwrap();
+        assert_eq!(th.faces(), 4);
+        assert_eq!(th.vertices().len(), 4);
+        // Coplanar points have no hull with an interior.
+        let flat = VPolytope::new(vec![Vector3::zeros(), Vector3::x(), Vector3::y(), Vector3::new(1.0, 1.0, 0.0)]);
+        assert_eq!(flat.facets(), Err(DegenerateHull));
+        // The slice of the box at z = 1 is its xy rectangle, counter-clockwise.
+        let poly = h.slice_xy(&[1.0]).polygon();
+        assert_eq!(poly.len(), 4);
+        let area: f64 = (0..4)
+            .map(|i| {
+                let (p, q) = (poly[i], poly[(i + 1) % 4]);
+                p.x * q.y - q.x * p.y
+            })
+            .sum::<f64>()
+            / 2.0;
+        assert!((area - 3.0).abs() < 1e-12, "{area}");
+        assert!(h.slice_xy(&[2.0]).polygon().is_empty());
     }
 }

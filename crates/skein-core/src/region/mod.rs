@@ -7,8 +7,11 @@
 //! and O + vτ at t = τ, which is exactly the set {(p, t) : p ∈ O + vt, 0 ≤ t ≤ τ} because the
 //! motion is affine in t. [`sweep`] builds that 4-D V-polytope from the 3-D vertices.
 
+pub mod common;
 pub mod iris;
+pub mod local;
 pub mod mvie;
+pub mod sensing;
 
 use nalgebra::{Vector3, Vector4};
 use serde::{Deserialize, Serialize};

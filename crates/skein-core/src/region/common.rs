@@ -1,0 +1,324 @@
+//! The common obstacle-free convex region, distributively (Sect. 4.1, Algorithm 1).
+//!
+//! Every agent starts an epoch with its own region C_i and holds H_i ← C_i. In each round it
+//! sends its neighbours the faces of H_i that it has not sent before in this epoch, and
+//! intersects H_i with every face it receives; redundant faces are removed after each round.
+//! After r rounds H_i = ∩ { C_j : j within r hops of i } — the paper's line 5 says "convhull",
+//! but what the algorithm computes is this intersection. With r = the graph's diameter every
+//! agent holds the same common region C = ∩_j C_j.
+//!
+//! Sending only the new faces is exact: H_i only shrinks, every face of every earlier H_i was
+//! sent, so the intersection of everything sent equals the current H_i.
+//!
+//! The exchange is a pure state machine: [`CommonRegion::outgoing`] gives the batch to send,
+//! [`CommonRegion::receive`] takes a neighbour's batch, [`CommonRegion::end_round`] closes a
+//! round. The agent carries the batches as ordinary [`crate::message::Message`]s.
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{HPolytope, Point};
+use crate::message::{Halfspace, PlaneBatch};
+
+/// Why a received batch was not used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, thiserror::Error)]
+#[serde(rename_all = "snake_case")]
+pub enum BatchRejected {
+    /// It belongs to another epoch (late or early).
+    #[error("batch of epoch {got}, expected {expected}")]
+    WrongEpoch {
+        /// Epoch of the batch.
+        got: u64,
+        /// Current epoch.
+        expected: u64,
+    },
+    /// A face has the wrong dimension or a non-finite entry.
+    #[error("malformed face")]
+    Malformed,
+}
+
+/// What one round cost and brought.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RoundStats {
+    /// 1-based round.
+    pub round: u32,
+    /// Faces sent (0 if nothing was new; the batch is still sent so neighbours can count it).
+    pub planes_sent: usize,
+    /// Encoded size of the sent message, bytes (filled by the agent, which owns the envelope).
+    pub bytes_sent: usize,
+    /// Batches received in this round.
+    pub batches_received: usize,
+    /// Faces received in this round.
+    pub planes_received: usize,
+    /// Faces held after the round's redundancy removal.
+    pub faces_held: usize,
+}
+
+/// One agent's side of Algorithm 1 for one epoch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommonRegion<const D: usize> {
+    epoch: u64,
+    rounds: u32,
+    sent_rounds: u32,
+    closed_rounds: u32,
+    held: HPolytope<D>,
+    sent: Vec<(Point<D>, f64)>,
+    stats: Vec<RoundStats>,
+    pending: RoundStats,
+}
+
+impl<const D: usize> CommonRegion<D> {
+    /// Starts epoch `epoch` with the agent's own region `own`, for `rounds` rounds.
+    pub fn new(epoch: u64, own: &HPolytope<D>, rounds: u32) -> Self {
+        let held = own.without_redundant();
+        Self {
+            epoch,
+            rounds,
+            sent_rounds: 0,
+            closed_rounds: 0,
+            held,
+            sent: Vec::new(),
+            stats: Vec::new(),
+            pending: RoundStats {
+                round: 1,
+                planes_sent: 0,
+                bytes_sent: 0,
+                batches_received: 0,
+                planes_received: 0,
+                faces_held: 0,
+            },
+        }
+    }
+
+    /// The epoch.
+    pub fn epoch(&self) -> u64 {
+        self.epoch
+    }
+
+    /// The region held now (the intersection over the hops completed so far).
+    pub fn held(&self) -> &HPolytope<D> {
+        &self.held
+    }
+
+    /// Rounds completed.
+    pub fn rounds_done(&self) -> u32 {
+        self.closed_rounds
+    }
+
+    /// Whether all rounds are done.
+    pub fn is_complete(&self) -> bool {
+        self.closed_rounds >= self.rounds
+    }
+
+    /// Per-round statistics of the rounds completed.
+    pub fn stats(&self) -> &[RoundStats] {
+        &self.stats
+    }
+
+    /// The batch to send for the next round: the held faces not sent before. None once every
+    /// round has been sent.
+    pub fn outgoing(&mut self) -> Option<PlaneBatch> {
+        if self.sent_rounds >= self.rounds || self.sent_rounds > self.closed_rounds {
+            return None;
+        }
+        let mut planes = Vec::new();
+        for (a, b) in self.held.a.iter().zip(&self.held.b) {
+            if !self.sent.iter().any(|(sa, sb)| sa == a && sb == b) {
+                self.sent.push((*a, *b));
+                planes.push(Halfspace { a: a.iter().copied().collect(), b: *b });
+            }
+        }
+        self.sent_rounds += 1;
+        self.pending.round = self.sent_rounds;
+        self.pending.planes_sent = planes.len();
+        Some(PlaneBatch { epoch: self.epoch, round: self.sent_rounds, planes })
+    }
+
+    /// Records the encoded size of the batch just sent (bytes).
+    pub fn record_bytes(&mut self, bytes: usize) {
+        self.pending.bytes_sent = bytes;
+    }
+
+    /// Intersects a neighbour's batch into the held region (any round of this epoch).
+    pub fn receive(&mut self, batch: &PlaneBatch) -> Result<(), BatchRejected> {
+        if batch.epoch != self.epoch {
+            return Err(BatchRejected::WrongEpoch { got: batch.epoch, expected: self.epoch });
+        }
+        if batch.planes.iter().any(|h| h.a.len() != D || !h.b.is_finite() || h.a.iter().any(|v| !v.is_finite())) {
+            return Err(BatchRejected::Malformed);
+        }
+        for h in &batch.planes {
+            self.held.push(Point::<D>::from_iterator(h.a.iter().copied()), h.b);
+        }
+        self.pending.batches_received += 1;
+        self.pending.planes_received += batch.planes.len();
+        Ok(())
+    }
+
+    /// Closes the current round: removes redundant faces and records the round's statistics.
+    pub fn end_round(&mut self) -> Option<RoundStats> {
+        if self.closed_rounds >= self.sent_rounds {
+            return None;
+        }
+        if self.pending.planes_received > 0 {
+            self.held = self.held.without_redundant();
+        }
+        self.closed_rounds += 1;
+        self.pending.faces_held = self.held.faces();
+        let s = self.pending;
+        self.stats.push(s);
+        self.pending = RoundStats {
+            round: self.closed_rounds + 1,
+            planes_sent: 0,
+            bytes_sent: 0,
+            batches_received: 0,
+            planes_received: 0,
+            faces_held: 0,
+        };
+        Some(s)
+    }
+}
+
+/// Runs Algorithm 1 synchronously over `neighbours` (adjacency lists, indices into `regions`)
+/// for `rounds` rounds and returns every agent's final region and per-round statistics (bytes
+/// as postcard-encoded [`crate::message::Message`]s). This is the reference the agents' message
+/// exchange is tested against, and what the benchmark measures.
+pub fn run_synchronous<const D: usize>(
+    regions: &[HPolytope<D>],
+    neighbours: &[Vec<usize>],
+    rounds: u32,
+) -> Vec<CommonRegion<D>> {
+    use crate::graph::AgentId;
+    use crate::message::{Message, Payload};
+    let mut agents: Vec<CommonRegion<D>> = regions.iter().map(|r| CommonRegion::new(0, r, rounds)).collect();
+    for _ in 0..rounds {
+        let batches: Vec<Option<PlaneBatch>> = agents.iter_mut().map(|a| a.outgoing()).collect();
+        for (i, b) in batches.iter().enumerate() {
+            if let Some(b) = b {
+                let msg = Message::new(AgentId::from_index(i), Payload::Planes(b.clone()));
+                agents[i].record_bytes(msg.wire_len());
+            }
+        }
+        for (i, nb) in neighbours.iter().enumerate() {
+            for &j in nb {
+                if let Some(b) = &batches[j] {
+                    agents[i].receive(b).expect("same epoch, well-formed");
+                }
+            }
+        }
+        for a in &mut agents {
+            a.end_round();
+        }
+    }
+    agents
+}
+
+/// Whether every face of `q` is implied by `p` within `tol` (so p ⊆ q up to tol), by LP.
+pub fn is_subset<const D: usize>(p: &HPolytope<D>, q: &HPolytope<D>, tol: f64) -> bool {
+    use crate::geometry::lp;
+    let rows: Vec<Vec<f64>> = p.a.iter().map(|a| a.iter().copied().collect()).collect();
+    q.a.iter().zip(&q.b).all(|(a, b)| {
+        let c: Vec<f64> = a.iter().copied().collect();
+        match lp::maximize(&c, &rows, &p.b) {
+            lp::LpStatus::Optimal { value, .. } => value <= b + tol * (1.0 + a.norm()),
+            lp::LpStatus::Infeasible => true,
+            lp::LpStatus::Unbounded => false,
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::CommGraph;
+    use nalgebra::Vector3;
+
+    fn rnd(s: &mut u64) -> f64 {
+        *s ^= *s << 13;
+        *s ^= *s >> 7;
+        *s ^= *s << 17;
+        (*s >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Random regions around a common seed (the origin), random connected graphs: after
+    /// diameter rounds every agent holds exactly the centralised intersection, and after fewer
+    /// rounds the intersection over its r-hop neighbourhood.
+    #[test]
+    fn algorithm_1_equals_the_centralised_intersection_after_diameter_rounds() {
+        let mut s = 0x1234_5678_9abc_def1u64;
+        for case in 0..60 {
+            let n = 2 + case % 9;
+            // A random spanning tree plus random extra edges: connected.
+            let mut edges = Vec::new();
+            for i in 1..n {
+                let j = (rnd(&mut s) * i as f64) as usize;
+                edges.push((i, j));
+            }
+            for _ in 0..n / 2 {
+                let (i, j) = ((rnd(&mut s) * n as f64) as usize, (rnd(&mut s) * n as f64) as usize);
+                if i != j && !edges.contains(&(i, j)) && !edges.contains(&(j, i)) {
+                    edges.push((i, j));
+                }
+            }
+            let mut nb = vec![Vec::new(); n];
+            for &(i, j) in &edges {
+                nb[i].push(j);
+                nb[j].push(i);
+            }
+            let regions: Vec<HPolytope<3>> = (0..n)
+                .map(|_| {
+                    let mut p = HPolytope::<3>::from_box(&Vector3::from_element(-3.0), &Vector3::from_element(3.0));
+                    for _ in 0..6 {
+                        let a = Vector3::new(rnd(&mut s) - 0.5, rnd(&mut s) - 0.5, rnd(&mut s) - 0.5);
+                        p.push(a, 0.2 + rnd(&mut s) * a.norm() * 2.0);
+                    }
+                    p
+                })
+                .collect();
+            let central = regions.iter().skip(1).fold(regions[0].clone(), |acc, r| acc.intersect(r));
+            let graph = CommGraph::from_edges(
+                n,
+                &edges.iter().map(|&(i, j)| (i as u32 + 1, j as u32 + 1)).collect::<Vec<_>>(),
+                &[1],
+            )
+            .unwrap();
+            let d = graph.diameter().unwrap() as u32;
+            let out = run_synchronous(&regions, &nb, d);
+            for (i, a) in out.iter().enumerate() {
+                assert!(a.is_complete());
+                assert!(
+                    is_subset(a.held(), &central, 1e-9) && is_subset(&central, a.held(), 1e-9),
+                    "case {case} agent {i}"
+                );
+                assert_eq!(a.stats().len(), d as usize);
+                assert!(a.stats().iter().all(|st| st.bytes_sent > 0));
+            }
+            // One round: own ∩ direct neighbours.
+            let one = run_synchronous(&regions, &nb, 1);
+            for i in 0..n {
+                let local = nb[i].iter().fold(regions[i].clone(), |acc, &j| acc.intersect(&regions[j]));
+                assert!(is_subset(one[i].held(), &local, 1e-9) && is_subset(&local, one[i].held(), 1e-9));
+            }
+        }
+    }
+
+    #[test]
+    fn batches_of_other_epochs_and_malformed_faces_are_rejected() {
+        let own = HPolytope::<3>::from_box(&Vector3::from_element(-1.0), &Vector3::from_element(1.0));
+        let mut c = CommonRegion::new(5, &own, 2);
+        let b = c.outgoing().unwrap();
+        assert_eq!(b.planes.len(), 6);
+        assert!(c.outgoing().is_none(), "round 2 is sent only after round 1 closes");
+        let mut late = b.clone();
+        late.epoch = 4;
+        assert_eq!(c.receive(&late), Err(BatchRejected::WrongEpoch { got: 4, expected: 5 }));
+        let mut bad = b.clone();
+        bad.planes[0].a.pop();
+        assert_eq!(c.receive(&bad), Err(BatchRejected::Malformed));
+        let mut nan = b.clone();
+        nan.planes[1].b = f64::NAN;
+        assert_eq!(c.receive(&nan), Err(BatchRejected::Malformed));
+        c.end_round();
+        // Nothing new to send in round 2: an empty batch.
+        assert_eq!(c.outgoing().unwrap().planes.len(), 0);
+    }
+}
