@@ -74,7 +74,7 @@ fn bench(c: &mut Criterion) {
             k += 1;
             let t = k as f64 * 0.01;
             for m in &mut inbox {
-                let Payload::State(r) = &mut m.payload;
+                let Payload::State(r) = &mut m.payload else { unreachable!("state reports only") };
                 r.stamp = t - 0.01;
             }
             agent.step(&AgentInput { t, measured: own, inbox: black_box(&inbox) }, &mut out);

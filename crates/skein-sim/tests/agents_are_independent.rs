@@ -97,7 +97,7 @@ impl LinkModel for Faulty {
             let mut old = msg.clone();
             old.version = 99;
             let mut nan = msg.clone();
-            let Payload::State(r) = &mut nan.payload;
+            let Payload::State(r) = &mut nan.payload else { unreachable!("a state report") };
             r.state.v.x = f64::NAN;
             inbox.extend([unknown, old, nan]);
         }
