@@ -52,6 +52,7 @@ fn bench(c: &mut Criterion) {
         reach_radius: 0.15,
         planner_period: 0.25,
         stale_after: 0.5,
+        regions: None,
     };
     let (mut agent, _) = Agent::new(params, StraightLinePlanner, 0.0);
     let report = |id: u32, x: State, t: f64| {
@@ -77,7 +78,7 @@ fn bench(c: &mut Criterion) {
                 let Payload::State(r) = &mut m.payload else { unreachable!("state reports only") };
                 r.stamp = t - 0.01;
             }
-            agent.step(&AgentInput { t, measured: own, inbox: black_box(&inbox) }, &mut out);
+            agent.step(&AgentInput { t, measured: own, inbox: black_box(&inbox), view: None }, &mut out);
             black_box(out.jerk)
         })
     });

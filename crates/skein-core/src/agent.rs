@@ -20,9 +20,13 @@ use serde::{Deserialize, Serialize};
 use crate::consensus::{ConsensusLaw, JerkGuard, Zeta};
 use crate::dynamics::{Limits, State, Vec3};
 use crate::formation::{FormationId, FormationTemplate};
+use crate::geometry::HPolytope;
 use crate::graph::AgentId;
 use crate::leader::{LeaderEvent, LeaderPlanner, StraightLinePlanner, VirtualLeader};
-use crate::message::{Message, Payload, StateReport, WIRE_VERSION};
+use crate::message::{Message, Payload, PlaneBatch, StateReport, WIRE_VERSION};
+use crate::region::common::{BatchRejected, CommonRegion, RoundStats};
+use crate::region::local::{grow, LocalRegion, RegionSpec};
+use crate::region::sensing::SensorView;
 
 /// What an agent is doing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -56,6 +60,14 @@ pub enum DropReason {
     NonFinite,
     /// The message is older than one already received from that sender.
     OutOfOrder,
+    /// A region batch of another epoch (late or early), or one that arrived with no exchange
+    /// running.
+    WrongEpoch {
+        /// Epoch of the batch.
+        epoch: u64,
+    },
+    /// A region batch with a face of the wrong dimension or non-finite entries.
+    MalformedPlanes,
 }
 
 /// Something an agent reports (goes to events.jsonl with the time and agent id).
@@ -110,6 +122,82 @@ pub enum AgentEvent {
         /// Why.
         reason: DropReason,
     },
+    /// The agent grew its own region from its view (Algorithm 1, line 1).
+    RegionGrown {
+        /// Region epoch.
+        epoch: u64,
+        /// Faces before redundancy removal.
+        faces: usize,
+        /// Volume of the inscribed ellipsoid, m³ (m³·s in position-time).
+        volume: f64,
+        /// IRIS iterations.
+        iterations: usize,
+        /// Whether the second seed (the leader ahead) was kept.
+        seed_ahead: bool,
+        /// Obstacles (and points) in the agent's view.
+        seen: usize,
+    },
+    /// The agent could not grow its region this epoch (it takes part with no faces of its own).
+    RegionFailed {
+        /// Region epoch.
+        epoch: u64,
+        /// Why.
+        reason: String,
+    },
+    /// One round of Algorithm 1 closed.
+    RegionRound {
+        /// Region epoch.
+        epoch: u64,
+        /// 1-based round.
+        round: u32,
+        /// Faces sent in this round.
+        planes_sent: usize,
+        /// Encoded size of the broadcast, bytes.
+        bytes_sent: usize,
+        /// Deliveries of the broadcast (one per neighbour).
+        messages_sent: usize,
+        /// Neighbour batches received.
+        batches_received: usize,
+        /// Faces received.
+        planes_received: usize,
+        /// Faces held after redundancy removal.
+        faces_held: usize,
+    },
+    /// Algorithm 1 finished: the agent holds the common region of its d-hop neighbourhood.
+    RegionCommon {
+        /// Region epoch.
+        epoch: u64,
+        /// Faces of the common region.
+        faces: usize,
+        /// Rounds run.
+        rounds: u32,
+        /// Whether the leader's position at the epoch start (the seed) is inside the region
+        /// for the vehicle's centre (faces pulled in by the vehicle radius).
+        seed_inside: bool,
+    },
+    /// A new epoch started before the previous exchange finished.
+    RegionIncomplete {
+        /// The abandoned epoch.
+        epoch: u64,
+        /// Rounds it completed.
+        rounds_done: u32,
+    },
+}
+
+/// Region-event payloads are in their own enum-free structs so events.jsonl stays flat.
+impl AgentEvent {
+    fn round(epoch: u64, s: &RoundStats, deliveries: usize) -> Self {
+        AgentEvent::RegionRound {
+            epoch,
+            round: s.round,
+            planes_sent: s.planes_sent,
+            bytes_sent: s.bytes_sent,
+            messages_sent: deliveries,
+            batches_received: s.batches_received,
+            planes_received: s.planes_received,
+            faces_held: s.faces_held,
+        }
+    }
 }
 
 impl From<&LeaderEvent> for AgentEvent {
@@ -154,6 +242,109 @@ pub struct AgentParams {
     pub planner_period: f64,
     /// Age beyond which a neighbour's newest report counts as stale, s.
     pub stale_after: f64,
+    /// Obstacle-free regions and Algorithm 1 (None: free-space flight, no regions).
+    pub regions: Option<AgentRegionParams>,
+}
+
+/// How an agent grows and shares its regions (Sect. 4.1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentRegionParams {
+    /// Domain, field of view, space (3-D or 4-D), IRIS options.
+    pub spec: RegionSpec,
+    /// Time between region epochs (the cycle, 1 / planner rate), s.
+    pub period: f64,
+    /// Rounds of Algorithm 1 per epoch (default: the graph's diameter).
+    pub rounds: u32,
+    /// Whether to seed also with the leader's position at the end of the horizon.
+    pub seed_ahead: bool,
+    /// The horizon Δt3 for that second seed, s.
+    pub horizon: f64,
+    /// Vehicle radius: the common region is handed on for the vehicle's centre, m.
+    pub vehicle_radius: f64,
+}
+
+/// A common region for the vehicle's centre, in the space of the scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub enum HeldRegion {
+    /// 3-D.
+    D3(HPolytope<3>),
+    /// 4-D position-time (time from the epoch start).
+    D4(HPolytope<4>),
+}
+
+/// The latest finished common region of an agent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommonSnapshot {
+    /// Its epoch.
+    pub epoch: u64,
+    /// The epoch's start time, s.
+    pub t0: f64,
+    /// The seed (the leader's position at t0), m.
+    pub seed: Vec3,
+    /// The region for the vehicle's centre.
+    pub region: HeldRegion,
+    /// Rounds run.
+    pub rounds: u32,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Exchange {
+    D3(CommonRegion<3>),
+    D4(CommonRegion<4>),
+}
+
+impl Exchange {
+    fn epoch(&self) -> u64 {
+        match self {
+            Exchange::D3(c) => c.epoch(),
+            Exchange::D4(c) => c.epoch(),
+        }
+    }
+    fn receive(&mut self, b: &PlaneBatch) -> Result<(), BatchRejected> {
+        match self {
+            Exchange::D3(c) => c.receive(b),
+            Exchange::D4(c) => c.receive(b),
+        }
+    }
+    fn outgoing(&mut self) -> Option<PlaneBatch> {
+        match self {
+            Exchange::D3(c) => c.outgoing(),
+            Exchange::D4(c) => c.outgoing(),
+        }
+    }
+    fn record_bytes(&mut self, n: usize) {
+        match self {
+            Exchange::D3(c) => c.record_bytes(n),
+            Exchange::D4(c) => c.record_bytes(n),
+        }
+    }
+    fn end_round(&mut self) -> Option<RoundStats> {
+        match self {
+            Exchange::D3(c) => c.end_round(),
+            Exchange::D4(c) => c.end_round(),
+        }
+    }
+    fn is_complete(&self) -> bool {
+        match self {
+            Exchange::D3(c) => c.is_complete(),
+            Exchange::D4(c) => c.is_complete(),
+        }
+    }
+    fn rounds_done(&self) -> u32 {
+        match self {
+            Exchange::D3(c) => c.rounds_done(),
+            Exchange::D4(c) => c.rounds_done(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct RegionState {
+    exchange: Option<Exchange>,
+    /// (epoch, t0, seed) of the running exchange.
+    running: Option<(u64, f64, Vec3)>,
+    last_epoch: Option<u64>,
+    common: Option<CommonSnapshot>,
 }
 
 /// Input of one step.
@@ -165,6 +356,8 @@ pub struct AgentInput<'a> {
     pub measured: State,
     /// Messages received since the last step.
     pub inbox: &'a [Message],
+    /// What the agent's sensor sees now, when [`Agent::needs_view`] asked for it.
+    pub view: Option<&'a SensorView>,
 }
 
 /// Output of one step (reused between steps).
@@ -203,6 +396,7 @@ pub struct Agent<P = StraightLinePlanner> {
     links: Vec<Link>,
     mode: Mode,
     leader_events: Vec<LeaderEvent>,
+    region: RegionState,
 }
 
 impl<P: LeaderPlanner> Agent<P> {
@@ -227,6 +421,7 @@ impl<P: LeaderPlanner> Agent<P> {
             links: vec![Link::Missing { reported: false }; n],
             mode: Mode::Consensus,
             leader_events: Vec::new(),
+            region: RegionState { exchange: None, running: None, last_epoch: None, common: None },
         };
         let mut events = Vec::new();
         agent.translate_leader_events(&lev, &mut events);
@@ -251,6 +446,27 @@ impl<P: LeaderPlanner> Agent<P> {
     /// The agent's own copy of the virtual leader.
     pub fn leader(&self) -> &VirtualLeader<P> {
         &self.leader
+    }
+
+    /// The region epoch that starts at time `t` (s), if one does: epochs start every
+    /// `period` from t = 0, the same instants for every agent.
+    fn epoch_at(&self, t: f64) -> Option<u64> {
+        let r = self.params.regions.as_ref()?;
+        let k = (t / r.period).round();
+        let e = k as u64;
+        ((t - k * r.period).abs() <= 1e-9 * r.period.max(1.0) && self.region.last_epoch.is_none_or(|l| e > l))
+            .then_some(e)
+    }
+
+    /// Whether the next step at time `t` (s) starts a region epoch, so that the caller must pass
+    /// the sensor's view in [`AgentInput::view`].
+    pub fn needs_view(&self, t: f64) -> bool {
+        self.epoch_at(t).is_some()
+    }
+
+    /// The latest finished common region (for the vehicle's centre).
+    pub fn common_region(&self) -> Option<&CommonSnapshot> {
+        self.region.common.as_ref()
     }
 
     /// The message an agent sends before its first step, so that neighbours start with a state.
@@ -304,7 +520,22 @@ impl<P: LeaderPlanner> Agent<P> {
                 }
                 self.reports[slot] = Some(*r);
             }
-            Payload::Planes(_) => {}
+            Payload::Planes(b) => {
+                let res = match &mut self.region.exchange {
+                    Some(x) => x.receive(b),
+                    None => Err(BatchRejected::WrongEpoch { got: b.epoch, expected: u64::MAX }),
+                };
+                match res {
+                    Ok(()) => {}
+                    Err(BatchRejected::WrongEpoch { got, .. }) => events.push(AgentEvent::MessageDropped {
+                        from: msg.from,
+                        reason: DropReason::WrongEpoch { epoch: got },
+                    }),
+                    Err(BatchRejected::Malformed) => {
+                        events.push(AgentEvent::MessageDropped { from: msg.from, reason: DropReason::MalformedPlanes })
+                    }
+                }
+            }
         }
     }
 
@@ -371,5 +602,114 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         out.jerk = c.jerk;
         out.outbox.push(self.report(t, &input.measured, c.jerk));
+        self.region_step(input, out);
+    }
+
+    fn send_batch(&mut self, out: &mut AgentOutput) {
+        let Some(x) = &mut self.region.exchange else { return };
+        if let Some(batch) = x.outgoing() {
+            let msg = Message::new(self.params.id, Payload::Planes(batch));
+            x.record_bytes(msg.wire_len());
+            out.outbox.push(msg);
+        }
+    }
+
+    /// Algorithm 1 over the steps: a round closes one step after its batch was sent (the
+    /// neighbours' batches of that round are in this step's inbox); a new epoch grows the own
+    /// region from the view and sends round 1.
+    fn region_step(&mut self, input: &AgentInput<'_>, out: &mut AgentOutput) {
+        let Some(rp) = self.params.regions.clone() else { return };
+        let deliveries = self.params.neighbours.len();
+        if let Some(x) = &mut self.region.exchange {
+            if let Some(stats) = x.end_round() {
+                out.events.push(AgentEvent::round(x.epoch(), &stats, deliveries));
+            }
+            if x.is_complete() {
+                self.finish_exchange(&rp, out);
+            } else {
+                self.send_batch(out);
+            }
+        }
+        let Some(epoch) = self.epoch_at(input.t) else { return };
+        let Some(view) = input.view else {
+            out.events.push(AgentEvent::RegionFailed { epoch, reason: "no sensor view was given".into() });
+            self.region.last_epoch = Some(epoch);
+            return;
+        };
+        if let Some(x) = self.region.exchange.take() {
+            out.events.push(AgentEvent::RegionIncomplete { epoch: x.epoch(), rounds_done: x.rounds_done() });
+        }
+        self.region.last_epoch = Some(epoch);
+        let (x0, _) = self.leader.sample(input.t);
+        let ahead = rp.seed_ahead.then(|| self.leader.sample(input.t + rp.horizon).0.p);
+        let seen = view.obstacles.len() + view.points.len();
+        let own = match grow(&rp.spec, view, &x0.p, ahead.as_ref()) {
+            Ok((region, seed_ahead)) => {
+                let (faces, volume, iterations) = match &region {
+                    LocalRegion::D3(r) => (r.polytope.faces(), r.ellipsoid.volume(), r.iterations),
+                    LocalRegion::D4(r) => (r.polytope.faces(), r.ellipsoid.volume(), r.iterations),
+                };
+                out.events.push(AgentEvent::RegionGrown { epoch, faces, volume, iterations, seed_ahead, seen });
+                region
+            }
+            Err(e) => {
+                // Nothing is known to be free: the agent takes part with an empty region, so
+                // the obstacles only it sees cannot be missing from the team's region (the
+                // common region of this epoch is then empty, which the planners see).
+                out.events.push(AgentEvent::RegionFailed { epoch, reason: e.to_string() });
+                let mut empty = rp.spec.domain_3d(&view.origin);
+                empty.push(-Vec3::x(), -(rp.spec.bounds_max.x + 1.0));
+                match rp.spec.space {
+                    crate::region::local::RegionSpace::Space => LocalRegion::D3(crate::region::iris::Region {
+                        polytope: empty,
+                        ellipsoid: crate::geometry::Ellipsoid::ball(x0.p, 0.0),
+                        iterations: 0,
+                    }),
+                    crate::region::local::RegionSpace::PositionTime { .. } => {
+                        let p4 = HPolytope::<4>::new(
+                            empty.a.iter().map(|a| nalgebra::Vector4::new(a.x, a.y, a.z, 0.0)).collect(),
+                            empty.b.clone(),
+                        );
+                        let d = nalgebra::Vector4::new(x0.p.x, x0.p.y, x0.p.z, 0.0);
+                        LocalRegion::D4(crate::region::iris::Region {
+                            polytope: p4,
+                            ellipsoid: crate::geometry::Ellipsoid::ball(d, 0.0),
+                            iterations: 0,
+                        })
+                    }
+                }
+            }
+        };
+        self.region.exchange = Some(match own {
+            LocalRegion::D3(r) => Exchange::D3(CommonRegion::new(epoch, &r.polytope, rp.rounds)),
+            LocalRegion::D4(r) => Exchange::D4(CommonRegion::new(epoch, &r.polytope, rp.rounds)),
+        });
+        self.region.running = Some((epoch, input.t, x0.p));
+        if rp.rounds == 0 {
+            self.finish_exchange(&rp, out);
+        } else {
+            self.send_batch(out);
+        }
+    }
+
+    fn finish_exchange(&mut self, rp: &AgentRegionParams, out: &mut AgentOutput) {
+        let Some(x) = self.region.exchange.take() else { return };
+        let Some((epoch, t0, seed)) = self.region.running.take() else { return };
+        let r = rp.vehicle_radius;
+        let (region, faces, seed_inside) = match &x {
+            Exchange::D3(c) => {
+                let p = c.held().shrunk_by(r);
+                let inside = p.contains(&seed, 0.0);
+                (HeldRegion::D3(p), c.held().faces(), inside)
+            }
+            Exchange::D4(c) => {
+                let p = c.held().shrunk_by(r);
+                let inside = p.contains(&nalgebra::Vector4::new(seed.x, seed.y, seed.z, 0.0), 0.0);
+                (HeldRegion::D4(p), c.held().faces(), inside)
+            }
+        };
+        let rounds = x.rounds_done();
+        out.events.push(AgentEvent::RegionCommon { epoch, faces, rounds, seed_inside });
+        self.region.common = Some(CommonSnapshot { epoch, t0, seed, region, rounds });
     }
 }

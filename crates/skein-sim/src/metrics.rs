@@ -1,11 +1,17 @@
 //! Safety measured, not assumed (principle 3): the minimum pairwise distance and the maximum
 //! ‖v‖/v_max, ‖a‖/a_max, ‖u‖/j_max of every follower, checked over every plant step in
 //! continuous time with the exact polynomial motion ([`skein_core::poly`]), and every violation
-//! raised as an event.
+//! raised as an event. Obstacle clearance: the distance from each vehicle's centre to each
+//! obstacle (exact, by the min-norm point of the obstacle's vertices at that instant) minus the
+//! vehicle radius, at every plant step, with the bound between two steps
+//! min_s d(s) ≥ (d(t) + d(t + h) − V h) / 2, V the largest relative speed over the step
+//! (d is 1-Lipschitz in the relative position), so contacts between samples are not missed.
 
 use serde::Serialize;
 use skein_core::dynamics::{Limits, State, Vec3};
+use skein_core::geometry::minnorm::min_norm_point;
 use skein_core::poly;
+use skein_core::region::sensing::MovingObstacle;
 
 use crate::sink::{EventKind, EventRecord, SimEvent, Sink};
 
@@ -27,6 +33,9 @@ pub struct AgentMetrics {
     pub min_pair_distance: f64,
     /// Limit-violation episodes.
     pub limit_violations: u64,
+    /// Smallest clearance to any obstacle (centre distance − radius; lower bound between
+    /// samples), m (∞ without obstacles).
+    pub min_obstacle_clearance: f64,
 }
 
 /// Accumulates the measurements of a run.
@@ -43,6 +52,14 @@ pub struct Metrics {
     min_pair_at: (f64, u32, u32),
     collisions: u64,
     limit_violations: u64,
+    radius: f64,
+    obstacles: Vec<MovingObstacle>,
+    points: Vec<Vec3>,
+    /// Agent × obstacle currently in contact.
+    touching: Vec<bool>,
+    min_clearance: f64,
+    min_clearance_at: (f64, u32, i64),
+    obstacle_contacts: u64,
 }
 
 impl Metrics {
@@ -59,6 +76,7 @@ impl Metrics {
                     max_jerk: 0.0,
                     min_pair_distance: f64::INFINITY,
                     limit_violations: 0,
+                    min_obstacle_clearance: f64::INFINITY,
                 })
                 .collect(),
             violating: vec![[false; 3]; n],
@@ -67,7 +85,92 @@ impl Metrics {
             min_pair_at: (0.0, 0, 0),
             collisions: 0,
             limit_violations: 0,
+            radius,
+            obstacles: Vec::new(),
+            points: Vec::new(),
+            touching: Vec::new(),
+            min_clearance: f64::INFINITY,
+            min_clearance_at: (0.0, 0, -1),
+            obstacle_contacts: 0,
         }
+    }
+
+    /// Also measures clearance to these obstacles (polytopes moving with constant velocity,
+    /// static points).
+    pub fn with_obstacles(mut self, obstacles: Vec<MovingObstacle>, points: Vec<Vec3>) -> Self {
+        let n = self.agents.len() * (obstacles.len() + points.len());
+        self.obstacles = obstacles;
+        self.points = points;
+        self.touching = vec![false; n];
+        self
+    }
+
+    fn distances(&self, t: f64, p: &Vec3, out: &mut Vec<f64>) {
+        out.clear();
+        for o in &self.obstacles {
+            let shift = o.velocity * t - p;
+            let rel: Vec<Vec3> = o.shape.hull.vertices.iter().map(|v| v + shift).collect();
+            out.push(min_norm_point(&rel).distance);
+        }
+        for q in &self.points {
+            out.push((q - p).norm());
+        }
+    }
+
+    /// Measures obstacle clearance over [t, t + h], from `start[i]` (holding `jerks[i]`) to
+    /// `end[i]`, and raises an event when a contact episode starts.
+    pub fn observe_obstacles(
+        &mut self,
+        t: f64,
+        h: f64,
+        start: &[State],
+        jerks: &[Vec3],
+        end: &[State],
+        sink: &mut dyn Sink,
+    ) {
+        let m = self.obstacles.len() + self.points.len();
+        if m == 0 {
+            return;
+        }
+        let mut d0 = Vec::with_capacity(m);
+        let mut d1 = Vec::with_capacity(m);
+        for i in 0..start.len() {
+            self.distances(t, &start[i].p, &mut d0);
+            self.distances(t + h, &end[i].p, &mut d1);
+            let vi = poly::max_speed(&start[i], &jerks[i], h);
+            for k in 0..m {
+                let vo = self.obstacles.get(k).map_or(0.0, |o| o.velocity.norm());
+                let lb = ((d0[k] + d1[k] - (vi + vo) * h) / 2.0).min(d0[k]).min(d1[k]);
+                let clearance = lb - self.radius;
+                let a = &mut self.agents[i];
+                a.min_obstacle_clearance = a.min_obstacle_clearance.min(clearance);
+                if clearance < self.min_clearance {
+                    self.min_clearance = clearance;
+                    self.min_clearance_at = (t, i as u32 + 1, k as i64);
+                }
+                let idx = i * m + k;
+                let hit = clearance < 0.0;
+                if hit && !self.touching[idx] {
+                    self.obstacle_contacts += 1;
+                    sink.event(&EventRecord {
+                        t,
+                        agent: i as u32 + 1,
+                        event: EventKind::Sim(SimEvent::ObstacleContact { obstacle: k, clearance }),
+                    });
+                }
+                self.touching[idx] = hit;
+            }
+        }
+    }
+
+    /// Smallest obstacle clearance (m, ∞ without obstacles) and (t, agent, obstacle index).
+    pub fn min_clearance(&self) -> (f64, (f64, u32, i64)) {
+        (self.min_clearance, self.min_clearance_at)
+    }
+
+    /// Obstacle contact episodes.
+    pub fn obstacle_contacts(&self) -> u64 {
+        self.obstacle_contacts
     }
 
     /// Measures the interval [t, t + h] over which follower i starts in `states[i]` and holds

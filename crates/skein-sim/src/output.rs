@@ -145,7 +145,7 @@ pub fn write_run_folder(
         w("events.jsonl", &events_jsonl(rec))?;
         w("summary.json", &summary_json(summary))?;
         w("scenario.toml", scenario_text)?;
-        plot::write_plots(&tmp, sc, &rec.samples)?;
+        plot::write_plots(&tmp, sc, &rec.samples, &rec.events)?;
         Ok(())
     })();
     if let Err(e) = result {

@@ -1,6 +1,9 @@
-//! Pictures of a run: the top view (the paper's Fig. 7, without obstacles yet), the speed
-//! norms over time (Fig. 11), and each follower's formation error over time (log scale). Drawn with plotters; text uses the DejaVu Sans font shipped in
-//! `assets/fonts/` (embedded in the binary), so no system font is needed.
+//! Pictures of a run: the top view (the paper's Figs. 4 and 7: obstacles, trajectories,
+//! formation snapshots, and at the scenario's `regions.plot_at` instants each follower's field of
+//! view and the common obstacle-free region sliced at the formation's altitude), the speed norms
+//! over time (Fig. 11), and each follower's formation error over time (log scale). Drawn with
+//! plotters; text uses the DejaVu Sans font shipped in `assets/fonts/` (embedded in the binary),
+//! so no system font is needed.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -10,8 +13,54 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::scenario::Scenario;
-use crate::sink::SampleRow;
+use crate::scenario::{Obstacle, Scenario};
+use crate::sink::{EventKind, EventRecord, SampleRow, SimEvent};
+
+/// The region snapshots among the events: (t0, z, fov, positions, polygon, obstacle slices).
+struct Snap<'a> {
+    t0: f64,
+    fov: f64,
+    positions: &'a [[f64; 3]],
+    polygon: &'a [[f64; 2]],
+    obstacles: &'a [Vec<[f64; 2]>],
+}
+
+fn snapshots(events: &[EventRecord]) -> Vec<Snap<'_>> {
+    events
+        .iter()
+        .filter_map(|e| match &e.event {
+            EventKind::Sim(SimEvent::RegionSnapshot { t0, fov, positions, polygon, obstacles, .. }) => {
+                Some(Snap { t0: *t0, fov: *fov, positions, polygon, obstacles })
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// The xy outline of a 3-D point set (convex hull by monotone chain).
+fn hull_xy(pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut p: Vec<(f64, f64)> = pts.to_vec();
+    p.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0);
+    let mut h: Vec<(f64, f64)> = Vec::new();
+    for pass in 0..2 {
+        let start = h.len();
+        let iter: Box<dyn Iterator<Item = &(f64, f64)>> =
+            if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
+        for &q in iter {
+            while h.len() >= start + 2 && cross(h[h.len() - 2], h[h.len() - 1], q) <= 0.0 {
+                h.pop();
+            }
+            h.push(q);
+        }
+        h.pop();
+    }
+    h
+}
 
 static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 static REGISTERED: OnceLock<bool> = OnceLock::new();
@@ -109,6 +158,7 @@ fn draw_topview<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     sc: &Scenario,
     samples: &[SampleRow],
+    snaps: &[Snap<'_>],
     bounds: (f64, f64, f64, f64),
 ) -> DrawResult<DB> {
     let (x0, x1, y0, y1) = bounds;
@@ -127,6 +177,63 @@ fn draw_topview<DB: DrawingBackend>(
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
 
+    // Obstacles at t = 0 (xy outlines), point clouds as dots.
+    let grey = RGBColor(120, 120, 120);
+    for o in &sc.obstacles {
+        match o {
+            Obstacle::Box { min, max, .. } => {
+                let r = vec![(min.x, min.y), (max.x, min.y), (max.x, max.y), (min.x, max.y)];
+                chart.draw_series(std::iter::once(Polygon::new(r, grey.mix(0.55))))?;
+            }
+            Obstacle::Polytope { vertices, .. } => {
+                let h = hull_xy(&vertices.iter().map(|v| (v.x, v.y)).collect::<Vec<_>>());
+                chart.draw_series(std::iter::once(Polygon::new(h, grey.mix(0.55))))?;
+            }
+            Obstacle::Points { points } => {
+                chart.draw_series(points.iter().map(|p| Circle::new((p.x, p.y), 2, BLACK.filled())))?;
+            }
+        }
+    }
+    // Common regions and fields of view at the snapshot instants.
+    let green = RGBColor(46, 139, 87);
+    for (k, sn) in snaps.iter().enumerate() {
+        // Moving obstacles where they were at t0.
+        for o in sn.obstacles {
+            let pts: Vec<(f64, f64)> = o.iter().map(|v| (v[0], v[1])).collect();
+            chart.draw_series(std::iter::once(PathElement::new(
+                pts.iter().chain(pts.first()).copied().collect::<Vec<_>>(),
+                grey.stroke_width(1),
+            )))?;
+        }
+        if sn.polygon.len() >= 3 {
+            let pts: Vec<(f64, f64)> = sn.polygon.iter().map(|v| (v[0], v[1])).collect();
+            chart.draw_series(std::iter::once(Polygon::new(pts.clone(), green.mix(0.18))))?;
+            let s = chart.draw_series(std::iter::once(PathElement::new(
+                pts.iter().chain(pts.first()).copied().collect::<Vec<_>>(),
+                green.stroke_width(2),
+            )))?;
+            if k == 0 {
+                s.label("common region (slice at formation altitude)")
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], green.stroke_width(2)));
+            }
+            let (cx, cy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+            chart.draw_series(std::iter::once(Text::new(
+                format!("C({:.1} s)", sn.t0),
+                (cx / pts.len() as f64, cy / pts.len() as f64),
+                ("sans-serif", 14).into_font().color(&green),
+            )))?;
+        }
+        for (i, p) in sn.positions.iter().enumerate() {
+            let c = agent_color(i as u32 + 1);
+            let circle: Vec<(f64, f64)> = (0..=72)
+                .map(|q| {
+                    let a = q as f64 / 72.0 * std::f64::consts::TAU;
+                    (p[0] + sn.fov * a.cos(), p[1] + sn.fov * a.sin())
+                })
+                .collect();
+            chart.draw_series(DashedLineSeries::new(circle, 4, 4, c.mix(0.6).stroke_width(1)))?;
+        }
+    }
     // Targets with their reaching radius.
     for (k, t) in sc.targets.iter().enumerate() {
         chart.draw_series(std::iter::once(Cross::new((t.x, t.y), 7, RED.stroke_width(2))))?;
@@ -286,9 +393,29 @@ fn draw_formation_error<DB: DrawingBackend>(
 }
 
 /// Bounds of the top view (m) with margins, and an image size with the same aspect ratio.
-fn topview_frame(sc: &Scenario, samples: &[SampleRow]) -> ((f64, f64, f64, f64), (u32, u32)) {
+fn topview_frame(sc: &Scenario, samples: &[SampleRow], snaps: &[Snap<'_>]) -> ((f64, f64, f64, f64), (u32, u32)) {
     let mut b = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    let pts = samples.iter().map(|s| (s.state.p.x, s.state.p.y)).chain(sc.targets.iter().map(|t| (t.x, t.y)));
+    let mut obstacle_pts: Vec<(f64, f64)> = Vec::new();
+    for o in &sc.obstacles {
+        match o {
+            Obstacle::Box { min, max, .. } => obstacle_pts.extend([(min.x, min.y), (max.x, max.y)]),
+            Obstacle::Polytope { vertices, .. } => obstacle_pts.extend(vertices.iter().map(|v| (v.x, v.y))),
+            Obstacle::Points { points } => obstacle_pts.extend(points.iter().map(|v| (v.x, v.y))),
+        }
+    }
+    // Obstacles count only as far as the world's bounds reach.
+    if let Some(w) = &sc.world {
+        for p in &mut obstacle_pts {
+            *p = (p.0.clamp(w.min.x, w.max.x), p.1.clamp(w.min.y, w.max.y));
+        }
+    }
+    let region_pts = snaps.iter().flat_map(|s| s.polygon.iter().map(|v| (v[0], v[1])));
+    let pts = samples
+        .iter()
+        .map(|s| (s.state.p.x, s.state.p.y))
+        .chain(sc.targets.iter().map(|t| (t.x, t.y)))
+        .chain(obstacle_pts)
+        .chain(region_pts);
     for (x, y) in pts {
         b = (b.0.min(x), b.1.max(x), b.2.min(y), b.3.max(y));
     }
@@ -307,19 +434,23 @@ fn err(file: &Path, e: impl std::fmt::Display) -> PlotError {
     PlotError { file: file.display().to_string(), message: e.to_string() }
 }
 
-/// Writes topview, speeds and formation_error pictures, each as PNG and SVG, into `dir`.
-pub fn write_plots(dir: &Path, sc: &Scenario, samples: &[SampleRow]) -> Result<(), PlotError> {
+/// Writes topview, speeds and formation_error pictures, each as PNG and SVG, into `dir`; the
+/// region snapshots among `events` go into the top view.
+pub fn write_plots(dir: &Path, sc: &Scenario, samples: &[SampleRow], events: &[EventRecord]) -> Result<(), PlotError> {
     if !register_font() {
         return Err(PlotError {
             file: "assets/fonts/DejaVuSans.ttf".into(),
             message: "embedded font could not be loaded".into(),
         });
     }
-    let (bounds, size) = topview_frame(sc, samples);
+    let snaps = snapshots(events);
+    let (bounds, size) = topview_frame(sc, samples, &snaps);
     let f = dir.join("topview.png");
-    draw_topview(&BitMapBackend::new(&f, size).into_drawing_area(), sc, samples, bounds).map_err(|e| err(&f, e))?;
+    draw_topview(&BitMapBackend::new(&f, size).into_drawing_area(), sc, samples, &snaps, bounds)
+        .map_err(|e| err(&f, e))?;
     let f = dir.join("topview.svg");
-    draw_topview(&SVGBackend::new(&f, size).into_drawing_area(), sc, samples, bounds).map_err(|e| err(&f, e))?;
+    draw_topview(&SVGBackend::new(&f, size).into_drawing_area(), sc, samples, &snaps, bounds)
+        .map_err(|e| err(&f, e))?;
     let f = dir.join("speeds.png");
     draw_speeds(&BitMapBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
     let f = dir.join("speeds.svg");

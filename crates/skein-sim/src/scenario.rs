@@ -8,10 +8,16 @@
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
+use skein_core::agent::AgentRegionParams;
 use skein_core::consensus::{ConsensusLaw, SignMode};
 use skein_core::dynamics::{Limits, State, Vec3};
 use skein_core::formation::{FormationId, FormationTemplate};
+use skein_core::geometry::VPolytope;
 use skein_core::graph::{AgentId, CommGraph, GraphError};
+use skein_core::region::iris::IrisOptions;
+use skein_core::region::local::{RegionSpace, RegionSpec};
+use skein_core::region::sensing::MovingObstacle;
+use skein_core::region::Obstacle as RegionObstacle;
 use skein_core::riccati::{ConsensusGain, RiccatiError};
 use skein_core::AgentParams;
 use thiserror::Error;
@@ -71,6 +77,25 @@ struct RawScenario {
     simulation: RawSimulation,
     #[serde(default)]
     obstacles: Vec<RawObstacle>,
+    world: Option<RawWorld>,
+    regions: Option<RawRegions>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawWorld {
+    min: [f64; 3],
+    max: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRegions {
+    #[serde(default)]
+    space: Option<String>,
+    rounds: Option<u32>,
+    seed_ahead: Option<bool>,
+    plot_at: Option<Vec<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -204,6 +229,28 @@ pub enum Obstacle {
     },
 }
 
+/// The world's bounds (m): the box every region lives in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldBounds {
+    /// Lower corner, m.
+    pub min: Vec3,
+    /// Upper corner, m.
+    pub max: Vec3,
+}
+
+/// Obstacle-free regions and Algorithm 1 (the `[regions]` table).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegionsConfig {
+    /// 3-D, or 4-D position-time over Δt3.
+    pub space: RegionSpace,
+    /// Rounds of Algorithm 1 per epoch.
+    pub rounds: u32,
+    /// Whether the second seed (leader at the end of the horizon) is used.
+    pub seed_ahead: bool,
+    /// Instants (s) at which the run's top view shows the fields of view and the common region.
+    pub plot_at: Vec<f64>,
+}
+
 /// One follower's initial condition.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AgentSpec {
@@ -281,6 +328,10 @@ pub struct Scenario {
     pub record_rate: f64,
     /// Obstacles.
     pub obstacles: Vec<Obstacle>,
+    /// World bounds (required with `[regions]`).
+    pub world: Option<WorldBounds>,
+    /// Regions (None: no regions are grown).
+    pub regions: Option<RegionsConfig>,
 }
 
 struct Ctx<'a> {
@@ -643,6 +694,9 @@ impl Scenario {
                         ));
                     }
                     let vs = c.vec3s(&format!("{f}.vertices"), vertices)?;
+                    if VPolytope::new(vs.clone()).facets().is_err() {
+                        return Err(c.err(format!("{f}.vertices"), "are coplanar: the polytope has no interior"));
+                    }
                     Obstacle::Polytope { vertices: vs, velocity: c.vec3(&format!("{f}.velocity"), *velocity)? }
                 }
                 RawObstacle::Points { points } => {
@@ -654,6 +708,89 @@ impl Scenario {
                 }
             });
         }
+
+        // World bounds and regions.
+        let world = match &raw.world {
+            None => None,
+            Some(w) => {
+                let (lo, hi) = (c.vec3("world.min", w.min)?, c.vec3("world.max", w.max)?);
+                for ax in 0..3 {
+                    if lo[ax] >= hi[ax] {
+                        return Err(c.err(
+                            format!("world.max[{ax}]"),
+                            format!("must exceed min[{ax}] = {}, got {}", lo[ax], hi[ax]),
+                        ));
+                    }
+                }
+                let inside = |p: &Vec3| (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k]);
+                if !inside(&leader_start) {
+                    return Err(c.err("leader.start", "must lie inside the world bounds"));
+                }
+                for (k, tp) in targets.iter().enumerate() {
+                    if !inside(tp) {
+                        return Err(c.err(format!("targets.points[{k}]"), "must lie inside the world bounds"));
+                    }
+                }
+                for (k, a) in agents.iter().enumerate() {
+                    if !inside(&a.initial.p) {
+                        return Err(c.err(format!("agents[{k}].position"), "must lie inside the world bounds"));
+                    }
+                }
+                Some(WorldBounds { min: lo, max: hi })
+            }
+        };
+        let regions = match &raw.regions {
+            None => None,
+            Some(r) => {
+                let Some(w) = world else {
+                    return Err(c.err("regions", "needs a [world] table with the bounds min, max"));
+                };
+                let Some(fov) = field_of_view else {
+                    return Err(c.err("regions", "needs vehicle.field_of_view (the sensing radius, m)"));
+                };
+                let diag = (w.max - w.min).norm();
+                if fov > 100.0 * diag {
+                    return Err(c.err(
+                        "vehicle.field_of_view",
+                        format!("{fov} m is more than 100x the world's diagonal ({diag:.3} m)"),
+                    ));
+                }
+                if fov <= vehicle_radius {
+                    return Err(c.err(
+                        "vehicle.field_of_view",
+                        format!("{fov} m must exceed the vehicle radius {vehicle_radius} m"),
+                    ));
+                }
+                let space = match r.space.as_deref() {
+                    None | Some("space") => RegionSpace::Space,
+                    Some("position_time") => RegionSpace::PositionTime { tau: timing.dt3 },
+                    Some(other) => {
+                        return Err(
+                            c.err("regions.space", format!("must be \"space\" or \"position_time\", got \"{other}\""))
+                        )
+                    }
+                };
+                // Default rounds: the largest hop distance within any connected part.
+                let diameter =
+                    (0..n).flat_map(|i| graph.hops_from(AgentId::from_index(i))).flatten().max().unwrap_or(0) as u32;
+                let rounds = match r.rounds {
+                    Some(k) if k > 1000 => {
+                        return Err(c.err("regions.rounds", format!("at most 1000, got {k}")));
+                    }
+                    Some(k) => k,
+                    None => diameter,
+                };
+                let plot_at = r.plot_at.clone().unwrap_or_else(|| vec![0.0, duration / 2.0]);
+                for (k, t) in plot_at.iter().enumerate() {
+                    if !t.is_finite() || *t < 0.0 || *t > duration {
+                        return Err(
+                            c.err(format!("regions.plot_at[{k}]"), format!("must be in [0, {duration}] s, got {t}"))
+                        );
+                    }
+                }
+                Some(RegionsConfig { space, rounds, seed_ahead: r.seed_ahead.unwrap_or(true), plot_at })
+            }
+        };
 
         Ok(Self {
             name: raw.name,
@@ -680,6 +817,8 @@ impl Scenario {
             seed: s.seed,
             record_rate,
             obstacles,
+            world,
+            regions,
         })
     }
 
@@ -737,6 +876,41 @@ impl Scenario {
             reach_radius: self.reach_radius,
             planner_period: 1.0 / self.timing.planner_rate,
             stale_after: self.stale_after,
+            regions: self.regions.as_ref().zip(self.world.as_ref()).map(|(r, w)| AgentRegionParams {
+                spec: RegionSpec {
+                    space: r.space,
+                    bounds_min: w.min,
+                    bounds_max: w.max,
+                    fov_radius: self.field_of_view.unwrap_or(0.0),
+                    iris: IrisOptions::default(),
+                },
+                period: 1.0 / self.timing.planner_rate,
+                rounds: r.rounds,
+                seed_ahead: r.seed_ahead,
+                horizon: self.timing.dt3,
+                vehicle_radius: self.vehicle_radius,
+            }),
         }
+    }
+
+    /// The obstacles as the sensing model takes them: polytopes (with faces, at t = 0, moving
+    /// with their velocity) and the static points of every point cloud.
+    pub fn sensing_obstacles(&self) -> (Vec<MovingObstacle>, Vec<Vec3>) {
+        let mut polys = Vec::new();
+        let mut points = Vec::new();
+        for o in &self.obstacles {
+            match o {
+                Obstacle::Box { min, max, velocity } => {
+                    polys.push(MovingObstacle { shape: RegionObstacle::from_box(min, max), velocity: *velocity })
+                }
+                Obstacle::Polytope { vertices, velocity } => {
+                    let hull = VPolytope::new(vertices.clone());
+                    let faces = hull.facets().ok();
+                    polys.push(MovingObstacle { shape: RegionObstacle { hull, faces }, velocity: *velocity });
+                }
+                Obstacle::Points { points: p } => points.extend_from_slice(p),
+            }
+        }
+        (polys, points)
     }
 }

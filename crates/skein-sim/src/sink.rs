@@ -52,6 +52,31 @@ pub enum SimEvent {
         /// 2r, m.
         min_allowed: f64,
     },
+    /// A vehicle came closer to an obstacle than its radius (raised when an episode starts).
+    ObstacleContact {
+        /// Obstacle index in the scenario's order (point-cloud points after the polytopes).
+        obstacle: usize,
+        /// Clearance (lower bound over the step), m; negative.
+        clearance: f64,
+    },
+    /// The common region at one of the scenario's `regions.plot_at` instants, for the picture.
+    RegionSnapshot {
+        /// Epoch start, s.
+        t0: f64,
+        /// Region epoch.
+        epoch: u64,
+        /// Altitude of the slice (the leader's), m.
+        z: f64,
+        /// Field-of-view radius, m.
+        fov: f64,
+        /// Followers' positions at t0 (field-of-view centres), m.
+        positions: Vec<[f64; 3]>,
+        /// The common region (for the vehicle's centre) sliced at z (and t = 0 in
+        /// position-time), as a counter-clockwise polygon, m.
+        polygon: Vec<[f64; 2]>,
+        /// Obstacles at t0 sliced at z, polygons, m.
+        obstacles: Vec<Vec<[f64; 2]>>,
+    },
     /// A run ended.
     RunFinished {
         /// Simulated time, s.

@@ -13,12 +13,15 @@
 //! The world reads no clock and does no I/O: results leave through a [`Sink`].
 
 use serde::Serialize;
+use skein_core::agent::HeldRegion;
 use skein_core::agent::{Agent, AgentInput, AgentOutput};
 use skein_core::dynamics::{State, Vec3};
 use skein_core::graph::AgentId;
 use skein_core::leader::{LeaderEvent, StraightLinePlanner, VirtualLeader};
 use skein_core::message::Message;
 use skein_core::poly;
+use skein_core::region::local::RegionSpace;
+use skein_core::region::sensing::{sense, MovingObstacle};
 use skein_core::AgentEvent;
 
 use crate::metrics::{AgentMetrics, Metrics};
@@ -119,6 +122,15 @@ pub struct RunSummary {
     pub mu_min: f64,
     /// Per-target detail.
     pub targets: Vec<TargetSummary>,
+    /// Smallest obstacle clearance of any follower (centre distance − radius, lower bound
+    /// between samples), m; null without obstacles.
+    pub min_obstacle_clearance: Option<f64>,
+    /// When, which follower, which obstacle: [t (s), agent, obstacle index].
+    pub min_obstacle_clearance_at: Option<(f64, u32, i64)>,
+    /// Obstacle contact episodes.
+    pub obstacle_contacts: u64,
+    /// Regions and Algorithm 1 (null when the scenario grows no regions).
+    pub regions: Option<RegionSummary>,
     /// Per-follower detail.
     pub per_agent: Vec<AgentSummary>,
 }
@@ -141,6 +153,57 @@ pub struct Simulation<L: LinkModel = PerfectLinks> {
     events: u64,
     k: usize,
     leader_events: Vec<LeaderEvent>,
+    sensing: (Vec<MovingObstacle>, Vec<Vec3>),
+    region_stats: RegionTally,
+    /// Plot instants still to snapshot, as epochs.
+    snapshot_epochs: Vec<u64>,
+    /// Followers' positions (the sensors' centres) at the latest epoch start, m.
+    epoch_positions: Vec<[f64; 3]>,
+}
+
+#[derive(Debug, Default, Clone)]
+struct RegionTally {
+    grown: u64,
+    failed: u64,
+    common: u64,
+    seed_outside: u64,
+    incomplete: u64,
+    faces_sum: u64,
+    faces_max: usize,
+    rounds_max: u32,
+    bytes_total: u64,
+    bytes_round_max: usize,
+    planes_total: u64,
+    deliveries: u64,
+}
+
+/// Region and Algorithm 1 totals of a run (summary.json `regions`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RegionSummary {
+    /// Own regions grown (all agents, all epochs).
+    pub grown: u64,
+    /// Epochs in which an agent could not grow its region.
+    pub failed: u64,
+    /// Common regions finished (all agents).
+    pub common: u64,
+    /// Finished common regions that did not hold the seed for the vehicle's centre.
+    pub seed_outside: u64,
+    /// Exchanges abandoned because the next epoch started.
+    pub incomplete: u64,
+    /// Mean faces of a finished common region.
+    pub mean_faces: f64,
+    /// Most faces of a finished common region.
+    pub max_faces: usize,
+    /// Rounds per epoch (configured).
+    pub rounds: u32,
+    /// Faces sent, all rounds, all agents.
+    pub planes_sent: u64,
+    /// Message deliveries of region batches.
+    pub messages: u64,
+    /// Bytes broadcast, all rounds, all agents.
+    pub bytes_sent: u64,
+    /// Largest single broadcast, bytes.
+    pub max_bytes_per_message: usize,
 }
 
 impl Simulation<PerfectLinks> {
@@ -174,12 +237,29 @@ impl<L: LinkModel> Simulation<L> {
             jerks: vec![Vec3::zeros(); n],
             substates: vec![State::at_rest(Vec3::zeros()); n],
             links,
-            metrics: Metrics::new(n, scenario.limits, scenario.vehicle_radius),
+            metrics: {
+                let (o, p) = scenario.sensing_obstacles();
+                Metrics::new(n, scenario.limits, scenario.vehicle_radius).with_obstacles(o, p)
+            },
             guard_uses: vec![0; n],
             dropped: 0,
             events: 0,
             k: 0,
             leader_events: Vec::new(),
+            sensing: scenario.sensing_obstacles(),
+            region_stats: RegionTally::default(),
+            snapshot_epochs: scenario
+                .regions
+                .as_ref()
+                .map(|r| {
+                    let period = 1.0 / scenario.timing.planner_rate;
+                    let mut e: Vec<u64> = r.plot_at.iter().map(|t| (t / period).floor() as u64).collect();
+                    e.sort_unstable();
+                    e.dedup();
+                    e
+                })
+                .unwrap_or_default(),
+            epoch_positions: Vec::new(),
         };
         sim.emit(
             sink,
@@ -270,8 +350,20 @@ impl<L: LinkModel> Simulation<L> {
             self.emit(sink, t, 0, EventKind::Agent(AgentEvent::from(&e)));
         }
         // 1–2: measure and step every agent.
+        let horizon = match self.scenario.regions.as_ref().map(|r| r.space) {
+            Some(RegionSpace::PositionTime { tau }) => tau,
+            _ => 0.0,
+        };
+        if self.agents.first().is_some_and(|a| a.needs_view(t)) {
+            self.epoch_positions = self.plants.iter().map(|x| [x.p.x, x.p.y, x.p.z]).collect();
+        }
         for i in 0..n {
-            let input = AgentInput { t, measured: self.plants[i], inbox: &self.inboxes[i] };
+            // The sensor: what agent i sees now, only when its state machine asks for it.
+            let view = self.agents[i].needs_view(t).then(|| {
+                let fov = self.scenario.field_of_view.unwrap_or(0.0);
+                sense(&self.sensing.0, &self.sensing.1, t, &self.plants[i].p, fov, horizon)
+            });
+            let input = AgentInput { t, measured: self.plants[i], inbox: &self.inboxes[i], view: view.as_ref() };
             self.agents[i].step(&input, &mut self.outputs[i]);
             sink.agent_step(AgentId::from_index(i), &input, &self.outputs[i]);
             self.jerks[i] = self.outputs[i].jerk;
@@ -281,9 +373,26 @@ impl<L: LinkModel> Simulation<L> {
             let id = AgentId::from_index(i);
             let out = std::mem::take(&mut self.outputs[i]);
             for e in &out.events {
+                let r = &mut self.region_stats;
                 match e {
                     AgentEvent::JerkGuard { .. } => self.guard_uses[i] += 1,
                     AgentEvent::MessageDropped { .. } => self.dropped += 1,
+                    AgentEvent::RegionGrown { .. } => r.grown += 1,
+                    AgentEvent::RegionFailed { .. } => r.failed += 1,
+                    AgentEvent::RegionIncomplete { .. } => r.incomplete += 1,
+                    AgentEvent::RegionRound { planes_sent, bytes_sent, messages_sent, .. } => {
+                        r.planes_total += *planes_sent as u64;
+                        r.bytes_total += *bytes_sent as u64;
+                        r.bytes_round_max = r.bytes_round_max.max(*bytes_sent);
+                        r.deliveries += *messages_sent as u64;
+                    }
+                    AgentEvent::RegionCommon { faces, rounds, seed_inside, .. } => {
+                        r.common += 1;
+                        r.faces_sum += *faces as u64;
+                        r.faces_max = r.faces_max.max(*faces);
+                        r.rounds_max = r.rounds_max.max(*rounds);
+                        r.seed_outside += u64::from(!seed_inside);
+                    }
                     _ => {}
                 }
                 self.emit(sink, t, id.0, EventKind::Agent(e.clone()));
@@ -293,6 +402,7 @@ impl<L: LinkModel> Simulation<L> {
             }
             self.outputs[i] = out;
         }
+        self.snapshot(sink, t);
         for inbox in &mut self.inboxes {
             inbox.clear();
         }
@@ -310,8 +420,52 @@ impl<L: LinkModel> Simulation<L> {
             for i in 0..n {
                 self.plants[i] = self.plants[i].propagate(&self.jerks[i], dt);
             }
+            self.metrics.observe_obstacles(ts, dt, &self.substates, &self.jerks, &self.plants, sink);
         }
         self.k += 1;
+    }
+
+    /// Records the common region for the picture once agent 1 has finished an epoch that
+    /// covers a `plot_at` instant.
+    fn snapshot(&mut self, sink: &mut dyn Sink, t: f64) {
+        let Some(&want) = self.snapshot_epochs.first() else { return };
+        let Some(c) = self.agents.first().and_then(|a| a.common_region()) else { return };
+        if c.epoch < want {
+            return;
+        }
+        self.snapshot_epochs.remove(0);
+        let z = c.seed.z;
+        let slice = match &c.region {
+            HeldRegion::D3(p) => p.slice_xy(&[z]),
+            HeldRegion::D4(p) => p.slice_xy(&[z, 0.0]),
+        };
+        let polygon = slice.polygon().iter().map(|v| [v.x, v.y]).collect();
+        let positions = self.epoch_positions.clone();
+        let obstacles = self
+            .sensing
+            .0
+            .iter()
+            .filter_map(|o| {
+                let f = o.shape.faces.as_ref()?;
+                let shift = o.velocity * c.t0;
+                let moved = skein_core::geometry::HPolytope::new(
+                    f.a.clone(),
+                    f.a.iter().zip(&f.b).map(|(a, b)| b + a.dot(&shift)).collect(),
+                );
+                let poly = moved.slice_xy(&[z]).polygon();
+                (!poly.is_empty()).then(|| poly.iter().map(|v| [v.x, v.y]).collect())
+            })
+            .collect();
+        let ev = SimEvent::RegionSnapshot {
+            t0: c.t0,
+            epoch: c.epoch,
+            z,
+            fov: self.scenario.field_of_view.unwrap_or(0.0),
+            positions,
+            polygon,
+            obstacles,
+        };
+        self.emit(sink, t, 0, EventKind::Sim(ev));
     }
 
     /// Ends the run: records the final sample and returns the summary.
@@ -360,6 +514,31 @@ impl<L: LinkModel> Simulation<L> {
             mu: sc.mu,
             lambda_min: sc.graph.lambda_min(),
             mu_min: sc.graph.mu_min(),
+            min_obstacle_clearance: self.metrics.min_clearance().0.is_finite().then(|| self.metrics.min_clearance().0),
+            min_obstacle_clearance_at: self
+                .metrics
+                .min_clearance()
+                .0
+                .is_finite()
+                .then(|| self.metrics.min_clearance().1),
+            obstacle_contacts: self.metrics.obstacle_contacts(),
+            regions: sc.regions.as_ref().map(|rc| {
+                let r = &self.region_stats;
+                RegionSummary {
+                    grown: r.grown,
+                    failed: r.failed,
+                    common: r.common,
+                    seed_outside: r.seed_outside,
+                    incomplete: r.incomplete,
+                    mean_faces: if r.common > 0 { r.faces_sum as f64 / r.common as f64 } else { 0.0 },
+                    max_faces: r.faces_max,
+                    rounds: rc.rounds,
+                    planes_sent: r.planes_total,
+                    messages: r.deliveries,
+                    bytes_sent: r.bytes_total,
+                    max_bytes_per_message: r.bytes_round_max,
+                }
+            }),
             targets: sc
                 .targets
                 .iter()

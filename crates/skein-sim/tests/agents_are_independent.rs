@@ -13,14 +13,18 @@ use skein_sim::sink::{EventKind, EventRecord, MemorySink, SampleRow, Sink};
 use skein_sim::world::LinkModel;
 use skein_sim::{Scenario, Simulation};
 
+fn scenario(name: &str) -> Scenario {
+    Scenario::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml"))).unwrap()
+}
+
 fn free_space() -> Scenario {
-    Scenario::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/free-space.toml")).unwrap()
+    scenario("free-space")
 }
 
 #[derive(Default)]
 struct Tap {
     watch: u32,
-    steps: Vec<(f64, State, String, AgentOutput)>,
+    steps: Vec<(f64, State, String, String, AgentOutput)>,
     samples: Vec<SampleRow>,
 }
 
@@ -33,7 +37,8 @@ impl Sink for Tap {
             // The inbox goes through a wire format (JSON text here) and back: what crosses a
             // network is all an agent ever gets from its neighbours.
             let wire = serde_json::to_string(input.inbox).unwrap();
-            self.steps.push((input.t, input.measured, wire, output.clone()));
+            let view = serde_json::to_string(&input.view).unwrap();
+            self.steps.push((input.t, input.measured, wire, view, output.clone()));
         }
     }
 }
@@ -42,9 +47,16 @@ fn bits(o: &AgentOutput) -> [u64; 3] {
     [o.jerk.x.to_bits(), o.jerk.y.to_bits(), o.jerk.z.to_bits()]
 }
 
+/// Also with regions: the sensor view and the Algorithm 1 batches cross the same seam.
 #[test]
 fn agent_fed_recorded_inbox_replays_bit_identically() {
-    let sc = free_space();
+    for name in ["free-space", "regions"] {
+        replay(&scenario(name));
+    }
+}
+
+fn replay(sc: &Scenario) {
+    let sc = sc.clone();
     for watch in 1..=sc.n() as u32 {
         let mut tap = Tap { watch, ..Default::default() };
         let mut sim = Simulation::new(&sc, &mut tap);
@@ -54,12 +66,17 @@ fn agent_fed_recorded_inbox_replays_bit_identically() {
         assert_eq!(tap.steps.len(), 1200);
         let (mut agent, _) = Agent::new(sc.agent_params(AgentId(watch)), StraightLinePlanner, 0.0);
         let mut out = AgentOutput::default();
-        for (t, measured, wire, recorded) in &tap.steps {
+        let mut planes = 0;
+        for (t, measured, wire, view, recorded) in &tap.steps {
             let inbox: Vec<Message> = serde_json::from_str(wire).unwrap();
-            agent.step(&skein_core::AgentInput { t: *t, measured: *measured, inbox: &inbox }, &mut out);
+            planes += inbox.iter().filter(|m| matches!(m.payload, Payload::Planes(_))).count();
+            let view: Option<skein_core::region::sensing::SensorView> = serde_json::from_str(view).unwrap();
+            let input = skein_core::AgentInput { t: *t, measured: *measured, inbox: &inbox, view: view.as_ref() };
+            agent.step(&input, &mut out);
             assert_eq!(bits(&out), bits(recorded), "agent {watch} at t = {t}");
             assert_eq!(&out, recorded, "agent {watch} at t = {t}");
         }
+        assert_eq!(planes > 0, sc.regions.is_some(), "region batches cross the seam iff regions are on");
     }
 }
 

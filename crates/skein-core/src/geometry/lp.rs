@@ -34,34 +34,73 @@ pub const FEAS_TOL: f64 = 1e-9;
 /// Bound on |x_j| used internally to detect unbounded problems, before scaling.
 const BIG: f64 = 1e9;
 
-/// maximise cᵀx s.t. rows[i]·x ≤ b[i]. `rows` are dense rows of length `c.len()`.
+/// Largest number of variables.
+pub const MAX_VARS: usize = 6;
+
+type Row = [f64; MAX_VARS];
+
+/// Reusable buffers: one constraint list per recursion level, so the incremental algorithm
+/// does not allocate per projected constraint (OpEn-style solver cache).
+#[derive(Debug, Default, Clone)]
+pub struct LpWorkspace {
+    levels: Vec<Vec<(Row, f64)>>,
+    top: Vec<(Row, f64)>,
+}
+
+/// maximise cᵀx s.t. rows[i]·x ≤ b[i]. `rows` are dense rows of length `c.len()` ≤ [`MAX_VARS`].
 pub fn maximize(c: &[f64], rows: &[Vec<f64>], b: &[f64]) -> LpStatus {
+    let mut ws = LpWorkspace::default();
+    maximize_with(c, rows.iter().map(|r| r.as_slice()), b, &mut ws)
+}
+
+/// [`maximize`] with rows from an iterator and a reusable workspace.
+pub fn maximize_with<'a>(
+    c: &[f64],
+    rows: impl Iterator<Item = &'a [f64]>,
+    b: &[f64],
+    ws: &mut LpWorkspace,
+) -> LpStatus {
     let n = c.len();
-    assert!(rows.len() == b.len(), "rows and b differ in length");
+    assert!((1..=MAX_VARS).contains(&n), "the LP supports 1..={MAX_VARS} variables");
+    if ws.levels.len() < n {
+        ws.levels.resize(n, Vec::new());
+    }
+    let mut top = std::mem::take(&mut ws.top);
+    top.clear();
+    // A big box keeps every sub-problem bounded; touching it means unbounded.
+    for j in 0..n {
+        let mut e = [0.0; MAX_VARS];
+        e[j] = 1.0;
+        top.push((e, BIG));
+        e[j] = -1.0;
+        top.push((e, BIG));
+    }
+    let nbox = top.len();
+    let mut count = 0;
+    for (r, bi) in rows.zip(b) {
+        assert_eq!(r.len(), n, "row length differs from c");
+        let mut row = [0.0; MAX_VARS];
+        row[..n].copy_from_slice(r);
+        top.push((row, *bi));
+        count += 1;
+    }
+    assert_eq!(count, b.len(), "rows and b differ in length");
     // Deterministic shuffle (xorshift) for the expected running time.
-    let mut order: Vec<usize> = (0..rows.len()).collect();
-    let mut state = 0x9E37_79B9_7F4A_7C15u64 ^ rows.len() as u64;
-    for i in (1..order.len()).rev() {
+    let mut state = 0x9E37_79B9_7F4A_7C15u64 ^ count as u64;
+    for i in (1..count).rev() {
         state ^= state << 13;
         state ^= state >> 7;
         state ^= state << 17;
-        order.swap(i, (state % (i as u64 + 1)) as usize);
+        top.swap(nbox + i, nbox + (state % (i as u64 + 1)) as usize);
     }
-    let cons: Vec<(Vec<f64>, f64)> = order.iter().map(|&i| (rows[i].clone(), b[i])).collect();
-    // A big box keeps every sub-problem bounded; touching it means unbounded.
-    let mut boxed = Vec::with_capacity(cons.len() + 2 * n);
-    for j in 0..n {
-        let mut e = vec![0.0; n];
-        e[j] = 1.0;
-        boxed.push((e.clone(), BIG));
-        e[j] = -1.0;
-        boxed.push((e, BIG));
-    }
-    let nbox = boxed.len();
-    boxed.extend(cons);
-    match solve(c, &boxed, nbox) {
+    let mut cc = [0.0; MAX_VARS];
+    cc[..n].copy_from_slice(c);
+    let res = solve(&cc, n, &top, nbox, &mut ws.levels);
+    ws.top = top;
+    match res {
         None => LpStatus::Infeasible,
         Some(x) => {
+            let x = x[..n].to_vec();
             if x.iter().any(|v| v.abs() >= BIG * (1.0 - 1e-9)) {
                 LpStatus::Unbounded
             } else {
@@ -72,27 +111,28 @@ pub fn maximize(c: &[f64], rows: &[Vec<f64>], b: &[f64]) -> LpStatus {
     }
 }
 
+#[inline]
 fn dot(a: &[f64], x: &[f64]) -> f64 {
     a.iter().zip(x).map(|(p, q)| p * q).sum()
 }
 
+#[inline]
 fn violated(a: &[f64], b: f64, x: &[f64]) -> bool {
     let scale = 1.0 + b.abs() + a.iter().zip(x).map(|(p, q)| (p * q).abs()).sum::<f64>();
     dot(a, x) > b + FEAS_TOL * scale
 }
 
-/// Solves max cᵀx over `cons`, whose first `nbox` entries are a bounding box that is always
-/// satisfied by the initial point.
-fn solve(c: &[f64], cons: &[(Vec<f64>, f64)], nbox: usize) -> Option<Vec<f64>> {
-    let n = c.len();
+/// Solves max cᵀx over `cons` in n variables, whose first `nbox` entries are a bounding box
+/// that is always satisfied by the initial point. `levels[k]` is scratch for k variables.
+fn solve(c: &Row, n: usize, cons: &[(Row, f64)], nbox: usize, levels: &mut [Vec<(Row, f64)>]) -> Option<Row> {
     if n == 1 {
         return solve_1d(c[0], cons);
     }
     // Optimum of the box alone (the box constraints come first; they bound every coordinate).
-    let mut x = initial_point(c, &cons[..nbox]);
+    let mut x = initial_point(c, n, &cons[..nbox]);
     for i in nbox..cons.len() {
         let (a, b) = (&cons[i].0, cons[i].1);
-        if !violated(a, b, &x) {
+        if !violated(&a[..n], b, &x[..n]) {
             continue;
         }
         // Restrict to a·x = b: eliminate x_k with the largest |a_k|.
@@ -102,35 +142,46 @@ fn solve(c: &[f64], cons: &[(Vec<f64>, f64)], nbox: usize) -> Option<Vec<f64>> {
             return None;
         }
         // x_k = (b − Σ_{j≠k} a_j x_j) / a_k
-        let project = |row: &[f64]| -> (Vec<f64>, f64) {
+        let project = |row: &Row| -> (Row, f64) {
             let f = row[k] / a[k];
-            let mut r = Vec::with_capacity(n - 1);
+            let mut r = [0.0; MAX_VARS];
+            let mut q = 0;
             for j in 0..n {
                 if j != k {
-                    r.push(row[j] - f * a[j]);
+                    r[q] = row[j] - f * a[j];
+                    q += 1;
                 }
             }
             (r, f * b)
         };
-        let (c_red, c_off) = project(c);
-        let _ = c_off;
-        let mut sub: Vec<(Vec<f64>, f64)> = Vec::with_capacity(i);
+        let (c_red, _) = project(c);
+        // In the sub-problem the box rows are no longer a box: re-box it (scratch of level n−1).
+        let (below, _) = levels.split_at_mut(n - 1);
+        let mut sub = std::mem::take(&mut below[n - 2]);
+        sub.clear();
+        for j in 0..n - 1 {
+            let mut e = [0.0; MAX_VARS];
+            e[j] = 1.0;
+            sub.push((e, BIG * 4.0));
+            e[j] = -1.0;
+            sub.push((e, BIG * 4.0));
+        }
+        let sub_box = sub.len();
         for (row, rb) in &cons[..i] {
             let (r, off) = project(row);
             sub.push((r, rb - off));
         }
-        // In the sub-problem the box rows are no longer a box, so solve with none assumed.
-        let y = solve_general(&c_red, &sub)?;
-        let mut full = Vec::with_capacity(n);
-        let mut yi = y.iter();
+        let y = solve(&c_red, n - 1, &sub, sub_box, below);
+        below[n - 2] = sub;
+        let y = y?;
+        let mut full = [0.0; MAX_VARS];
+        let mut q = 0;
         let mut acc = 0.0;
         for j in 0..n {
-            if j == k {
-                full.push(0.0);
-            } else {
-                let v = *yi.next().expect("n-1 values");
-                acc += a[j] * v;
-                full.push(v);
+            if j != k {
+                full[j] = y[q];
+                acc += a[j] * y[q];
+                q += 1;
             }
         }
         full[k] = (b - acc) / a[k];
@@ -139,29 +190,8 @@ fn solve(c: &[f64], cons: &[(Vec<f64>, f64)], nbox: usize) -> Option<Vec<f64>> {
     Some(x)
 }
 
-/// max cᵀx over general constraints that together are bounded (they contain a projected box).
-fn solve_general(c: &[f64], cons: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
-    let n = c.len();
-    if n == 1 {
-        return solve_1d(c[0], cons);
-    }
-    // Re-box the sub-problem so that the incremental algorithm has a bounded start.
-    let mut boxed = Vec::with_capacity(cons.len() + 2 * n);
-    for j in 0..n {
-        let mut e = vec![0.0; n];
-        e[j] = 1.0;
-        boxed.push((e.clone(), BIG * 4.0));
-        e[j] = -1.0;
-        boxed.push((e, BIG * 4.0));
-    }
-    let nbox = boxed.len();
-    boxed.extend_from_slice(cons);
-    solve(c, &boxed, nbox)
-}
-
-fn initial_point(c: &[f64], bx: &[(Vec<f64>, f64)]) -> Vec<f64> {
-    let n = c.len();
-    let mut x = vec![0.0; n];
+fn initial_point(c: &Row, n: usize, bx: &[(Row, f64)]) -> Row {
+    let mut x = [0.0; MAX_VARS];
     for (row, b) in bx {
         for j in 0..n {
             if row[j] != 0.0 && (row[j] > 0.0) == (c[j] > 0.0) && c[j] != 0.0 {
@@ -173,7 +203,7 @@ fn initial_point(c: &[f64], bx: &[(Vec<f64>, f64)]) -> Vec<f64> {
 }
 
 /// max c·x over a_i x ≤ b_i in one dimension.
-fn solve_1d(c: f64, cons: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
+fn solve_1d(c: f64, cons: &[(Row, f64)]) -> Option<Row> {
     let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
     for (row, b) in cons {
         let a = row[0];
@@ -200,10 +230,15 @@ fn solve_1d(c: f64, cons: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
     } else {
         0.0
     };
-    if !x.is_finite() {
-        return Some(vec![if c >= 0.0 { BIG * 4.0 } else { -BIG * 4.0 }]);
-    }
-    Some(vec![x])
+    let mut out = [0.0; MAX_VARS];
+    out[0] = if x.is_finite() {
+        x
+    } else if c >= 0.0 {
+        BIG * 4.0
+    } else {
+        -BIG * 4.0
+    };
+    Some(out)
 }
 
 #[cfg(test)]

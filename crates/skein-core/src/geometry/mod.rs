@@ -114,29 +114,55 @@ impl<const D: usize> HPolytope<D> {
     /// the remaining faces stays within bₖ (exact LP per face, [`lp::maximize`]). Duplicate
     /// faces keep one copy. The polytope must be bounded and non-empty.
     pub fn without_redundant(&self) -> Self {
-        let p = self.normalized();
-        let mut keep: Vec<bool> = vec![true; p.faces()];
-        for k in 0..p.faces() {
-            let mut rows = Vec::with_capacity(p.faces());
-            let mut rhs = Vec::with_capacity(p.faces());
-            for j in 0..p.faces() {
-                if j != k && keep[j] {
-                    rows.push(p.a[j].iter().copied().collect::<Vec<f64>>());
-                    rhs.push(p.b[j]);
-                }
+        let mut p = self.normalized();
+        // Exact duplicates first (the same plane relayed by several neighbours).
+        let mut seen: Vec<(Point<D>, f64)> = Vec::with_capacity(p.faces());
+        for (a, b) in p.a.iter().zip(&p.b) {
+            if !seen.iter().any(|(sa, sb)| sa == a && sb == b) {
+                seen.push((*a, *b));
+            }
+        }
+        (p.a, p.b) = seen.into_iter().unzip();
+        let m = p.faces();
+        let mut keep: Vec<bool> = vec![true; m];
+        // A cheap certificate of non-redundancy: from an interior point c, the ray along aₖ
+        // leaves the polytope through face k strictly first. Only the other faces need an LP.
+        let centre = p.chebyshev_center().filter(|(_, r)| *r > 1e-9).map(|(c, _)| c);
+        let mut certain = vec![false; m];
+        if let Some(c) = centre {
+            for k in 0..m {
+                let hit = |j: usize| {
+                    let rate = p.a[j].dot(&p.a[k]);
+                    if rate > 0.0 {
+                        (p.b[j] - p.a[j].dot(&c)) / rate
+                    } else {
+                        f64::INFINITY
+                    }
+                };
+                let tk = hit(k);
+                certain[k] = (0..m).all(|j| j == k || hit(j) > tk * (1.0 + 1e-9) + 1e-12);
+            }
+        }
+        let mut ws = lp::LpWorkspace::default();
+        let mut rhs = Vec::with_capacity(m);
+        for k in 0..m {
+            if certain[k] {
+                continue;
             }
             // Bound the probe in the face's own direction so the LP is bounded.
-            rows.push(p.a[k].iter().copied().collect());
+            let idx: Vec<usize> = (0..m).filter(|&j| j != k && keep[j]).collect();
+            rhs.clear();
+            rhs.extend(idx.iter().map(|&j| p.b[j]));
             rhs.push(p.b[k] + 1.0);
-            let c: Vec<f64> = p.a[k].iter().copied().collect();
-            if let lp::LpStatus::Optimal { value, .. } = lp::maximize(&c, &rows, &rhs) {
+            let rows = idx.iter().map(|&j| p.a[j].as_slice()).chain(std::iter::once(p.a[k].as_slice()));
+            if let lp::LpStatus::Optimal { value, .. } = lp::maximize_with(p.a[k].as_slice(), rows, &rhs, &mut ws) {
                 if value <= p.b[k] + 1e-9 {
                     keep[k] = false;
                 }
             }
         }
         let mut out = Self { a: Vec::new(), b: Vec::new() };
-        for k in 0..p.faces() {
+        for k in 0..m {
             if keep[k] {
                 out.push(p.a[k], p.b[k]);
             }

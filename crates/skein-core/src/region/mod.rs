@@ -47,12 +47,12 @@ impl<const D: usize> Obstacle<D> {
             return true;
         }
         let Some(f) = &self.faces else { return false };
-        let rows: Vec<Vec<f64>> = p.a.iter().chain(&f.a).map(|a| a.iter().copied().collect()).collect();
-        let rhs: Vec<f64> = p.b.iter().chain(&f.b).copied().collect();
         // Strict separation is needed to skip: an obstacle touching the region (a common face)
         // is excluded already, so infeasibility with a small inward margin is the test.
-        let rhs: Vec<f64> = rhs.iter().map(|b| b - 1e-12).collect();
-        matches!(lp::maximize(&vec![0.0; D], &rows, &rhs), lp::LpStatus::Infeasible)
+        let rhs: Vec<f64> = p.b.iter().chain(&f.b).map(|b| b - 1e-12).collect();
+        let rows = p.a.iter().chain(&f.a).map(|a| a.as_slice());
+        let mut ws = lp::LpWorkspace::default();
+        matches!(lp::maximize_with(&[0.0; D], rows, &rhs, &mut ws), lp::LpStatus::Infeasible)
     }
 }
 
