@@ -235,6 +235,112 @@ fn bad_cases() -> Vec<BadCase> {
     ]
 }
 
+/// Bad region settings, as edits of scenarios/regions.toml.
+fn bad_region_cases() -> Vec<BadCase> {
+    let rep = |a: &'static str, b: &'static str| -> Box<dyn Fn(&str) -> String> {
+        Box::new(move |s: &str| s.replacen(a, b, 1))
+    };
+    vec![
+        ("fov_zero", rep("field_of_view = 2.0", "field_of_view = 0.0"), "vehicle.field_of_view: must be > 0"),
+        (
+            "fov_huge",
+            rep("field_of_view = 2.0", "field_of_view = 1e9"),
+            "vehicle.field_of_view: 1000000000 m is more than 100x",
+        ),
+        ("fov_tiny", rep("field_of_view = 2.0", "field_of_view = 0.05"), "must exceed the vehicle radius"),
+        ("fov_missing", rep("field_of_view = 2.0", ""), "regions: needs vehicle.field_of_view"),
+        (
+            "no_world",
+            rep("[world]\nmin = [-1.5, -1.5, 0.0]   # m\nmax = [6.5, 4.5, 3.0]     # m", ""),
+            "regions: needs a [world] table",
+        ),
+        ("world_inverted", rep("max = [6.5, 4.5, 3.0]", "max = [6.5, 4.5, -1.0]"), "world.max[2]: must exceed min[2]"),
+        (
+            "world_nan",
+            rep("min = [-1.5, -1.5, 0.0]", "min = [-1.5, nan, 0.0]"),
+            "world.min[1]: must be a finite number",
+        ),
+        (
+            "target_outside",
+            rep("max = [6.5, 4.5, 3.0]", "max = [3.5, 4.5, 3.0]"),
+            "targets.points[0]: must lie inside the world bounds",
+        ),
+        (
+            "space",
+            rep("space = \"space\"", "space = \"time\""),
+            "regions.space: must be \"space\" or \"position_time\"",
+        ),
+        (
+            "plot_at",
+            rep("plot_at = [2.0, 9.0, 15.0]", "plot_at = [2.0, 99.0]"),
+            "regions.plot_at[1]: must be in [0, 30] s",
+        ),
+        (
+            "flat_polytope",
+            rep(
+                "[5.0, 0.6, 2.5], [5.6, 0.9, 2.5], [5.3, 2.4, 2.5], [4.9, 2.0, 2.5]",
+                "[5.0, 0.6, 0.0], [5.6, 0.9, 0.0], [5.3, 2.4, 0.0], [4.9, 2.0, 0.0]",
+            ),
+            "obstacles[1].vertices: are coplanar",
+        ),
+        (
+            "empty_points",
+            rep("points = [[2.0, 4.0, 1.0], [2.0, 4.0, 1.5], [2.05, 4.05, 1.2], [1.95, 4.0, 1.8]]", "points = []"),
+            "obstacles[3].points: must not be empty",
+        ),
+    ]
+}
+
+#[test]
+fn bad_region_settings_give_one_line_errors_exit_2() {
+    let dir = tmp("badreg");
+    let base = std::fs::read_to_string(repo().join("scenarios/regions.toml")).unwrap();
+    for (name, edit, expect) in bad_region_cases() {
+        let text = edit(&base);
+        assert_ne!(text, base, "case {name} did not change the file");
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let o = skein(&["check", file.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "case {name}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "case {name}: not one line: {err}");
+        assert!(err.contains(expect), "case {name}: expected {expect:?} in {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The regions scenario end to end: every epoch's common region is finished and holds the
+/// seed, the obstacles are never touched, and the top view is drawn.
+#[test]
+fn regions_run_end_to_end() {
+    let dir = tmp("regions");
+    let out = dir.join("run");
+    let o = skein(&[
+        "run",
+        repo().join("scenarios/regions.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let r = &s["regions"];
+    let epochs = 30 * 4 + 1; // 4 Hz over 30 s, from t = 0 (the last at t = 30 has no time to finish)
+    assert_eq!(r["grown"].as_u64().unwrap(), 4 * (epochs - 1));
+    assert_eq!(r["common"].as_u64().unwrap(), 4 * (epochs - 1));
+    assert_eq!(r["failed"].as_u64().unwrap(), 0);
+    assert_eq!(r["seed_outside"].as_u64().unwrap(), 0);
+    assert_eq!(r["rounds"].as_u64().unwrap(), 2);
+    assert!(r["bytes_sent"].as_u64().unwrap() > 0);
+    assert!(s["min_obstacle_clearance"].as_f64().unwrap() > 0.0);
+    assert_eq!(s["obstacle_contacts"].as_u64().unwrap(), 0);
+    let events = std::fs::read_to_string(out.join("events.jsonl")).unwrap();
+    assert_eq!(events.lines().filter(|l| l.contains("\"region_snapshot\"")).count(), 3);
+    assert!(events.lines().any(|l| l.contains("\"region_round\"") && l.contains("\"bytes_sent\"")));
+    assert_eq!(&std::fs::read(out.join("topview.png")).unwrap()[..4], b"\x89PNG");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn bad_scenarios_give_one_line_errors_exit_2_and_write_nothing() {
     let dir = tmp("bad");

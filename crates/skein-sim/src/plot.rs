@@ -231,7 +231,7 @@ fn draw_topview<DB: DrawingBackend>(
                     (p[0] + sn.fov * a.cos(), p[1] + sn.fov * a.sin())
                 })
                 .collect();
-            chart.draw_series(DashedLineSeries::new(circle, 4, 4, c.mix(0.6).stroke_width(1)))?;
+            chart.draw_series(DashedLineSeries::new(circle, 3, 5, c.mix(0.35).stroke_width(1)))?;
         }
     }
     // Targets with their reaching radius.
