@@ -284,22 +284,33 @@ fn newton_system<const D: usize>(
             qu[1 + c] = -w[c];
         }
         let inv_g = 1.0 / g;
+        // Only the variables whose coefficient aⱼ is non-zero enter (faces of boxes and of
+        // static obstacles in position-time are sparse).
+        let mut nz = [0usize; PMAX];
+        let mut nnz = 0;
         for (pi, &(rp, ap, sp)) in lay.map.iter().enumerate() {
             coef[pi] = sp * a[ap];
             y[pi] = coef[pi] * qu[rp];
-            grad[pi] -= 2.0 * inv_g * y[pi];
+            if coef[pi] != 0.0 {
+                grad[pi] -= 2.0 * inv_g * y[pi];
+                nz[nnz] = pi;
+                nnz += 1;
+            }
         }
         let alpha = 4.0 * inv_g * inv_g;
-        for pi in 0..np {
+        let nz = &nz[..nnz];
+        for (x, &pi) in nz.iter().enumerate() {
             let ay = alpha * y[pi];
-            let hrow = &mut hess[pi * np..pi * np + pi + 1];
-            for (h, yq) in hrow.iter_mut().zip(&y[..=pi]) {
-                *h += ay * yq;
+            let row = pi * np;
+            for &qi in &nz[..=x] {
+                hess[row + qi] += ay * y[qi];
             }
         }
         for &(pi, qi) in &lay.pairs {
-            let beta = if lay.map[pi].0 == 0 { -2.0 * inv_g } else { 2.0 * inv_g };
-            hess[pi * np + qi] += beta * coef[pi] * coef[qi];
+            if coef[pi] != 0.0 && coef[qi] != 0.0 {
+                let beta = if lay.map[pi].0 == 0 { -2.0 * inv_g } else { 2.0 * inv_g };
+                hess[pi * np + qi] += beta * coef[pi] * coef[qi];
+            }
         }
     }
 }
