@@ -179,16 +179,9 @@ impl<const D: usize> Layout<D> {
         self.map.len()
     }
     fn unpack(&self, z: &DVector<f64>) -> (SMatrix<f64, D, D>, Point<D>) {
-        let mut l = SMatrix::<f64, D, D>::zeros();
-        let mut k = 0;
-        for i in 0..D {
-            for c in 0..=i {
-                l[(i, c)] = z[k];
-                k += 1;
-            }
-        }
-        let d = Point::<D>::from_fn(|j, _| z[k + j]);
-        (l, d)
+        let mut arr = [0.0f64; PMAX];
+        arr[..self.p()].copy_from_slice(&z.as_slice()[..self.p()]);
+        unpack::<D>(&arr)
     }
     fn pack(&self, l: &SMatrix<f64, D, D>, d: &Point<D>) -> DVector<f64> {
         let mut z = DVector::zeros(self.p());
