@@ -37,6 +37,16 @@ fn snapshots(events: &[EventRecord]) -> Vec<Snap<'_>> {
         .collect()
 }
 
+/// A closed circle of radius `r` (m) around `c` as `n` segments.
+fn circle(c: (f64, f64), r: f64, n: usize) -> Vec<(f64, f64)> {
+    (0..=n)
+        .map(|q| {
+            let a = q as f64 / n as f64 * std::f64::consts::TAU;
+            (c.0 + r * a.cos(), c.1 + r * a.sin())
+        })
+        .collect()
+}
+
 /// The xy outline of a 3-D point set (convex hull by monotone chain).
 fn hull_xy(pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let mut p: Vec<(f64, f64)> = pts.to_vec();
@@ -225,25 +235,14 @@ fn draw_topview<DB: DrawingBackend>(
         }
         for (i, p) in sn.positions.iter().enumerate() {
             let c = agent_color(i as u32 + 1);
-            let circle: Vec<(f64, f64)> = (0..=72)
-                .map(|q| {
-                    let a = q as f64 / 72.0 * std::f64::consts::TAU;
-                    (p[0] + sn.fov * a.cos(), p[1] + sn.fov * a.sin())
-                })
-                .collect();
-            chart.draw_series(DashedLineSeries::new(circle, 3, 5, c.mix(0.35).stroke_width(1)))?;
+            let ring = circle((p[0], p[1]), sn.fov, 72);
+            chart.draw_series(DashedLineSeries::new(ring, 3, 5, c.mix(0.35).stroke_width(1)))?;
         }
     }
     // Targets with their reaching radius.
     for (k, t) in sc.targets.iter().enumerate() {
         chart.draw_series(std::iter::once(Cross::new((t.x, t.y), 7, RED.stroke_width(2))))?;
-        let pts: Vec<(f64, f64)> = (0..=48)
-            .map(|s| {
-                let a = s as f64 / 48.0 * std::f64::consts::TAU;
-                (t.x + sc.reach_radius * a.cos(), t.y + sc.reach_radius * a.sin())
-            })
-            .collect();
-        chart.draw_series(std::iter::once(PathElement::new(pts, RED.mix(0.5))))?;
+        chart.draw_series(std::iter::once(PathElement::new(circle((t.x, t.y), sc.reach_radius, 48), RED.mix(0.5))))?;
         chart.draw_series(std::iter::once(Text::new(
             format!("T{}", k + 1),
             (t.x + sc.reach_radius, t.y + sc.reach_radius),
@@ -277,12 +276,7 @@ fn draw_topview<DB: DrawingBackend>(
             chart.draw_series(std::iter::once(PathElement::new(poly.clone(), BLACK.mix(0.45).stroke_width(1))))?;
             for (k, &(px, py)) in poly.iter().enumerate().take(sc.n()) {
                 let c = agent_color(k as u32 + 1);
-                let disc: Vec<(f64, f64)> = (0..=24)
-                    .map(|q| {
-                        let a = q as f64 / 24.0 * std::f64::consts::TAU;
-                        (px + sc.vehicle_radius * a.cos(), py + sc.vehicle_radius * a.sin())
-                    })
-                    .collect();
+                let disc = circle((px, py), sc.vehicle_radius, 24);
                 chart.draw_series(std::iter::once(Polygon::new(disc, c.mix(0.35))))?;
             }
             if let Some(r) = groups.get(&0).and_then(|v| v.get(idx)) {
