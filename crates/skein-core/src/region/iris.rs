@@ -180,6 +180,19 @@ pub fn iris<const D: usize>(
     Ok(Region { polytope, ellipsoid: best, iterations })
 }
 
+/// A normal with its rounding-level components (≤ 1e-12 of the largest) set to zero, so that
+/// planes which are exactly spatial in theory (static obstacles in position-time) are so in
+/// floating point too, and the inscribed-ellipsoid solver sees the block structure.
+fn snap<const D: usize>(mut a: Point<D>) -> Point<D> {
+    let m = a.amax();
+    for v in a.iter_mut() {
+        if v.abs() <= 1e-12 * m {
+            *v = 0.0;
+        }
+    }
+    a
+}
+
 /// Step (a): the domain's faces plus one plane per obstacle not already excluded.
 pub fn separating_planes<const D: usize>(
     domain: &HPolytope<D>,
@@ -201,6 +214,11 @@ pub fn separating_planes<const D: usize>(
         a
     };
     let seeds_u: Vec<Point<D>> = seeds.iter().map(|s| e.to_unit(s)).collect();
+    // Every seed strictly on the near side of the plane through the obstacle's nearest vertex.
+    let seeds_below = |a: &Point<D>, o: &crate::geometry::VPolytope<D>| {
+        let b = o.vertices.iter().map(|v| a.dot(v)).fold(f64::INFINITY, f64::min);
+        seeds.iter().all(|s| a.dot(s) < b)
+    };
     let mut order: Vec<(usize, f64, Point<D>, Vec<Point<D>>)> = obstacles
         .iter()
         .enumerate()
@@ -223,7 +241,7 @@ pub fn separating_planes<const D: usize>(
         // Tangent plane of the ellipsoid's level set at the closest point x* = C u* + d.
         let mut plane = None;
         if dist > 1e-12 {
-            let a = back(&ustar);
+            let a = snap(back(&ustar));
             let b = a.dot(&e.from_unit(&ustar));
             if seeds.iter().all(|s| a.dot(s) <= b) {
                 // Exactness: place the plane on the obstacle's nearest vertex if rounding put
@@ -236,7 +254,9 @@ pub fn separating_planes<const D: usize>(
             // Restrictive plane: max-margin separation of obstacle and seed hulls (u-space).
             let diff: Vec<Point<D>> = u.iter().flat_map(|uv| seeds_u.iter().map(move |us| uv - us)).collect();
             let w = min_norm_point(&diff).point;
-            let a = back(&w);
+            let raw = back(&w);
+            let snapped = snap(raw);
+            let a = if seeds_below(&snapped, o) { snapped } else { raw };
             let b = o.vertices.iter().map(|v| a.dot(v)).fold(f64::INFINITY, f64::min);
             (a, b)
         });

@@ -100,24 +100,121 @@ fn cholesky_factor(h: &mut [f64], n: usize) -> bool {
 
 /// Factors the Hessian; if rounding made it indefinite (near the boundary at large t, where
 /// its condition number is large), retries with a diagonal shift of growing relative size.
-fn factor_regularised(hess: &mut [f64; PMAX * PMAX], np: usize) -> bool {
-    let saved = *hess;
-    if cholesky_factor(&mut hess[..np * np], np) {
+fn factor_regularised(h: &mut [f64], n: usize) -> bool {
+    let mut saved = [0.0f64; PMAX * PMAX];
+    saved[..n * n].copy_from_slice(&h[..n * n]);
+    if cholesky_factor(&mut h[..n * n], n) {
         return true;
     }
-    let scale = (0..np).map(|i| saved[i * np + i].abs()).fold(0.0, f64::max);
+    let scale = (0..n).map(|i| saved[i * n + i].abs()).fold(0.0, f64::max);
     let mut shift = 1e-14 * scale;
     for _ in 0..8 {
-        *hess = saved;
-        for i in 0..np {
-            hess[i * np + i] += shift;
+        h[..n * n].copy_from_slice(&saved[..n * n]);
+        for i in 0..n {
+            h[i * n + i] += shift;
         }
-        if cholesky_factor(&mut hess[..np * np], np) {
+        if cholesky_factor(&mut h[..n * n], n) {
             return true;
         }
         shift *= 100.0;
     }
     false
+}
+
+/// The Hessian's Cholesky factor, block by block: variables that no face couples form
+/// separate blocks (with static obstacles in position-time, the spatial part of the ellipsoid
+/// and its time axis decouple exactly), and each block is factored on its own.
+struct BlockFactor {
+    /// Variables grouped block after block.
+    perm: [usize; PMAX],
+    /// Block b holds perm[start[b]..start[b + 1]].
+    start: [usize; PMAX + 1],
+    blocks: usize,
+    /// Each block's factor, dense m×m, at offset off[b].
+    data: [f64; PMAX * PMAX],
+    off: [usize; PMAX],
+}
+
+impl BlockFactor {
+    fn new() -> Self {
+        Self { perm: [0; PMAX], start: [0; PMAX + 1], blocks: 0, data: [0.0; PMAX * PMAX], off: [0; PMAX] }
+    }
+
+    /// Factors the lower triangle of `hess` (n×n); false if a block is not positive definite.
+    fn factor(&mut self, hess: &[f64; PMAX * PMAX], n: usize) -> bool {
+        // Connected components of the sparsity graph (union-find on ≤ 14 variables).
+        let mut parent = [0usize; PMAX];
+        for (i, p) in parent.iter_mut().enumerate() {
+            *p = i;
+        }
+        fn root(parent: &mut [usize; PMAX], mut i: usize) -> usize {
+            while parent[i] != i {
+                parent[i] = parent[parent[i]];
+                i = parent[i];
+            }
+            i
+        }
+        for p in 0..n {
+            for q in 0..p {
+                if hess[p * n + q] != 0.0 {
+                    let (rp, rq) = (root(&mut parent, p), root(&mut parent, q));
+                    if rp != rq {
+                        parent[rp.max(rq)] = rp.min(rq);
+                    }
+                }
+            }
+        }
+        let mut k = 0;
+        self.blocks = 0;
+        for r in 0..n {
+            if root(&mut parent, r) != r {
+                continue;
+            }
+            self.start[self.blocks] = k;
+            for v in r..n {
+                if root(&mut parent, v) == r {
+                    self.perm[k] = v;
+                    k += 1;
+                }
+            }
+            self.blocks += 1;
+        }
+        self.start[self.blocks] = k;
+        let mut off = 0;
+        for b in 0..self.blocks {
+            let idx = &self.perm[self.start[b]..self.start[b + 1]];
+            let m = idx.len();
+            self.off[b] = off;
+            let blk = &mut self.data[off..off + m * m];
+            for (x, &p) in idx.iter().enumerate() {
+                for (y, &q) in idx[..=x].iter().enumerate() {
+                    blk[x * m + y] = hess[p * n + q];
+                }
+            }
+            if !factor_regularised(blk, m) {
+                return false;
+            }
+            off += m * m;
+        }
+        true
+    }
+
+    /// Solves H x = g with the blocks' factors.
+    fn solve(&self, g: &[f64], x: &mut [f64]) {
+        let mut gb = [0.0f64; PMAX];
+        let mut xb = [0.0f64; PMAX];
+        for b in 0..self.blocks {
+            let idx = &self.perm[self.start[b]..self.start[b + 1]];
+            let m = idx.len();
+            for (x2, &p) in idx.iter().enumerate() {
+                gb[x2] = g[p];
+            }
+            cholesky_solve(&self.data[self.off[b]..self.off[b] + m * m], m, &gb[..m], &mut xb[..m]);
+            for (x2, &p) in idx.iter().enumerate() {
+                x[p] = xb[x2];
+            }
+        }
+    }
 }
 
 /// Solves L Lᵀ x = g with the factor from [`cholesky_factor`].
@@ -142,9 +239,6 @@ struct Layout<const D: usize> {
     map: Vec<(usize, usize, f64)>,
     /// Variable index of Lⱼⱼ.
     diag: [usize; 8],
-    /// Pairs (p, q), q ≤ p, of variables that enter the same component of u (where the
-    /// constraint's Hessian has its diagonal part).
-    pairs: Vec<(usize, usize)>,
 }
 
 impl<const D: usize> Layout<D> {
@@ -165,15 +259,7 @@ impl<const D: usize> Layout<D> {
             // s = b − aᵀd
             map.push((0, j, -1.0));
         }
-        let mut pairs = Vec::new();
-        for pi in 0..map.len() {
-            for qi in 0..=pi {
-                if map[pi].0 == map[qi].0 {
-                    pairs.push((pi, qi));
-                }
-            }
-        }
-        Self { map, diag, pairs }
+        Self { map, diag }
     }
     fn p(&self) -> usize {
         self.map.len()
@@ -243,7 +329,8 @@ fn barrier<const D: usize>(p: &HPolytope<D>, z: &[f64; PMAX], t: f64) -> Option<
     Some(f - prod.ln())
 }
 
-/// Gradient and Hessian (lower triangle, row-major np×np) of the barrier at a feasible z.
+/// Gradient and Hessian (lower triangle, row-major np×np) of the barrier at a feasible z;
+/// returns the barrier's value there (as [`barrier`] computes it), which the line search needs.
 fn newton_system<const D: usize>(
     lay: &Layout<D>,
     p: &HPolytope<D>,
@@ -251,8 +338,11 @@ fn newton_system<const D: usize>(
     t: f64,
     grad: &mut [f64; PMAX],
     hess: &mut [f64; PMAX * PMAX],
-) {
+) -> f64 {
     let np = lay.p();
+    let mut diag = 1.0;
+    let mut prod = 1.0f64;
+    let mut f = 0.0;
     grad[..np].fill(0.0);
     hess[..np * np].fill(0.0);
     let (l, d) = unpack::<D>(z);
@@ -261,51 +351,77 @@ fn newton_system<const D: usize>(
         let k = lay.diag[j];
         grad[k] -= t / v;
         hess[k * np + k] += t / (v * v);
+        diag *= v;
     }
-    let mut coef = [0.0f64; PMAX];
+    f -= t * diag.ln();
+    // Variable index of L_ic (row by row) and of d_j.
+    let li = |i: usize, c: usize| i * (i + 1) / 2 + c;
+    let nl = D * (D + 1) / 2;
     let mut y = [0.0f64; PMAX];
+    let mut nz = [0usize; PMAX];
     for (a, b) in p.a.iter().zip(&p.b) {
         let s = b - a.dot(&d);
         let w = l.tr_mul(a);
         let g = s * s - w.norm_squared();
-        // u = (s, w), Qu = (s, −w), φ = −log(uᵀQu): ∇φ = −(2/g) Qu (chain rule through
-        // u = M z) and ∇²φ = (4/g²) Qu Quᵀ − (2/g) Q. With yₚ = (∂u/∂zₚ)ᵀ Qu the Hessian is
-        // the rank-one (4/g²) y yᵀ plus −(2/g) Q on pairs of variables in the same component.
-        let mut qu = [0.0f64; 5];
-        qu[0] = s;
-        for c in 0..D {
-            qu[1 + c] = -w[c];
-        }
+        // u = (s, w) with s = b − aᵀd and w_c = Σ_{i ≥ c} L_ic a_i; φ = −log(s² − ‖w‖²):
+        // ∇φ = −(2/g) y with y(L_ic) = −a_i w_c and y(d_j) = −a_j s, and
+        // ∇²φ = (4/g²) y yᵀ + (2/g)·(a_i a_k on pairs L_ic, L_kc) − (2/g)·(a_j a_k on d_j, d_k).
+        // Only variables with a non-zero a_i enter (faces of boxes, and of static obstacles in
+        // position-time, are sparse).
         let inv_g = 1.0 / g;
-        // Only the variables whose coefficient aⱼ is non-zero enter (faces of boxes and of
-        // static obstacles in position-time are sparse).
-        let mut nz = [0usize; PMAX];
+        prod *= g;
+        if !(1e-150..=1e150).contains(&prod) {
+            f -= prod.ln();
+            prod = 1.0;
+        }
         let mut nnz = 0;
-        for (pi, &(rp, ap, sp)) in lay.map.iter().enumerate() {
-            coef[pi] = sp * a[ap];
-            y[pi] = coef[pi] * qu[rp];
-            if coef[pi] != 0.0 {
-                grad[pi] -= 2.0 * inv_g * y[pi];
-                nz[nnz] = pi;
+        for i in 0..D {
+            if a[i] != 0.0 {
+                for c in 0..=i {
+                    let v = li(i, c);
+                    y[v] = -a[i] * w[c];
+                    nz[nnz] = v;
+                    nnz += 1;
+                }
+            }
+        }
+        for j in 0..D {
+            if a[j] != 0.0 {
+                y[nl + j] = -a[j] * s;
+                nz[nnz] = nl + j;
                 nnz += 1;
             }
         }
-        let alpha = 4.0 * inv_g * inv_g;
+        // nz is ascending except that the L indices of row i come before those of later rows,
+        // which li() already orders; d follows every L.
         let nz = &nz[..nnz];
+        let alpha = 4.0 * inv_g * inv_g;
         for (x, &pi) in nz.iter().enumerate() {
+            grad[pi] -= 2.0 * inv_g * y[pi];
             let ay = alpha * y[pi];
             let row = pi * np;
             for &qi in &nz[..=x] {
                 hess[row + qi] += ay * y[qi];
             }
         }
-        for &(pi, qi) in &lay.pairs {
-            if coef[pi] != 0.0 && coef[qi] != 0.0 {
-                let beta = if lay.map[pi].0 == 0 { -2.0 * inv_g } else { 2.0 * inv_g };
-                hess[pi * np + qi] += beta * coef[pi] * coef[qi];
+        let beta = 2.0 * inv_g;
+        for i in 0..D {
+            if a[i] == 0.0 {
+                continue;
+            }
+            for k in 0..=i {
+                let aik = beta * a[i] * a[k];
+                if aik == 0.0 {
+                    continue;
+                }
+                for c in 0..=k {
+                    hess[li(i, c) * np + li(k, c)] += aik;
+                }
+                hess[(nl + i) * np + nl + k] -= aik;
             }
         }
     }
+    f - prod.ln()
 }
 
 /// Whether z is strictly inside the barrier's domain (Lⱼⱼ > 0, bₖ − aₖᵀd > ‖Lᵀaₖ‖).
@@ -377,16 +493,17 @@ pub fn mvie<const D: usize>(
     let mut hess = [0.0f64; PMAX * PMAX];
     let mut dz = [0.0f64; PMAX];
     let mut cand = [0.0f64; PMAX];
+    let mut factor = BlockFactor::new();
     loop {
         // Centring by damped Newton. `factored` says whether `hess` holds the Cholesky factor
         // at the current z (needed by the predictor).
         let mut factored = false;
         for _ in 0..50 {
-            newton_system(&lay, p, &z, t, &mut grad, &mut hess);
-            if !factor_regularised(&mut hess, np) {
+            let f0 = newton_system(&lay, p, &z, t, &mut grad, &mut hess);
+            if !factor.factor(&hess, np) {
                 return Err(MvieError::Stalled { t });
             }
-            cholesky_solve(&hess[..np * np], np, &grad[..np], &mut dz[..np]);
+            factor.solve(&grad[..np], &mut dz[..np]);
             factored = true;
             let lambda2: f64 = (0..np).map(|i| grad[i] * dz[i]).sum();
             steps += 1;
@@ -394,7 +511,6 @@ pub fn mvie<const D: usize>(
                 break;
             }
             // Backtracking line search from the full step: stay in the domain, Armijo decrease.
-            let f0 = barrier(p, &z, t).ok_or(MvieError::Stalled { t })?;
             let mut step = 1.0;
             let mut moved = false;
             for _ in 0..60 {
@@ -427,7 +543,7 @@ pub fn mvie<const D: usize>(
             for j in 0..D {
                 g0[lay.diag[j]] = -1.0 / l[(j, j)];
             }
-            cholesky_solve(&hess[..np * np], np, &g0[..np], &mut dz[..np]);
+            factor.solve(&g0[..np], &mut dz[..np]);
             let scale = t * (1.0 - t / t_next);
             let mut step = 1.0;
             for _ in 0..30 {
@@ -590,6 +706,51 @@ mod tests {
             let guess = mvie(&before, None, &MvieSettings::default()).unwrap().ellipsoid;
             let a = mvie(&full, Some(&guess), &iris).unwrap().ellipsoid;
             let b = mvie_clarabel(&full).unwrap();
+            assert!((a.det() / b.det() - 1.0).abs() < 1e-6, "seed {seed}: {} vs {}", a.det(), b.det());
+        }
+    }
+
+    /// The block factor finds the decoupled groups of an interleaved block-diagonal matrix and
+    /// solves like the dense factor.
+    #[test]
+    fn block_factor_splits_decoupled_variables() {
+        let n = 7;
+        let groups = [0usize, 1, 0, 2, 1, 0, 2];
+        let mut h = [0.0f64; PMAX * PMAX];
+        for p in 0..n {
+            for q in 0..=p {
+                if groups[p] == groups[q] {
+                    h[p * n + q] = if p == q { 4.0 + p as f64 } else { 0.5 + 0.1 * (p + q) as f64 };
+                }
+            }
+        }
+        let g: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+        let mut bf = BlockFactor::new();
+        assert!(bf.factor(&h, n));
+        assert_eq!(bf.blocks, 3);
+        let mut x = [0.0; PMAX];
+        bf.solve(&g, &mut x[..n]);
+        let mut dense = h;
+        assert!(cholesky_factor(&mut dense[..n * n], n));
+        let mut y = [0.0; PMAX];
+        cholesky_solve(&dense[..n * n], n, &g, &mut y[..n]);
+        for i in 0..n {
+            assert!((x[i] - y[i]).abs() < 1e-12, "{i}: {} vs {}", x[i], y[i]);
+        }
+    }
+
+    /// Prisms P × [0, τ] (faces exactly spatial or exactly temporal): the decoupled solve agrees
+    /// with Clarabel.
+    #[test]
+    fn prism_mvie_matches_clarabel() {
+        for seed in 1..=20u64 {
+            let p3 = random_polytope::<3>(seed + 500, 4 + (seed as usize % 20));
+            let mut p4 =
+                HPolytope::<4>::new(p3.a.iter().map(|a| Vector4::new(a.x, a.y, a.z, 0.0)).collect(), p3.b.clone());
+            p4.push(Vector4::new(0.0, 0.0, 0.0, 1.0), 2.0);
+            p4.push(Vector4::new(0.0, 0.0, 0.0, -1.0), 0.0);
+            let a = mvie(&p4, None, &MvieSettings::default()).unwrap().ellipsoid;
+            let b = mvie_clarabel(&p4).unwrap();
             assert!((a.det() / b.det() - 1.0).abs() < 1e-6, "seed {seed}: {} vs {}", a.det(), b.det());
         }
     }
