@@ -152,13 +152,17 @@ pub fn iris<const D: usize>(
             return Err(IrisError::SeedInObstacle { obstacle: k, seed, distance: mn.distance });
         }
     }
-    if domain.chebyshev_center().is_none_or(|(_, r)| r <= 0.0) {
+    // A seed strictly inside proves an interior; only otherwise is the (D+1)-variable LP needed.
+    if domain.violation(&seeds[0]) >= -1e-12 && domain.chebyshev_center().is_none_or(|(_, r)| r <= 0.0) {
         return Err(IrisError::EmptyDomain);
     }
     let settings = options.mvie;
     let ball = Ellipsoid::ball(seeds[0], options.initial_radius);
     let mut polytope = separating_planes(domain, obstacles, seeds, &ball);
-    let mut best = mvie(&polytope, None, &settings)?.ellipsoid;
+    // The first solve starts from the seed's ball (shrunk to fit) at the cold-start barrier
+    // parameter; `mvie` falls back to the Chebyshev centre if the seed is on the boundary.
+    let cold = MvieSettings { warm_t: 1.0, ..settings };
+    let mut best = mvie(&polytope, Some(&ball), &cold)?.ellipsoid;
     let mut iterations = 1;
     while iterations < options.max_iterations {
         let p_next = separating_planes(domain, obstacles, seeds, &best);
