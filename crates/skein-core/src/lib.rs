@@ -16,6 +16,8 @@
 //! | [`leader`] | the virtual leader and its planner seam, Sect. 3.2 step 3 |
 //! | [`trajectory`] | piecewise-constant-jerk motion |
 //! | [`poly`] | continuous-time extremes between samples |
+//! | [`region`] | obstacle-free convex regions: IRIS, sensing, Algorithm 1, Sect. 2.2, 4.1 |
+//! | [`planner`] | MPC trajectory generation, Sect. 4.4 |
 //! | [`message`] | what agents exchange, Sect. 3.2 |
 //! | [`agent`] | one follower's state machine, Fig. 3 |
 //!
@@ -30,6 +32,7 @@ pub mod geometry;
 pub mod graph;
 pub mod leader;
 pub mod message;
+pub mod planner;
 pub mod poly;
 pub mod region;
 pub mod riccati;

@@ -1,0 +1,45 @@
+//! The leader MPC (Sect. 4.4): 20 steps over 2 s inside a 20-face region, both formulations,
+//! and the braking fallback.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use skein_core::dynamics::{Limits, State, Vec3};
+use skein_core::geometry::HPolytope;
+use skein_core::planner::leader::{braking, plan_leader, Formulation, LeaderProblem, LeaderSettings, RegionRef};
+
+fn region() -> HPolytope<3> {
+    let mut p = HPolytope::<3>::from_box(&Vec3::new(-3.0, -3.0, 0.0), &Vec3::new(3.0, 3.0, 2.0));
+    for k in 0..14 {
+        let ang = k as f64 / 14.0 * std::f64::consts::TAU;
+        let a = Vec3::new(ang.cos(), ang.sin(), 0.1 * (k as f64 - 7.0) / 7.0).normalize();
+        p.push(a, a.z + 1.2 + 0.5 * ((k * 7) % 5) as f64 / 5.0);
+    }
+    p
+}
+
+fn bench(c: &mut Criterion) {
+    let region = region();
+    let lim = Limits { v_max: 1.0, a_max: 2.0, j_max: 4.0 };
+    let pr = LeaderProblem {
+        t0: 0.0,
+        start: State { p: Vec3::new(0.0, 0.0, 1.0), v: Vec3::new(0.5, 0.2, 0.0), a: Vec3::new(0.3, 0.0, 0.0) },
+        target: Vec3::new(5.0, 2.0, 1.0),
+        limits: lim,
+        region: RegionRef::Space(&region),
+    };
+    let mut g = c.benchmark_group("leader_mpc");
+    g.sample_size(30);
+    for (name, f) in
+        [("sparse_20_steps_20_faces", Formulation::Sparse), ("condensed_20_steps_20_faces", Formulation::Condensed)]
+    {
+        let st = LeaderSettings { formulation: f, ..Default::default() };
+        g.bench_function(name, |b| b.iter(|| black_box(plan_leader(black_box(&pr), &st)).iterations));
+    }
+    let st = LeaderSettings::default();
+    g.bench_function("braking", |b| b.iter(|| black_box(braking(0.0, &pr.start, &lim, &st)).1));
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

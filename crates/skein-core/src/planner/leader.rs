@@ -1,0 +1,771 @@
+//! The virtual leader's MPC (Sect. 4.4, the form of eq. (10)):
+//!
+//! ```text
+//! minimise   (x_N − x_tg)ᵀ Q (x_N − x_tg) + Σ_k r h ‖u_k‖²
+//! subject to x_{k+1} = Φ(h) x_k + Γ(h) u_k            (exact zero-order hold, eq. 2)
+//!            x_0 = measured/predicted start            (eq. 9)
+//!            ‖u_k‖ ≤ j0_max, ‖a‖ ≤ a0_max, ‖v‖ ≤ v0_max in continuous time (see [`super`])
+//!            every position(-time) Bézier control point inside the region C (for the centre)
+//! ```
+//!
+//! with Q = diag(q_p I, q_v I, q_a I) and x_tg = (target, 0, 0). The leader's own body only, as
+//! in the paper's step 3: whether a formation fits along the plan is decided afterwards.
+//!
+//! Two formulations build the same problem differently: [`Formulation::Sparse`] keeps the states
+//! as variables tied by the dynamics (a banded problem, the default), and
+//! [`Formulation::Condensed`] eliminates them (the states become affine in the jerks). The test
+//! suite checks that both give the same cost.
+//!
+//! Outcomes are a status, not an error: an infeasible problem or a solver failure is what the
+//! cycle handles, by [`braking`] (always within the jerk limit, with the speed and acceleration
+//! limits as soft constraints so that even a start that violates them gets the closest motion).
+
+// Index loops mirror the matrix algebra (rows, columns of P).
+#![allow(clippy::needless_range_loop)]
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::{Limits, State, Vec3};
+use crate::geometry::HPolytope;
+use crate::poly;
+use crate::trajectory::Trajectory;
+
+/// The region the leader's centre must stay in.
+#[derive(Debug, Clone, Copy)]
+pub enum RegionRef<'a> {
+    /// No region (free space).
+    None,
+    /// A 3-D region (m).
+    Space(&'a HPolytope<3>),
+    /// A position-time region whose time axis starts `t_offset` s before the plan does.
+    PositionTime {
+        /// The region.
+        region: &'a HPolytope<4>,
+        /// Plan start − region start, s.
+        t_offset: f64,
+    },
+}
+
+/// One leader-MPC problem.
+#[derive(Debug, Clone, Copy)]
+pub struct LeaderProblem<'a> {
+    /// Absolute start time of the plan, s.
+    pub t0: f64,
+    /// The leader's state at t0.
+    pub start: State,
+    /// Where it is heading, m.
+    pub target: Vec3,
+    /// Its limits (eq. 15).
+    pub limits: Limits,
+    /// Where its centre must stay.
+    pub region: RegionRef<'a>,
+}
+
+/// How the problem is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Formulation {
+    /// States are variables, tied by the dynamics (banded).
+    Sparse,
+    /// States eliminated (affine in the jerks).
+    Condensed,
+}
+
+/// Settings of the leader MPC.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LeaderSettings {
+    /// Grid steps N.
+    pub steps: usize,
+    /// Horizon Δt3, s.
+    pub horizon: f64,
+    /// Terminal weight on position, 1/m².
+    pub q_p: f64,
+    /// Terminal weight on velocity, s²/m².
+    pub q_v: f64,
+    /// Terminal weight on acceleration, s⁴/m².
+    pub q_a: f64,
+    /// Weight on jerk, s⁶/m² per s.
+    pub r: f64,
+    /// Relative tightening of v, a, j limits (and absolute of region faces, m), so that the
+    /// executed plan is inside the true limits despite the solver's tolerance.
+    pub tighten: f64,
+    /// Formulation.
+    pub formulation: Formulation,
+}
+
+impl Default for LeaderSettings {
+    fn default() -> Self {
+        Self {
+            steps: 20,
+            horizon: 2.0,
+            q_p: 10.0,
+            q_v: 1.0,
+            q_a: 0.1,
+            r: 0.01,
+            tighten: 1e-6,
+            formulation: Formulation::Sparse,
+        }
+    }
+}
+
+/// What came of a solve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "status")]
+pub enum LeaderStatus {
+    /// Optimal; the plan was checked in continuous time.
+    Solved,
+    /// The start itself violates a constraint (limit or region), so no plan can satisfy all.
+    InfeasibleStart {
+        /// Which constraint.
+        what: String,
+    },
+    /// The solver proved the problem infeasible.
+    Infeasible,
+    /// The solver stopped without a solution (or the check failed).
+    Failed {
+        /// The solver's status or the failed check.
+        reason: String,
+    },
+}
+
+/// Worst values of a plan, checked in continuous time on the executed (propagated) motion.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlanCheck {
+    /// max ‖v‖ / v_max.
+    pub speed_ratio: f64,
+    /// max ‖a‖ / a_max.
+    pub accel_ratio: f64,
+    /// max ‖u‖ / j_max.
+    pub jerk_ratio: f64,
+    /// max over region faces and Bézier control points of aᵀx − b (m; ≤ 0 inside).
+    pub region_violation: f64,
+}
+
+/// A leader plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeaderPlan {
+    /// Outcome.
+    pub status: LeaderStatus,
+    /// The trajectory (when solved).
+    pub trajectory: Option<Trajectory>,
+    /// Its cost.
+    pub cost: f64,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// Continuous-time check of the trajectory.
+    pub check: Option<PlanCheck>,
+}
+
+/// An affine expression Σ cᵢ zᵢ + c₀ of the decision variables.
+#[derive(Debug, Clone, Default)]
+struct Lin {
+    terms: Vec<(usize, f64)>,
+    c: f64,
+}
+
+impl Lin {
+    fn constant(c: f64) -> Self {
+        Self { terms: Vec::new(), c }
+    }
+    fn var(i: usize) -> Self {
+        Self { terms: vec![(i, 1.0)], c: 0.0 }
+    }
+    /// self + k·other
+    fn add(&self, k: f64, other: &Lin) -> Lin {
+        let mut out = self.clone();
+        out.c += k * other.c;
+        for &(i, v) in &other.terms {
+            match out.terms.iter_mut().find(|(j, _)| *j == i) {
+                Some(t) => t.1 += k * v,
+                None => out.terms.push((i, k * v)),
+            }
+        }
+        out
+    }
+    fn scale(&self, k: f64) -> Lin {
+        Lin { terms: self.terms.iter().map(|&(i, v)| (i, k * v)).collect(), c: k * self.c }
+    }
+}
+
+/// A 3-vector of affine expressions.
+type Lin3 = [Lin; 3];
+
+fn lin3_const(v: &Vec3) -> Lin3 {
+    [Lin::constant(v.x), Lin::constant(v.y), Lin::constant(v.z)]
+}
+
+fn lin3_add(a: &Lin3, k: f64, b: &Lin3) -> Lin3 {
+    [a[0].add(k, &b[0]), a[1].add(k, &b[1]), a[2].add(k, &b[2])]
+}
+
+/// Rows of A z + s = b, s ∈ cones, accumulated in cone order.
+#[derive(Default)]
+struct Rows {
+    ri: Vec<usize>,
+    ci: Vec<usize>,
+    vals: Vec<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl Rows {
+    fn n(&self) -> usize {
+        self.b.len()
+    }
+    /// e(z) = 0.
+    fn zero(&mut self, e: &Lin) {
+        self.push_row(e, 0.0, 1.0);
+        self.extend_cone(SupportedConeT::ZeroConeT(1));
+    }
+    /// e(z) ≤ ub.
+    fn le(&mut self, e: &Lin, ub: f64) {
+        self.push_row(e, ub, 1.0);
+        self.extend_cone(SupportedConeT::NonnegativeConeT(1));
+    }
+    /// ‖w(z)‖ ≤ bound (+ extra(z) if given).
+    fn soc(&mut self, bound: f64, extra: Option<usize>, w: &Lin3) {
+        // s₀ = bound + σ: row −σ with b = bound.
+        let r = self.n();
+        if let Some(sig) = extra {
+            self.ri.push(r);
+            self.ci.push(sig);
+            self.vals.push(-1.0);
+        }
+        self.b.push(bound);
+        for e in w {
+            // s_i = w_i(z) = Σ c z + c₀ → A row −c, b = c₀.
+            self.push_row(&e.scale(-1.0), 0.0, 1.0);
+        }
+        self.cones.push(SupportedConeT::SecondOrderConeT(4));
+    }
+    /// Pushes the row of e(z) (as A z with b = rhs − e.c) without a cone.
+    fn push_row(&mut self, e: &Lin, rhs: f64, _: f64) {
+        let r = self.n();
+        for &(i, v) in &e.terms {
+            if v != 0.0 {
+                self.ri.push(r);
+                self.ci.push(i);
+                self.vals.push(v);
+            }
+        }
+        self.b.push(rhs - e.c);
+    }
+    fn extend_cone(&mut self, c: SupportedConeT<f64>) {
+        match (self.cones.last_mut(), c) {
+            (Some(SupportedConeT::ZeroConeT(n)), SupportedConeT::ZeroConeT(m)) => *n += m,
+            (Some(SupportedConeT::NonnegativeConeT(n)), SupportedConeT::NonnegativeConeT(m)) => *n += m,
+            (_, c) => self.cones.push(c),
+        }
+    }
+}
+
+/// The faces of the region as (spatial normal, time coefficient, offset, time offset).
+fn faces(region: &RegionRef<'_>) -> Vec<(Vec3, f64, f64)> {
+    match region {
+        RegionRef::None => Vec::new(),
+        RegionRef::Space(p) => p.a.iter().zip(&p.b).map(|(a, b)| (*a, 0.0, *b)).collect(),
+        RegionRef::PositionTime { region, t_offset } => {
+            region.a.iter().zip(&region.b).map(|(a, b)| (Vec3::new(a.x, a.y, a.z), a.w, b - a.w * t_offset)).collect()
+        }
+    }
+}
+
+/// max over faces of aᵀp + a_t t − b at the point (p, t) (t from the plan start).
+fn face_violation(faces: &[(Vec3, f64, f64)], p: &Vec3, t: f64) -> f64 {
+    faces.iter().map(|(a, at, b)| a.dot(p) + at * t - b).fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The Bézier control points of one piece's position (p0..p3) and of its velocity (v0..v2).
+fn control_points(x: &State, u: &Vec3, h: f64) -> ([Vec3; 4], [Vec3; 3]) {
+    let end = x.propagate(u, h);
+    (
+        [x.p, x.p + x.v * (h / 3.0), x.p + x.v * (2.0 * h / 3.0) + x.a * (h * h / 6.0), end.p],
+        [x.v, x.v + x.a * (h / 2.0), end.v],
+    )
+}
+
+/// Checks a trajectory starting at the plan start in continuous time.
+pub fn check_plan(tr: &Trajectory, limits: &Limits, region: &RegionRef<'_>) -> PlanCheck {
+    let fs = faces(region);
+    let t0 = tr.start_time();
+    let mut c = PlanCheck { speed_ratio: 0.0, accel_ratio: 0.0, jerk_ratio: 0.0, region_violation: f64::NEG_INFINITY };
+    for s in tr.segments() {
+        c.speed_ratio = c.speed_ratio.max(poly::max_speed(&s.start, &s.jerk, s.duration) / limits.v_max);
+        c.accel_ratio = c.accel_ratio.max(poly::max_accel(&s.start, &s.jerk, s.duration) / limits.a_max);
+        c.jerk_ratio = c.jerk_ratio.max(s.jerk.norm() / limits.j_max);
+        if !fs.is_empty() {
+            let (pc, _) = control_points(&s.start, &s.jerk, s.duration);
+            for (k, p) in pc.iter().enumerate() {
+                let t = s.t0 - t0 + s.duration * k as f64 / 3.0;
+                c.region_violation = c.region_violation.max(face_violation(&fs, p, t));
+            }
+        }
+    }
+    if fs.is_empty() {
+        c.region_violation = 0.0;
+    }
+    c
+}
+
+/// Plans the leader (see the module docs). Never panics on finite input; non-finite input is
+/// an infeasible start.
+pub fn plan_leader(problem: &LeaderProblem<'_>, settings: &LeaderSettings) -> LeaderPlan {
+    let fail =
+        |status: LeaderStatus| LeaderPlan { status, trajectory: None, cost: f64::NAN, iterations: 0, check: None };
+    let n = settings.steps;
+    if n == 0 || !settings.horizon.is_finite() || settings.horizon <= 0.0 {
+        return fail(LeaderStatus::Failed { reason: "steps must be > 0 and the horizon positive".into() });
+    }
+    let x0 = problem.start;
+    if !x0.is_finite() || !problem.target.iter().all(|v| v.is_finite()) {
+        return fail(LeaderStatus::InfeasibleStart { what: "start or target is not finite".into() });
+    }
+    let h = settings.horizon / n as f64;
+    let lim = problem.limits;
+    let k = 1.0 - settings.tighten;
+    let (vmax, amax, jmax) = (lim.v_max * k, lim.a_max * k, lim.j_max * k);
+    if x0.v.norm() > lim.v_max || x0.a.norm() > lim.a_max {
+        return fail(LeaderStatus::InfeasibleStart { what: "the start exceeds v_max or a_max".into() });
+    }
+    let fs = faces(&problem.region);
+    if face_violation(&fs, &x0.p, 0.0) > 0.0 {
+        return fail(LeaderStatus::InfeasibleStart { what: "the start is outside the region".into() });
+    }
+    // Faces that no control point can reach within the horizon are dropped (exactly: every
+    // control point lies within v_max·T + a_max h² of the start).
+    let reach = lim.v_max * settings.horizon + lim.a_max * h * h;
+    let fs: Vec<(Vec3, f64, f64)> = fs
+        .into_iter()
+        .filter(|(a, at, b)| a.dot(&x0.p) + a.norm() * reach + at.max(0.0) * settings.horizon > b - settings.tighten)
+        .collect();
+
+    // Variables: u_k (3 each) first, then (sparse only) x_{k+1} = (p, v, a).
+    let nu = 3 * n;
+    let sparse = settings.formulation == Formulation::Sparse;
+    let nvar = if sparse { nu + 9 * n } else { nu };
+    let iu = |k: usize, c: usize| 3 * k + c;
+    let ix = |k: usize, part: usize, c: usize| nu + 9 * (k - 1) + 3 * part + c; // k ≥ 1
+    let mut rows = Rows::default();
+    // States as expressions.
+    let mut p: Vec<Lin3> = vec![lin3_const(&x0.p)];
+    let mut v: Vec<Lin3> = vec![lin3_const(&x0.v)];
+    let mut a: Vec<Lin3> = vec![lin3_const(&x0.a)];
+    for kk in 0..n {
+        let u: Lin3 = [Lin::var(iu(kk, 0)), Lin::var(iu(kk, 1)), Lin::var(iu(kk, 2))];
+        let pn = lin3_add(&lin3_add(&lin3_add(&p[kk], h, &v[kk]), h * h / 2.0, &a[kk]), h * h * h / 6.0, &u);
+        let vn = lin3_add(&lin3_add(&v[kk], h, &a[kk]), h * h / 2.0, &u);
+        let an = lin3_add(&a[kk], h, &u);
+        if sparse {
+            let pv: Lin3 = std::array::from_fn(|c| Lin::var(ix(kk + 1, 0, c)));
+            let vv: Lin3 = std::array::from_fn(|c| Lin::var(ix(kk + 1, 1, c)));
+            let av: Lin3 = std::array::from_fn(|c| Lin::var(ix(kk + 1, 2, c)));
+            for c in 0..3 {
+                rows.zero(&pv[c].add(-1.0, &pn[c]));
+                rows.zero(&vv[c].add(-1.0, &vn[c]));
+                rows.zero(&av[c].add(-1.0, &an[c]));
+            }
+            p.push(pv);
+            v.push(vv);
+            a.push(av);
+        } else {
+            p.push(pn);
+            v.push(vn);
+            a.push(an);
+        }
+    }
+    // Region: the position-time Bézier control points of every piece.
+    for kk in 0..n {
+        let p1 = lin3_add(&p[kk], h / 3.0, &v[kk]);
+        let p2 = lin3_add(&lin3_add(&p[kk], 2.0 * h / 3.0, &v[kk]), h * h / 6.0, &a[kk]);
+        let tk = kk as f64 * h;
+        let pts: [(&Lin3, f64); 3] = [(&p1, tk + h / 3.0), (&p2, tk + 2.0 * h / 3.0), (&p[kk + 1], tk + h)];
+        for (pt, t) in pts {
+            for (fa, at, fb) in &fs {
+                if *fa == Vec3::zeros() {
+                    // A pure time face (the region's time span): a constant, checked here.
+                    if at * t > fb + 1e-9 {
+                        return fail(LeaderStatus::InfeasibleStart {
+                            what: "the horizon extends beyond the region's time span".into(),
+                        });
+                    }
+                    continue;
+                }
+                // A control point at time t lies within v_max·t + a_max h² of the start, so a
+                // face farther than that from the start cannot be violated there.
+                let slack = fb - at * t - fa.dot(&x0.p);
+                if slack > fa.norm() * (lim.v_max * t + lim.a_max * h * h) + settings.tighten {
+                    continue;
+                }
+                let e = Lin::default().add(fa.x, &pt[0]).add(fa.y, &pt[1]).add(fa.z, &pt[2]);
+                rows.le(&e, fb - at * t - settings.tighten);
+            }
+        }
+    }
+    // Limits: jerk, acceleration at the grid, velocity at the Bézier points.
+    for kk in 0..n {
+        let u: Lin3 = [Lin::var(iu(kk, 0)), Lin::var(iu(kk, 1)), Lin::var(iu(kk, 2))];
+        rows.soc(jmax, None, &u);
+        rows.soc(amax, None, &a[kk + 1]);
+        rows.soc(vmax, None, &lin3_add(&v[kk], h / 2.0, &a[kk]));
+        rows.soc(vmax, None, &v[kk + 1]);
+    }
+    // Cost ½ zᵀPz + qᵀz from Σ w (e − target)²: P += 2w ccᵀ, q += 2w (e.c − target) c.
+    let mut pm = vec![vec![0.0; nvar]; if sparse { 0 } else { nvar }];
+    let mut pdiag = vec![0.0; nvar];
+    let mut q = vec![0.0; nvar];
+    let mut cost0 = 0.0;
+    let mut square = |e: &Lin, target: f64, w: f64, pm: &mut Vec<Vec<f64>>, pdiag: &mut Vec<f64>| {
+        let off = e.c - target;
+        cost0 += w * off * off;
+        for &(i, ci) in &e.terms {
+            q[i] += 2.0 * w * off * ci;
+            if pm.is_empty() {
+                // Sparse formulation: every squared expression is one variable.
+                pdiag[i] += 2.0 * w * ci * ci;
+            } else {
+                for &(j, cj) in &e.terms {
+                    pm[i][j] += 2.0 * w * ci * cj;
+                }
+            }
+        }
+    };
+    for c in 0..3 {
+        square(&p[n][c], problem.target[c], settings.q_p, &mut pm, &mut pdiag);
+        square(&v[n][c], 0.0, settings.q_v, &mut pm, &mut pdiag);
+        square(&a[n][c], 0.0, settings.q_a, &mut pm, &mut pdiag);
+    }
+    for kk in 0..n {
+        for c in 0..3 {
+            square(&Lin::var(iu(kk, c)), 0.0, settings.r * h, &mut pm, &mut pdiag);
+        }
+    }
+    let p_csc = if sparse {
+        let idx: Vec<usize> = (0..nvar).filter(|&i| pdiag[i] != 0.0).collect();
+        CscMatrix::new_from_triplets(nvar, nvar, idx.clone(), idx.clone(), idx.iter().map(|&i| pdiag[i]).collect())
+    } else {
+        let (mut r, mut c, mut vals) = (Vec::new(), Vec::new(), Vec::new());
+        for j in 0..nvar {
+            for i in 0..=j {
+                if pm[i][j] != 0.0 {
+                    r.push(i);
+                    c.push(j);
+                    vals.push(pm[i][j]);
+                }
+            }
+        }
+        CscMatrix::new_from_triplets(nvar, nvar, r, c, vals)
+    };
+    let a_csc = CscMatrix::new_from_triplets(rows.n(), nvar, rows.ri, rows.ci, rows.vals);
+    let Ok(st) =
+        DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(1e-9).tol_gap_rel(1e-9).tol_feas(1e-9).build()
+    else {
+        return fail(LeaderStatus::Failed { reason: "solver settings".into() });
+    };
+    let mut solver = match DefaultSolver::new(&p_csc, &q, &a_csc, &rows.b, &rows.cones, st) {
+        Ok(s) => s,
+        Err(e) => return fail(LeaderStatus::Failed { reason: e.to_string() }),
+    };
+    solver.solve();
+    let sol = &solver.solution;
+    match sol.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            return LeaderPlan { iterations: sol.iterations, ..fail(LeaderStatus::Infeasible) }
+        }
+        s => {
+            return LeaderPlan { iterations: sol.iterations, ..fail(LeaderStatus::Failed { reason: format!("{s:?}") }) }
+        }
+    }
+    let pieces: Vec<(f64, Vec3)> =
+        (0..n).map(|kk| (h, Vec3::new(sol.x[iu(kk, 0)], sol.x[iu(kk, 1)], sol.x[iu(kk, 2)]))).collect();
+    let tr = Trajectory::from_jerks(problem.t0, x0, &pieces);
+    let check = check_plan(&tr, &lim, &problem.region);
+    let cost = sol.obj_val + cost0;
+    let ok = check.speed_ratio <= 1.0 + 1e-9
+        && check.accel_ratio <= 1.0 + 1e-9
+        && check.jerk_ratio <= 1.0 + 1e-9
+        && check.region_violation <= 1e-9;
+    LeaderPlan {
+        status: if ok {
+            LeaderStatus::Solved
+        } else {
+            LeaderStatus::Failed { reason: format!("continuous-time check failed: {check:?}") }
+        },
+        trajectory: ok.then_some(tr),
+        cost,
+        iterations: sol.iterations,
+        check: Some(check),
+    }
+}
+
+/// A braking trajectory from `start` at `t0` (s): minimises the speed over a horizon of
+/// `settings.horizon` s (ending at rest as far as possible), the jerk within j_max exactly, the
+/// speed and acceleration limits as constraints softened by penalised slacks (so that even a
+/// start beyond them gets the closest motion), no region. Always returns a trajectory; its
+/// continuous-time check says how close to the limits it is.
+pub fn braking(t0: f64, start: &State, limits: &Limits, settings: &LeaderSettings) -> (Trajectory, PlanCheck) {
+    // Twice the planning horizon: long enough to stop from any state within the limits.
+    let n = 2 * settings.steps.max(1);
+    let h = 2.0 * settings.horizon.max(1e-3) / n as f64;
+    let finite = start.is_finite();
+    let x0 = if finite { *start } else { State::at_rest(Vec3::zeros()) };
+    // Variables: u_k (3n), then slacks σ_v, σ_a (one each per step), states condensed.
+    let nu = 3 * n;
+    let nvar = nu + 2 * n;
+    let mut rows = Rows::default();
+    let mut v: Vec<Lin3> = vec![lin3_const(&x0.v)];
+    let mut a: Vec<Lin3> = vec![lin3_const(&x0.a)];
+    for kk in 0..n {
+        let u: Lin3 = std::array::from_fn(|c| Lin::var(3 * kk + c));
+        v.push(lin3_add(&lin3_add(&v[kk], h, &a[kk]), h * h / 2.0, &u));
+        a.push(lin3_add(&a[kk], h, &u));
+        rows.soc(limits.j_max * (1.0 - settings.tighten), None, &u);
+    }
+    for kk in 0..n {
+        rows.soc(limits.a_max, Some(nu + 2 * kk + 1), &a[kk + 1]);
+        rows.soc(limits.v_max, Some(nu + 2 * kk), &v[kk + 1]);
+        rows.le(&Lin::var(nu + 2 * kk).scale(-1.0), 0.0);
+        rows.le(&Lin::var(nu + 2 * kk + 1).scale(-1.0), 0.0);
+    }
+    // Cost: Σ ‖v_k‖² + ‖a_k‖²·h² + r h‖u‖² + 1e4 Σ σ (exact penalty, linear).
+    let mut pm = vec![vec![0.0; nvar]; nvar];
+    let mut q = vec![0.0; nvar];
+    let mut add_sq = |e: &Lin, w: f64| {
+        for &(i, ci) in &e.terms {
+            q[i] += 2.0 * w * e.c * ci;
+            for &(j, cj) in &e.terms {
+                pm[i][j] += 2.0 * w * ci * cj;
+            }
+        }
+    };
+    for kk in 1..=n {
+        let w = if kk == n { 100.0 } else { 1.0 };
+        for c in 0..3 {
+            add_sq(&v[kk][c], w);
+            add_sq(&a[kk][c], w * h * h);
+        }
+    }
+    for i in 0..nu {
+        add_sq(&Lin::var(i), settings.r * h);
+    }
+    for i in nu..nvar {
+        q[i] += 1e4;
+    }
+    let (mut r, mut c, mut vals) = (Vec::new(), Vec::new(), Vec::new());
+    for j in 0..nvar {
+        for i in 0..=j {
+            if pm[i][j] != 0.0 {
+                r.push(i);
+                c.push(j);
+                vals.push(pm[i][j]);
+            }
+        }
+    }
+    let p_csc = CscMatrix::new_from_triplets(nvar, nvar, r, c, vals);
+    let a_csc = CscMatrix::new_from_triplets(rows.n(), nvar, rows.ri, rows.ci, rows.vals);
+    let jerks: Vec<Vec3> = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .build()
+        .ok()
+        .and_then(|st| DefaultSolver::new(&p_csc, &q, &a_csc, &rows.b, &rows.cones, st).ok())
+        .and_then(|mut s| {
+            s.solve();
+            matches!(s.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved).then(|| {
+                (0..n)
+                    .map(|kk| Vec3::new(s.solution.x[3 * kk], s.solution.x[3 * kk + 1], s.solution.x[3 * kk + 2]))
+                    .collect()
+            })
+        })
+        .unwrap_or_else(|| {
+            // Last resort (solver failure): jerk against the acceleration, clipped to j_max.
+            let mut xs = x0;
+            (0..n)
+                .map(|_| {
+                    let want = -(xs.a / h + xs.v / (h * h));
+                    let j = if want.norm() > limits.j_max { want * (limits.j_max / want.norm()) } else { want };
+                    xs = xs.propagate(&j, h);
+                    j
+                })
+                .collect()
+        });
+    // Clip to the jerk limit exactly (the solver's tolerance may leave 1e-9 above).
+    let pieces: Vec<(f64, Vec3)> = jerks
+        .iter()
+        .map(|j| {
+            let jn = j.norm();
+            (h, if jn > limits.j_max { j * (limits.j_max / jn) } else { *j })
+        })
+        .collect();
+    let tr = Trajectory::from_jerks(t0, x0, &pieces);
+    let check = check_plan(&tr, limits, &RegionRef::None);
+    (tr, check)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits() -> Limits {
+        Limits { v_max: 1.0, a_max: 2.0, j_max: 4.0 }
+    }
+
+    #[test]
+    fn free_space_plan_heads_for_the_target_within_limits() {
+        let pr = LeaderProblem {
+            t0: 0.0,
+            start: State::at_rest(Vec3::new(0.0, 0.0, 1.0)),
+            target: Vec3::new(3.0, 1.0, 1.0),
+            limits: limits(),
+            region: RegionRef::None,
+        };
+        let plan = plan_leader(&pr, &LeaderSettings::default());
+        assert_eq!(plan.status, LeaderStatus::Solved, "{plan:?}");
+        let tr = plan.trajectory.unwrap();
+        let end = tr.final_state();
+        assert!((end.p - pr.start.p).norm() > 1.0, "moved {:?}", end.p);
+        let c = plan.check.unwrap();
+        assert!(c.speed_ratio <= 1.0 && c.accel_ratio <= 1.0 && c.jerk_ratio <= 1.0, "{c:?}");
+        // The speed limit is used, i.e. the cone is active (per-axis boxes would allow √3).
+        assert!(c.speed_ratio > 0.99, "{c:?}");
+    }
+
+    fn rnd(s: &mut u64) -> f64 {
+        *s ^= *s << 13;
+        *s ^= *s >> 7;
+        *s ^= *s << 17;
+        (*s >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// A region around the origin: a box with random cuts that keep the ball of radius 0.3.
+    fn random_region(s: &mut u64, faces: usize) -> HPolytope<3> {
+        let mut p = HPolytope::<3>::from_box(&Vec3::new(-3.0, -3.0, 0.0), &Vec3::new(3.0, 3.0, 2.0));
+        for _ in 0..faces.saturating_sub(6) {
+            let a = Vec3::new(rnd(s) - 0.5, rnd(s) - 0.5, 0.3 * (rnd(s) - 0.5)).normalize();
+            p.push(a, a.dot(&Vec3::new(0.0, 0.0, 1.0)) + 0.3 + 2.0 * rnd(s));
+        }
+        p
+    }
+
+    /// Random starts, targets and ~20-face regions: every solved plan satisfies every constraint
+    /// (continuous-time check, 1e-7), and the sparse and the condensed formulation agree in
+    /// cost to 1e-6 relative.
+    #[test]
+    fn sparse_and_condensed_agree_and_plans_satisfy_every_constraint() {
+        let mut s = 0x2545_f491_4f6c_dd1du64;
+        let mut solved = 0;
+        for case in 0..40 {
+            let region = random_region(&mut s, 20);
+            let dir = Vec3::new(rnd(&mut s) - 0.5, rnd(&mut s) - 0.5, 0.2 * (rnd(&mut s) - 0.5));
+            let start = State {
+                p: Vec3::new(0.0, 0.0, 1.0) + 0.1 * dir,
+                v: dir * (0.8 * rnd(&mut s)),
+                a: Vec3::new(rnd(&mut s) - 0.5, rnd(&mut s) - 0.5, 0.0) * rnd(&mut s),
+            };
+            let target = Vec3::new(6.0 * rnd(&mut s) - 3.0, 6.0 * rnd(&mut s) - 3.0, 1.0);
+            let pr = LeaderProblem { t0: 1.5, start, target, limits: limits(), region: RegionRef::Space(&region) };
+            let a = plan_leader(&pr, &LeaderSettings::default());
+            let b = plan_leader(&pr, &LeaderSettings { formulation: Formulation::Condensed, ..Default::default() });
+            assert_eq!(a.status, b.status, "case {case}");
+            if a.status != LeaderStatus::Solved {
+                continue;
+            }
+            solved += 1;
+            assert!((a.cost - b.cost).abs() <= 1e-6 * a.cost.abs().max(1e-3), "case {case}: {} vs {}", a.cost, b.cost);
+            for plan in [&a, &b] {
+                let c = plan.check.unwrap();
+                assert!(
+                    c.speed_ratio <= 1.0 + 1e-7 && c.accel_ratio <= 1.0 + 1e-7 && c.jerk_ratio <= 1.0 + 1e-7,
+                    "{c:?}"
+                );
+                assert!(c.region_violation <= 1e-7, "{c:?}");
+                // And densely sampled, independent of the Bézier argument.
+                let tr = plan.trajectory.as_ref().unwrap();
+                for k in 0..=400 {
+                    let x = tr.state_at(1.5 + 2.0 * k as f64 / 400.0);
+                    assert!(region.contains(&x.p, 1e-7), "case {case} leaves the region at step {k}");
+                }
+            }
+        }
+        assert!(solved >= 30, "only {solved} of 40 solved");
+    }
+
+    /// A box crossing the leader's path during the horizon: the position-time region excludes
+    /// it, and the plan never meets the box at any time.
+    #[test]
+    fn position_time_region_avoids_a_crossing_obstacle() {
+        use crate::region::iris::{iris, IrisOptions};
+        use crate::region::{domain_4d, sweep, Obstacle};
+        let tau = 2.0;
+        let domain = domain_4d(&Vec3::new(-1.0, -2.0, 0.0), &Vec3::new(4.0, 2.0, 2.0), tau);
+        let (lo, hi) = (Vec3::new(1.2, -2.0, 0.0), Vec3::new(1.6, -1.4, 2.0));
+        let vel = Vec3::new(0.0, 1.5, 0.0); // sweeps across y = 0 around t ≈ 1.1 s
+        let obs = sweep(&Obstacle::from_box(&lo, &hi), &vel, tau);
+        let seed = nalgebra::Vector4::new(0.0, 0.0, 1.0, 0.0);
+        let r = iris(&domain, &[obs], &[seed], &IrisOptions::default()).unwrap();
+        let region = r.polytope.shrunk_by(0.1);
+        let pr = LeaderProblem {
+            t0: 10.0,
+            start: State { p: Vec3::new(0.0, 0.0, 1.0), v: Vec3::new(0.8, 0.0, 0.0), a: Vec3::zeros() },
+            target: Vec3::new(3.5, 0.0, 1.0),
+            limits: limits(),
+            region: RegionRef::PositionTime { region: &region, t_offset: 0.0 },
+        };
+        let plan = plan_leader(&pr, &LeaderSettings::default());
+        assert_eq!(plan.status, LeaderStatus::Solved, "{plan:?}");
+        let tr = plan.trajectory.unwrap();
+        for k in 0..=400 {
+            let t = tau * k as f64 / 400.0;
+            let x = tr.state_at(10.0 + t);
+            let (blo, bhi) = (lo + vel * t, hi + vel * t);
+            let d = Vec3::new(
+                (blo.x - x.p.x).max(x.p.x - bhi.x).max(0.0),
+                (blo.y - x.p.y).max(x.p.y - bhi.y).max(0.0),
+                (blo.z - x.p.z).max(x.p.z - bhi.z).max(0.0),
+            )
+            .norm();
+            assert!(d >= 0.1 - 1e-6, "t = {t}: {d} m from the moving box");
+        }
+    }
+
+    #[test]
+    fn bad_starts_are_statuses_and_braking_stays_within_the_jerk_limit() {
+        let region = HPolytope::<3>::from_box(&Vec3::new(0.0, 0.0, 0.0), &Vec3::new(1.0, 1.0, 1.0));
+        let base = LeaderProblem {
+            t0: 0.0,
+            start: State::at_rest(Vec3::new(0.5, 0.5, 0.5)),
+            target: Vec3::new(0.9, 0.5, 0.5),
+            limits: limits(),
+            region: RegionRef::Space(&region),
+        };
+        let st = LeaderSettings::default();
+        let outside = LeaderProblem { start: State::at_rest(Vec3::new(2.0, 0.5, 0.5)), ..base };
+        assert!(matches!(plan_leader(&outside, &st).status, LeaderStatus::InfeasibleStart { .. }));
+        let fast = LeaderProblem { start: State { v: Vec3::new(1.5, 0.0, 0.0), ..base.start }, ..base };
+        assert!(matches!(plan_leader(&fast, &st).status, LeaderStatus::InfeasibleStart { .. }));
+        let nan = LeaderProblem { target: Vec3::new(f64::NAN, 0.0, 0.0), ..base };
+        assert!(matches!(plan_leader(&nan, &st).status, LeaderStatus::InfeasibleStart { .. }));
+        // Empty region: the start cannot be inside.
+        let mut empty = region.clone();
+        empty.push(Vec3::x(), -1.0);
+        let e = LeaderProblem { region: RegionRef::Space(&empty), ..base };
+        assert!(matches!(plan_leader(&e, &st).status, LeaderStatus::InfeasibleStart { .. }));
+        // Moving fast towards a wall 0.4 m away: no plan can stop in time.
+        let wall = LeaderProblem {
+            start: State { p: Vec3::new(0.6, 0.5, 0.5), v: Vec3::new(0.99, 0.0, 0.0), a: Vec3::new(1.9, 0.0, 0.0) },
+            ..base
+        };
+        let w = plan_leader(&wall, &st);
+        assert!(matches!(w.status, LeaderStatus::Infeasible | LeaderStatus::Failed { .. }), "{:?}", w.status);
+        // Braking from a start beyond the limits: jerk within j_max, finite, slowing down.
+        let over = State { p: Vec3::zeros(), v: Vec3::new(1.3, 0.2, 0.0), a: Vec3::new(2.5, 0.0, 0.0) };
+        let (tr, c) = braking(0.0, &over, &limits(), &st);
+        assert!(c.jerk_ratio <= 1.0 + 1e-12, "{c:?}");
+        let end = tr.final_state();
+        assert!(end.is_finite() && end.v.norm() < 0.05 && end.a.norm() < 0.05, "{end:?}");
+        let (_, c2) =
+            braking(0.0, &State { v: Vec3::new(0.9, 0.0, 0.0), ..State::at_rest(Vec3::zeros()) }, &limits(), &st);
+        assert!(c2.speed_ratio <= 1.0 + 1e-7 && c2.accel_ratio <= 1.0 + 1e-7, "{c2:?}");
+    }
+}
