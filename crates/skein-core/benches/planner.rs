@@ -6,7 +6,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 use skein_core::dynamics::{Limits, State, Vec3};
 use skein_core::geometry::HPolytope;
-use skein_core::planner::leader::{braking, plan_leader, Formulation, LeaderProblem, LeaderSettings, RegionRef};
+use skein_core::planner::leader::{braking, plan_leader, Formulation, LeaderProblem, MpcSettings, RegionRef};
 
 fn region() -> HPolytope<3> {
     let mut p = HPolytope::<3>::from_box(&Vec3::new(-3.0, -3.0, 0.0), &Vec3::new(3.0, 3.0, 2.0));
@@ -33,10 +33,10 @@ fn bench(c: &mut Criterion) {
     for (name, f) in
         [("sparse_20_steps_20_faces", Formulation::Sparse), ("condensed_20_steps_20_faces", Formulation::Condensed)]
     {
-        let st = LeaderSettings { formulation: f, ..Default::default() };
+        let st = MpcSettings { formulation: f, ..Default::default() };
         g.bench_function(name, |b| b.iter(|| black_box(plan_leader(black_box(&pr), &st)).iterations));
     }
-    let st = LeaderSettings::default();
+    let st = MpcSettings::default();
     g.bench_function("braking", |b| b.iter(|| black_box(braking(0.0, &pr.start, &lim, &st)).1));
     g.finish();
 }

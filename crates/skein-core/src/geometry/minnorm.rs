@@ -94,13 +94,19 @@ fn affine_min_norm<const D: usize>(points: &[Point<D>], corral: &[usize]) -> Opt
     }
     let mut rhs = DVector::<f64>::zeros(k + 1);
     rhs[k] = 1.0;
-    let sol = m.clone().lu().solve(&rhs)?;
-    // Reject near-singular systems (affinely dependent points).
-    let resid = (&m * &sol - &rhs).norm();
-    if !resid.is_finite() || resid > 1e-9 || sol.iter().any(|v| !v.is_finite()) {
-        return None;
+    let ok = |sol: &DVector<f64>| {
+        let resid = (&m * sol - &rhs).norm();
+        resid.is_finite() && resid <= 1e-9 && sol.iter().all(|v| v.is_finite())
+    };
+    if let Some(sol) = m.clone().lu().solve(&rhs).filter(|s| ok(s)) {
+        return Some(sol.iter().take(k).copied().collect());
     }
-    Some(sol.iter().take(k).copied().collect())
+    // Affinely dependent corral (coplanar or repeated points, common in Minkowski differences):
+    // the min-norm point of the affine hull is still unique; the least-squares solution gives
+    // one set of weights for it, and the minor steps carry on from there.
+    let scale = m.amax().max(1.0);
+    let sol = m.clone().svd(true, true).solve(&rhs, 1e-12 * scale).ok()?;
+    ok(&sol).then(|| sol.iter().take(k).copied().collect())
 }
 
 #[cfg(test)]
@@ -126,6 +132,21 @@ mod tests {
     fn origin_inside_gives_zero() {
         let v = super::super::VPolytope::from_box(&Vector3::new(-1.0, -1.0, -1.0), &Vector3::new(1.0, 2.0, 1.0));
         assert!(min_norm_point(&v.vertices).distance < 1e-9);
+    }
+
+    /// Repeated and coplanar points (Minkowski differences of Bézier control points of agents
+    /// at rest look like this): affinely dependent corrals must not end the search early.
+    #[test]
+    fn repeated_and_coplanar_points_still_give_the_min_norm_point() {
+        let mut pts = Vec::new();
+        for k in 0..4 {
+            for _ in 0..4 {
+                pts.push(Vector3::new(0.22, -0.3 + 0.2 * k as f64, 0.0));
+                pts.push(Vector3::new(0.25, 0.1 * k as f64 - 0.1, 0.0));
+            }
+        }
+        let r = min_norm_point(&pts);
+        assert!((r.point - Vector3::new(0.22, 0.0, 0.0)).norm() < 1e-12, "{:?}", r.point);
     }
 
     proptest::proptest! {

@@ -75,7 +75,7 @@ pub enum Formulation {
 
 /// Settings of the leader MPC.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LeaderSettings {
+pub struct MpcSettings {
     /// Grid steps N.
     pub steps: usize,
     /// Horizon Δt3, s.
@@ -95,7 +95,7 @@ pub struct LeaderSettings {
     pub formulation: Formulation,
 }
 
-impl Default for LeaderSettings {
+impl Default for MpcSettings {
     fn default() -> Self {
         Self {
             steps: 20,
@@ -113,7 +113,7 @@ impl Default for LeaderSettings {
 /// What came of a solve.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "status")]
-pub enum LeaderStatus {
+pub enum PlanStatus {
     /// Optimal; the plan was checked in continuous time.
     Solved,
     /// The start itself violates a constraint (limit or region), so no plan can satisfy all.
@@ -145,9 +145,9 @@ pub struct PlanCheck {
 
 /// A leader plan.
 #[derive(Debug, Clone, PartialEq)]
-pub struct LeaderPlan {
+pub struct Plan {
     /// Outcome.
-    pub status: LeaderStatus,
+    pub status: PlanStatus,
     /// The trajectory (when solved).
     pub trajectory: Option<Trajectory>,
     /// Its cost.
@@ -309,29 +309,43 @@ pub fn check_plan(tr: &Trajectory, limits: &Limits, region: &RegionRef<'_>) -> P
     c
 }
 
+/// Constraints beyond the leader's, used by the switching planner.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Extra {
+    /// (piece k, n, c): every position control point P of piece k satisfies nᵀP ≥ c.
+    pub halfspaces: Vec<(usize, Vec3, f64)>,
+    /// The plan ends at rest (v_N = a_N = 0).
+    pub terminal_rest: bool,
+    /// Weight on Σ_k ‖p_k − target‖² h (1/m² per s), pulling the plan towards the target early.
+    pub running_position: f64,
+}
+
 /// Plans the leader (see the module docs). Never panics on finite input; non-finite input is
 /// an infeasible start.
-pub fn plan_leader(problem: &LeaderProblem<'_>, settings: &LeaderSettings) -> LeaderPlan {
-    let fail =
-        |status: LeaderStatus| LeaderPlan { status, trajectory: None, cost: f64::NAN, iterations: 0, check: None };
+pub fn plan_leader(problem: &LeaderProblem<'_>, settings: &MpcSettings) -> Plan {
+    solve_plan(problem, settings, &Extra::default())
+}
+
+pub(crate) fn solve_plan(problem: &LeaderProblem<'_>, settings: &MpcSettings, extra: &Extra) -> Plan {
+    let fail = |status: PlanStatus| Plan { status, trajectory: None, cost: f64::NAN, iterations: 0, check: None };
     let n = settings.steps;
     if n == 0 || !settings.horizon.is_finite() || settings.horizon <= 0.0 {
-        return fail(LeaderStatus::Failed { reason: "steps must be > 0 and the horizon positive".into() });
+        return fail(PlanStatus::Failed { reason: "steps must be > 0 and the horizon positive".into() });
     }
     let x0 = problem.start;
     if !x0.is_finite() || !problem.target.iter().all(|v| v.is_finite()) {
-        return fail(LeaderStatus::InfeasibleStart { what: "start or target is not finite".into() });
+        return fail(PlanStatus::InfeasibleStart { what: "start or target is not finite".into() });
     }
     let h = settings.horizon / n as f64;
     let lim = problem.limits;
     let k = 1.0 - settings.tighten;
     let (vmax, amax, jmax) = (lim.v_max * k, lim.a_max * k, lim.j_max * k);
     if x0.v.norm() > lim.v_max || x0.a.norm() > lim.a_max {
-        return fail(LeaderStatus::InfeasibleStart { what: "the start exceeds v_max or a_max".into() });
+        return fail(PlanStatus::InfeasibleStart { what: "the start exceeds v_max or a_max".into() });
     }
     let fs = faces(&problem.region);
     if face_violation(&fs, &x0.p, 0.0) > 0.0 {
-        return fail(LeaderStatus::InfeasibleStart { what: "the start is outside the region".into() });
+        return fail(PlanStatus::InfeasibleStart { what: "the start is outside the region".into() });
     }
     // Faces that no control point can reach within the horizon are dropped (exactly: every
     // control point lies within v_max·T + a_max h² of the start).
@@ -386,7 +400,7 @@ pub fn plan_leader(problem: &LeaderProblem<'_>, settings: &LeaderSettings) -> Le
                 if *fa == Vec3::zeros() {
                     // A pure time face (the region's time span): a constant, checked here.
                     if at * t > fb + 1e-9 {
-                        return fail(LeaderStatus::InfeasibleStart {
+                        return fail(PlanStatus::InfeasibleStart {
                             what: "the horizon extends beyond the region's time span".into(),
                         });
                     }
@@ -401,6 +415,33 @@ pub fn plan_leader(problem: &LeaderProblem<'_>, settings: &LeaderSettings) -> Le
                 let e = Lin::default().add(fa.x, &pt[0]).add(fa.y, &pt[1]).add(fa.z, &pt[2]);
                 rows.le(&e, fb - at * t - settings.tighten);
             }
+        }
+    }
+    // Extra half-spaces on every control point of a piece (P0 of piece 0 is the fixed start).
+    for &(kk, nrm, c) in &extra.halfspaces {
+        if kk >= n {
+            continue;
+        }
+        let p1 = lin3_add(&p[kk], h / 3.0, &v[kk]);
+        let p2 = lin3_add(&lin3_add(&p[kk], 2.0 * h / 3.0, &v[kk]), h * h / 6.0, &a[kk]);
+        for pt in [&p[kk], &p1, &p2, &p[kk + 1]] {
+            // nᵀP ≥ c  ⇔  −nᵀP ≤ −c
+            let e = Lin::default().add(-nrm.x, &pt[0]).add(-nrm.y, &pt[1]).add(-nrm.z, &pt[2]);
+            if e.terms.is_empty() {
+                // The fixed start: it met the plane when the previous plan was made, up to the
+                // solver's tolerance, which the tightening below absorbs.
+                if e.c > -c + settings.tighten {
+                    return fail(PlanStatus::InfeasibleStart { what: "the start violates a separating plane".into() });
+                }
+                continue;
+            }
+            rows.le(&e, -c - settings.tighten);
+        }
+    }
+    if extra.terminal_rest {
+        for c in 0..3 {
+            rows.zero(&v[n][c]);
+            rows.zero(&a[n][c]);
         }
     }
     // Limits: jerk, acceleration at the grid, velocity at the Bézier points.
@@ -439,6 +480,9 @@ pub fn plan_leader(problem: &LeaderProblem<'_>, settings: &LeaderSettings) -> Le
     for kk in 0..n {
         for c in 0..3 {
             square(&Lin::var(iu(kk, c)), 0.0, settings.r * h, &mut pm, &mut pdiag);
+            if extra.running_position > 0.0 {
+                square(&p[kk + 1][c], problem.target[c], extra.running_position * h, &mut pm, &mut pdiag);
+            }
         }
     }
     let p_csc = if sparse {
@@ -461,37 +505,48 @@ pub fn plan_leader(problem: &LeaderProblem<'_>, settings: &LeaderSettings) -> Le
     let Ok(st) =
         DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(1e-9).tol_gap_rel(1e-9).tol_feas(1e-9).build()
     else {
-        return fail(LeaderStatus::Failed { reason: "solver settings".into() });
+        return fail(PlanStatus::Failed { reason: "solver settings".into() });
     };
     let mut solver = match DefaultSolver::new(&p_csc, &q, &a_csc, &rows.b, &rows.cones, st) {
         Ok(s) => s,
-        Err(e) => return fail(LeaderStatus::Failed { reason: e.to_string() }),
+        Err(e) => return fail(PlanStatus::Failed { reason: e.to_string() }),
     };
     solver.solve();
     let sol = &solver.solution;
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {}
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            return LeaderPlan { iterations: sol.iterations, ..fail(LeaderStatus::Infeasible) }
+            return Plan { iterations: sol.iterations, ..fail(PlanStatus::Infeasible) }
         }
-        s => {
-            return LeaderPlan { iterations: sol.iterations, ..fail(LeaderStatus::Failed { reason: format!("{s:?}") }) }
-        }
+        s => return Plan { iterations: sol.iterations, ..fail(PlanStatus::Failed { reason: format!("{s:?}") }) },
     }
     let pieces: Vec<(f64, Vec3)> =
         (0..n).map(|kk| (h, Vec3::new(sol.x[iu(kk, 0)], sol.x[iu(kk, 1)], sol.x[iu(kk, 2)]))).collect();
     let tr = Trajectory::from_jerks(problem.t0, x0, &pieces);
     let check = check_plan(&tr, &lim, &problem.region);
+    // The extra half-spaces on the executed (propagated) motion's control points.
+    let worst_halfspace = extra
+        .halfspaces
+        .iter()
+        .filter_map(|&(kk, nrm, c)| {
+            let seg = tr.segments().get(kk)?;
+            let (pc, _) = control_points(&seg.start, &seg.jerk, seg.duration);
+            Some(pc.iter().map(|q| c - nrm.dot(q)).fold(f64::NEG_INFINITY, f64::max))
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
     let cost = sol.obj_val + cost0;
     let ok = check.speed_ratio <= 1.0 + 1e-9
         && check.accel_ratio <= 1.0 + 1e-9
         && check.jerk_ratio <= 1.0 + 1e-9
-        && check.region_violation <= 1e-9;
-    LeaderPlan {
+        && check.region_violation <= 1e-9
+        && worst_halfspace <= 1e-9;
+    Plan {
         status: if ok {
-            LeaderStatus::Solved
+            PlanStatus::Solved
         } else {
-            LeaderStatus::Failed { reason: format!("continuous-time check failed: {check:?}") }
+            PlanStatus::Failed {
+                reason: format!("continuous-time check failed: {check:?}, half-spaces {worst_halfspace:e}"),
+            }
         },
         trajectory: ok.then_some(tr),
         cost,
@@ -505,7 +560,7 @@ pub fn plan_leader(problem: &LeaderProblem<'_>, settings: &LeaderSettings) -> Le
 /// speed and acceleration limits as constraints softened by penalised slacks (so that even a
 /// start beyond them gets the closest motion), no region. Always returns a trajectory; its
 /// continuous-time check says how close to the limits it is.
-pub fn braking(t0: f64, start: &State, limits: &Limits, settings: &LeaderSettings) -> (Trajectory, PlanCheck) {
+pub fn braking(t0: f64, start: &State, limits: &Limits, settings: &MpcSettings) -> (Trajectory, PlanCheck) {
     // Twice the planning horizon: long enough to stop from any state within the limits.
     let n = 2 * settings.steps.max(1);
     let h = 2.0 * settings.horizon.max(1e-3) / n as f64;
@@ -620,8 +675,8 @@ mod tests {
             limits: limits(),
             region: RegionRef::None,
         };
-        let plan = plan_leader(&pr, &LeaderSettings::default());
-        assert_eq!(plan.status, LeaderStatus::Solved, "{plan:?}");
+        let plan = plan_leader(&pr, &MpcSettings::default());
+        assert_eq!(plan.status, PlanStatus::Solved, "{plan:?}");
         let tr = plan.trajectory.unwrap();
         let end = tr.final_state();
         assert!((end.p - pr.start.p).norm() > 1.0, "moved {:?}", end.p);
@@ -665,10 +720,10 @@ mod tests {
             };
             let target = Vec3::new(6.0 * rnd(&mut s) - 3.0, 6.0 * rnd(&mut s) - 3.0, 1.0);
             let pr = LeaderProblem { t0: 1.5, start, target, limits: limits(), region: RegionRef::Space(&region) };
-            let a = plan_leader(&pr, &LeaderSettings::default());
-            let b = plan_leader(&pr, &LeaderSettings { formulation: Formulation::Condensed, ..Default::default() });
+            let a = plan_leader(&pr, &MpcSettings::default());
+            let b = plan_leader(&pr, &MpcSettings { formulation: Formulation::Condensed, ..Default::default() });
             assert_eq!(a.status, b.status, "case {case}");
-            if a.status != LeaderStatus::Solved {
+            if a.status != PlanStatus::Solved {
                 continue;
             }
             solved += 1;
@@ -712,8 +767,8 @@ mod tests {
             limits: limits(),
             region: RegionRef::PositionTime { region: &region, t_offset: 0.0 },
         };
-        let plan = plan_leader(&pr, &LeaderSettings::default());
-        assert_eq!(plan.status, LeaderStatus::Solved, "{plan:?}");
+        let plan = plan_leader(&pr, &MpcSettings::default());
+        assert_eq!(plan.status, PlanStatus::Solved, "{plan:?}");
         let tr = plan.trajectory.unwrap();
         for k in 0..=400 {
             let t = tau * k as f64 / 400.0;
@@ -739,25 +794,25 @@ mod tests {
             limits: limits(),
             region: RegionRef::Space(&region),
         };
-        let st = LeaderSettings::default();
+        let st = MpcSettings::default();
         let outside = LeaderProblem { start: State::at_rest(Vec3::new(2.0, 0.5, 0.5)), ..base };
-        assert!(matches!(plan_leader(&outside, &st).status, LeaderStatus::InfeasibleStart { .. }));
+        assert!(matches!(plan_leader(&outside, &st).status, PlanStatus::InfeasibleStart { .. }));
         let fast = LeaderProblem { start: State { v: Vec3::new(1.5, 0.0, 0.0), ..base.start }, ..base };
-        assert!(matches!(plan_leader(&fast, &st).status, LeaderStatus::InfeasibleStart { .. }));
+        assert!(matches!(plan_leader(&fast, &st).status, PlanStatus::InfeasibleStart { .. }));
         let nan = LeaderProblem { target: Vec3::new(f64::NAN, 0.0, 0.0), ..base };
-        assert!(matches!(plan_leader(&nan, &st).status, LeaderStatus::InfeasibleStart { .. }));
+        assert!(matches!(plan_leader(&nan, &st).status, PlanStatus::InfeasibleStart { .. }));
         // Empty region: the start cannot be inside.
         let mut empty = region.clone();
         empty.push(Vec3::x(), -1.0);
         let e = LeaderProblem { region: RegionRef::Space(&empty), ..base };
-        assert!(matches!(plan_leader(&e, &st).status, LeaderStatus::InfeasibleStart { .. }));
+        assert!(matches!(plan_leader(&e, &st).status, PlanStatus::InfeasibleStart { .. }));
         // Moving fast towards a wall 0.4 m away: no plan can stop in time.
         let wall = LeaderProblem {
             start: State { p: Vec3::new(0.6, 0.5, 0.5), v: Vec3::new(0.99, 0.0, 0.0), a: Vec3::new(1.9, 0.0, 0.0) },
             ..base
         };
         let w = plan_leader(&wall, &st);
-        assert!(matches!(w.status, LeaderStatus::Infeasible | LeaderStatus::Failed { .. }), "{:?}", w.status);
+        assert!(matches!(w.status, PlanStatus::Infeasible | PlanStatus::Failed { .. }), "{:?}", w.status);
         // Braking from a start beyond the limits: jerk within j_max, finite, slowing down.
         let over = State { p: Vec3::zeros(), v: Vec3::new(1.3, 0.2, 0.0), a: Vec3::new(2.5, 0.0, 0.0) };
         let (tr, c) = braking(0.0, &over, &limits(), &st);

@@ -17,3 +17,4 @@
 //! solver is Clarabel (pure Rust interior point).
 
 pub mod leader;
+pub mod switching;

@@ -1,0 +1,324 @@
+//! Collision-free formation switching (Sect. 4.3, Problem 3): agent i plans its own
+//! trajectory to the set T_i of eq. (14) around its slot p_i^{f2} = c + Δp_i^{f2},
+//!
+//! ```text
+//! T_i = { x : ‖p − p_i^{f2}‖ ≤ r_i, ‖v‖ ≤ ρ_i, ‖a‖ ≤ κ_i }      (paper: 0.05 m, 0.02 m/s, 0.02 m/s²)
+//! ```
+//!
+//! within its own limits, inside its obstacle-free region, and apart from the others.
+//!
+//! **Inter-agent avoidance: linear safe corridors** (Park & Kim 2022), chosen over the DMPC
+//! scheme of Luis & Schoellig because it gives a hard guarantee with simultaneous replanning.
+//! Every agent broadcasts its plan; for each neighbour j and each piece k of the horizon, both
+//! agents compute the *same* plane from the two previous plans: the max-margin plane between the
+//! convex hulls of the Bézier control points of i's and j's previous plans on that piece (the
+//! min-norm point of their Minkowski difference, always computed with the lower id first so the
+//! two agents get bit-identical planes). Agent i keeps every control point of its new piece k at
+//! least r + margin/2 on its side, j on the other; the two curves then stay ≥ 2r + margin apart
+//! over the whole piece (convex-hull property), whatever each of them plans.
+//!
+//! Recursive feasibility: plans end at rest and replanning happens on the plan's grid, so the
+//! previous plan, shifted and extended by standing still, satisfies the new planes (its control
+//! points are on the far side of the max-margin plane by half the previous separation ≥ r +
+//! margin/2) — the problem stays feasible as long as the region does. The first plans are
+//! "stay where you are".
+
+use serde::{Deserialize, Serialize};
+
+use super::leader::{solve_plan, Extra, LeaderProblem, MpcSettings, Plan, RegionRef};
+use crate::dynamics::{Limits, State, Vec3};
+use crate::geometry::minnorm::min_norm_point;
+use crate::graph::AgentId;
+use crate::trajectory::Trajectory;
+
+/// The set T_i of eq. (14): tolerances around the slot.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TargetSet {
+    /// r_i: position tolerance, m.
+    pub radius: f64,
+    /// ρ_i: speed tolerance, m/s.
+    pub speed: f64,
+    /// κ_i: acceleration tolerance, m/s².
+    pub accel: f64,
+}
+
+impl Default for TargetSet {
+    fn default() -> Self {
+        Self { radius: 0.05, speed: 0.02, accel: 0.02 }
+    }
+}
+
+impl TargetSet {
+    /// Whether `x` is in T_i around `slot` (m).
+    pub fn contains(&self, x: &State, slot: &Vec3) -> bool {
+        (x.p - slot).norm() <= self.radius && x.v.norm() <= self.speed && x.a.norm() <= self.accel
+    }
+}
+
+/// One agent's switching problem for one cycle.
+#[derive(Debug, Clone, Copy)]
+pub struct SwitchProblem<'a> {
+    /// This agent.
+    pub me: AgentId,
+    /// Plan start, s (on the grid of the previous plans).
+    pub t0: f64,
+    /// Measured state at t0.
+    pub start: State,
+    /// The slot p_i^{f2}, m.
+    pub slot: Vec3,
+    /// Own limits (eq. 3).
+    pub limits: Limits,
+    /// The agent's region for its centre.
+    pub region: RegionRef<'a>,
+    /// Own previous plan (as broadcast).
+    pub previous: &'a Trajectory,
+    /// The neighbours' previous plans (as received).
+    pub neighbours: &'a [(AgentId, &'a Trajectory)],
+    /// Vehicle radius r, m.
+    pub radius: f64,
+    /// Extra separation beyond 2r, m.
+    pub margin: f64,
+}
+
+/// Points whose convex hull contains `tr` on [ta, tb]: the Bézier control points of every
+/// constant-jerk sub-piece (before and after the plan, the held state).
+pub fn hull_points(tr: &Trajectory, ta: f64, tb: f64) -> Vec<Vec3> {
+    let mut pts = Vec::with_capacity(8);
+    let mut t = ta;
+    while t < tb {
+        // Each sub-piece with the jerk that holds on it; a sliver left by rounding of the grid
+        // times (1e-16 s) is a sub-piece too, never merged with its neighbour (whose jerk
+        // differs).
+        let (x, j) = tr.sample(t);
+        let end = tr.segment_at(t).map_or(tb, |s| s.t1().min(tb));
+        let end = if end <= t { tb } else { end };
+        let h = end - t;
+        let e = x.propagate(&j, h);
+        pts.extend([x.p, x.p + x.v * (h / 3.0), x.p + x.v * (2.0 * h / 3.0) + x.a * (h * h / 6.0), e.p]);
+        t = end;
+    }
+    if pts.is_empty() {
+        pts.push(tr.state_at(ta).p);
+    }
+    pts
+}
+
+/// The corridor of agent `me` against neighbour `other` on [ta, tb]: (n, c) with nᵀP ≥ c + s
+/// the side `me` keeps, computed identically by both agents, and the separation of the two
+/// previous plans' hulls (m).
+pub fn corridor_plane(
+    me: AgentId,
+    mine: &Trajectory,
+    other: AgentId,
+    theirs: &Trajectory,
+    ta: f64,
+    tb: f64,
+) -> (Vec3, f64, f64) {
+    let (lo_tr, hi_tr) = if me < other { (mine, theirs) } else { (theirs, mine) };
+    let lo = hull_points(lo_tr, ta, tb);
+    let hi = hull_points(hi_tr, ta, tb);
+    let diff: Vec<Vec3> = lo.iter().flat_map(|p| hi.iter().map(move |q| p - q)).collect();
+    let mn = min_norm_point(&diff);
+    let sep = mn.distance;
+    // Degenerate (coincident hulls): any fixed axis; the constraint is then infeasible for one
+    // of the two and reported, never silently ignored.
+    let n = if sep > 0.0 { mn.point / sep } else { Vec3::x() };
+    let lo_min = lo.iter().map(|p| n.dot(p)).fold(f64::INFINITY, f64::min);
+    let hi_max = hi.iter().map(|p| n.dot(p)).fold(f64::NEG_INFINITY, f64::max);
+    let c = 0.5 * (lo_min + hi_max);
+    if me < other {
+        (n, c, sep)
+    } else {
+        (-n, -c, sep)
+    }
+}
+
+/// Settings of the switching planner.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SwitchSettings {
+    /// The MPC grid and weights (steps, horizon, terminal weights, jerk weight, tightening).
+    pub mpc: MpcSettings,
+    /// Weight on the distance to the slot along the horizon, 1/m² per s.
+    pub running_position: f64,
+}
+
+impl Default for SwitchSettings {
+    fn default() -> Self {
+        Self {
+            mpc: MpcSettings { q_p: 20.0, q_v: 1.0, q_a: 0.1, r: 0.02, ..MpcSettings::default() },
+            running_position: 5.0,
+        }
+    }
+}
+
+/// Plans one agent's switching trajectory (ends at rest) against its neighbours' corridors.
+/// Outcomes are statuses as for the leader; the smallest previous-plan separation over the
+/// corridors is returned beside the plan (m).
+pub fn plan_switch(problem: &SwitchProblem<'_>, settings: &SwitchSettings) -> (Plan, f64) {
+    let n = settings.mpc.steps.max(1);
+    let h = settings.mpc.horizon / n as f64;
+    let keep = problem.radius + 0.5 * problem.margin;
+    let mut halfspaces = Vec::with_capacity(n * problem.neighbours.len());
+    let mut min_sep = f64::INFINITY;
+    for &(id, theirs) in problem.neighbours {
+        for k in 0..n {
+            let ta = problem.t0 + k as f64 * h;
+            let (nrm, c, sep) = corridor_plane(problem.me, problem.previous, id, theirs, ta, ta + h);
+            min_sep = min_sep.min(sep);
+            halfspaces.push((k, nrm, c + keep));
+        }
+    }
+    let leader_like = LeaderProblem {
+        t0: problem.t0,
+        start: problem.start,
+        target: problem.slot,
+        limits: problem.limits,
+        region: problem.region,
+    };
+    let extra = Extra { halfspaces, terminal_rest: true, running_position: settings.running_position };
+    (solve_plan(&leader_like, &settings.mpc, &extra), min_sep)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::leader::PlanStatus;
+    use crate::poly;
+
+    fn rnd(s: &mut u64) -> f64 {
+        *s ^= *s << 13;
+        *s ^= *s >> 7;
+        *s ^= *s << 17;
+        (*s >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    struct Outcome {
+        min_distance: f64,
+        max_ratios: [f64; 3],
+        arrived_at: Option<f64>,
+        failures: usize,
+    }
+
+    /// Synchronous team: every `cycle` s each agent replans from its measured state against the
+    /// others' previous plans and flies its plan for one cycle. Distances and limits are
+    /// checked on the executed motion in continuous time.
+    fn fly(starts: &[Vec3], slots: &[Vec3], radius: f64, time_limit: f64) -> Outcome {
+        let lim = Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 };
+        let st = SwitchSettings::default();
+        let h = st.mpc.horizon / st.mpc.steps as f64;
+        let cycle = 2.0 * h;
+        let n = starts.len();
+        let mut states: Vec<State> = starts.iter().map(|p| State::at_rest(*p)).collect();
+        let mut plans: Vec<Trajectory> = states.iter().map(|x| Trajectory::hold(0.0, *x)).collect();
+        let target = TargetSet::default();
+        let mut out = Outcome { min_distance: f64::INFINITY, max_ratios: [0.0; 3], arrived_at: None, failures: 0 };
+        let mut t = 0.0;
+        while t < time_limit {
+            if (0..n).all(|i| target.contains(&states[i], &slots[i])) {
+                out.arrived_at = Some(t);
+                break;
+            }
+            let mut next = Vec::with_capacity(n);
+            for i in 0..n {
+                let nb: Vec<(AgentId, &Trajectory)> =
+                    (0..n).filter(|&j| j != i).map(|j| (AgentId::from_index(j), &plans[j])).collect();
+                let pr = SwitchProblem {
+                    me: AgentId::from_index(i),
+                    t0: t,
+                    start: states[i],
+                    slot: slots[i],
+                    limits: lim,
+                    region: RegionRef::None,
+                    previous: &plans[i],
+                    neighbours: &nb,
+                    radius,
+                    margin: 0.02,
+                };
+                let (plan, _) = plan_switch(&pr, &st);
+                match (plan.status, plan.trajectory) {
+                    (PlanStatus::Solved, Some(tr)) => next.push(tr),
+                    _ => {
+                        // Keep flying the previous plan (feasible and corridor-safe).
+                        out.failures += 1;
+                        next.push(plans[i].clone());
+                    }
+                }
+            }
+            plans = next;
+            // Fly one cycle on the common grid, checking every pair piece by piece.
+            for step in 0..2 {
+                let ta = t + step as f64 * h;
+                let xs: Vec<(State, Vec3)> = plans.iter().map(|p| p.sample(ta)).collect();
+                for i in 0..n {
+                    let (x, j) = xs[i];
+                    out.max_ratios[0] = out.max_ratios[0].max(poly::max_speed(&x, &j, h) / lim.v_max);
+                    out.max_ratios[1] = out.max_ratios[1].max(poly::max_accel(&x, &j, h) / lim.a_max);
+                    out.max_ratios[2] = out.max_ratios[2].max(j.norm() / lim.j_max);
+                    for (xk, jk) in &xs[i + 1..] {
+                        let d = poly::min_distance(&x, &j, xk, jk, h);
+                        out.min_distance = out.min_distance.min(d);
+                    }
+                }
+            }
+            t += cycle;
+            for i in 0..n {
+                states[i] = plans[i].state_at(t);
+            }
+        }
+        out
+    }
+
+    /// Regression: grid times that differ by rounding (a piece boundary 3e-16 s after the
+    /// corridor's start) made `hull_points` cover the whole piece with the previous piece's
+    /// jerk, so corridors were built from wrong hulls and plans later lost feasibility.
+    #[test]
+    fn hull_points_of_a_sliver_use_each_pieces_own_jerk() {
+        let x0 = State::at_rest(Vec3::zeros());
+        let tr = Trajectory::from_jerks(
+            0.0,
+            x0,
+            &[(0.1 + 3e-16, Vec3::new(1.0, 0.0, 0.0)), (0.1, Vec3::new(-5.0, 2.0, 0.0))],
+        );
+        let pts = hull_points(&tr, 0.1, 0.2);
+        let end = tr.state_at(0.2).p;
+        let last = pts.last().unwrap();
+        assert!((last - end).norm() < 1e-12, "{last:?} vs {end:?}");
+        // Every sampled point of the curve is in the hull's bounding box at least.
+        for k in 0..=100 {
+            let p = tr.state_at(0.1 + 0.001 * k as f64).p;
+            for ax in 0..3 {
+                let lo = pts.iter().map(|q| q[ax]).fold(f64::INFINITY, f64::min);
+                let hi = pts.iter().map(|q| q[ax]).fold(f64::NEG_INFINITY, f64::max);
+                assert!(p[ax] >= lo - 1e-12 && p[ax] <= hi + 1e-12);
+            }
+        }
+    }
+
+    /// Square ↔ line for 4 agents around random reference points with random slot
+    /// assignments: never closer than 2r (continuous time), within limits, every agent in T_i
+    /// within a bounded time.
+    #[test]
+    fn square_line_switches_are_collision_free_and_end_in_the_target_sets() {
+        let square = [[0.4, 0.4], [-0.4, 0.4], [-0.4, -0.4], [0.4, -0.4]];
+        let line = [[0.0, 0.6], [0.0, 0.2], [0.0, -0.2], [0.0, -0.6]];
+        let r = 0.1;
+        let mut s = 0x0bad_5eed_1234_5678u64;
+        for case in 0..12 {
+            let c = Vec3::new(4.0 * rnd(&mut s), 4.0 * rnd(&mut s), 1.0 + 0.5 * rnd(&mut s));
+            let (from, to) = if case % 2 == 0 { (square, line) } else { (line, square) };
+            // A random assignment of agents to the new slots.
+            let mut perm = [0usize, 1, 2, 3];
+            for i in (1..4).rev() {
+                perm.swap(i, (rnd(&mut s) * (i + 1) as f64) as usize);
+            }
+            let starts: Vec<Vec3> = from.iter().map(|o| c + Vec3::new(o[0], o[1], 0.0)).collect();
+            let slots: Vec<Vec3> = perm.iter().map(|&k| c + Vec3::new(to[k][0], to[k][1], 0.0)).collect();
+            let o = fly(&starts, &slots, r, 20.0);
+            // 2r plus the 0.02 m margin, less the 2·1e-6 m tightening absorbed at the start.
+            assert!(o.min_distance >= 2.0 * r + 0.02 - 1e-5, "case {case}: {} m", o.min_distance);
+            assert_eq!(o.failures, 0, "case {case}: recursive feasibility lost");
+            assert!(o.max_ratios.iter().all(|&q| q <= 1.0 + 1e-7), "case {case}: {:?}", o.max_ratios);
+            assert!(o.arrived_at.is_some(), "case {case}: not in T_i after 20 s ({} failed plans)", o.failures);
+        }
+    }
+}
