@@ -6,7 +6,10 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 use skein_core::dynamics::{Limits, State, Vec3};
 use skein_core::geometry::HPolytope;
+use skein_core::graph::AgentId;
 use skein_core::planner::leader::{braking, plan_leader, Formulation, LeaderProblem, MpcSettings, RegionRef};
+use skein_core::planner::switching::{plan_switch, SwitchProblem, SwitchSettings};
+use skein_core::trajectory::Trajectory;
 
 fn region() -> HPolytope<3> {
     let mut p = HPolytope::<3>::from_box(&Vec3::new(-3.0, -3.0, 0.0), &Vec3::new(3.0, 3.0, 2.0));
@@ -39,6 +42,30 @@ fn bench(c: &mut Criterion) {
     let st = MpcSettings::default();
     g.bench_function("braking", |b| b.iter(|| black_box(braking(0.0, &pr.start, &lim, &st)).1));
     g.finish();
+
+    // One agent's switching plan (square → line) against 3 neighbours' corridors, 20 steps.
+    let centre = Vec3::new(1.0, 1.0, 1.0);
+    let square = [[0.4, 0.4], [-0.4, 0.4], [-0.4, -0.4], [0.4, -0.4]];
+    let plans: Vec<Trajectory> =
+        square.iter().map(|o| Trajectory::hold(0.0, State::at_rest(centre + Vec3::new(o[0], o[1], 0.0)))).collect();
+    let nb: Vec<(AgentId, &Trajectory)> = (1..4).map(|j| (AgentId::from_index(j), &plans[j])).collect();
+    let room = HPolytope::<3>::from_box(&Vec3::new(-2.0, -2.0, 0.0), &Vec3::new(4.0, 4.0, 2.5));
+    let fl = Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 };
+    let pr = SwitchProblem {
+        me: AgentId::from_index(0),
+        t0: 0.0,
+        start: plans[0].state_at(0.0),
+        slot: centre + Vec3::new(0.0, -0.6, 0.0),
+        limits: fl,
+        region: RegionRef::Space(&room),
+        previous: &plans[0],
+        neighbours: &nb,
+        radius: 0.1,
+        margin: 0.02,
+    };
+    let st = SwitchSettings::default();
+    assert!(plan_switch(&pr, &st).0.trajectory.is_some(), "the benchmark problem must solve");
+    c.bench_function("switching_planner_3_neighbours_20_steps", |b| b.iter(|| black_box(plan_switch(&pr, &st)).1));
 }
 
 criterion_group!(benches, bench);
