@@ -55,6 +55,56 @@ impl TargetSet {
     }
 }
 
+/// Deadlock detection and resolution. Corridors keep agents apart but can hold them still in
+/// symmetric situations (an antipodal swap: everyone waits at the shared planes). An agent that
+/// has not come 1 cm closer to its slot for `window` s takes a detour for `detour` s: it plans
+/// towards a subgoal turned to the right of its goal direction (in the horizontal plane, z up);
+/// all agents turning the same way makes a roundabout that dissolves the jam.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DeadlockMonitor {
+    /// No-progress time before a detour, s.
+    pub window: f64,
+    /// Duration of a detour, s.
+    pub detour: f64,
+    /// Turn of the subgoal direction, rad (clockwise seen from above).
+    pub turn: f64,
+    best: f64,
+    since: f64,
+    detour_until: f64,
+}
+
+impl DeadlockMonitor {
+    /// A monitor with the given window and detour times (s) and turn (rad).
+    pub fn new(window: f64, detour: f64, turn: f64) -> Self {
+        Self { window, detour, turn, best: f64::INFINITY, since: 0.0, detour_until: f64::NEG_INFINITY }
+    }
+
+    /// The point to plan towards at time `t` (s) from position `p` for `slot` (m), and whether a
+    /// detour started now (to be reported).
+    pub fn goal(&mut self, t: f64, p: &Vec3, slot: &Vec3, target: &TargetSet) -> (Vec3, bool) {
+        let d = (slot - p).norm();
+        if d < self.best - 0.01 {
+            self.best = d;
+            self.since = t;
+        }
+        let mut started = false;
+        if t >= self.detour_until && t - self.since > self.window && d > target.radius {
+            self.detour_until = t + self.detour;
+            self.since = t + self.detour;
+            self.best = f64::INFINITY;
+            started = true;
+        }
+        if t < self.detour_until {
+            let (c, s) = (self.turn.cos(), self.turn.sin());
+            let dir = slot - p;
+            // Clockwise turn about z.
+            let turned = Vec3::new(c * dir.x + s * dir.y, -s * dir.x + c * dir.y, dir.z);
+            return (p + turned * 0.5, started);
+        }
+        (*slot, started)
+    }
+}
+
 /// One agent's switching problem for one cycle.
 #[derive(Debug, Clone, Copy)]
 pub struct SwitchProblem<'a> {
@@ -182,6 +232,7 @@ pub fn plan_switch(problem: &SwitchProblem<'_>, settings: &SwitchSettings) -> (P
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::HPolytope;
     use crate::planner::leader::PlanStatus;
     use crate::poly;
 
@@ -197,12 +248,13 @@ mod tests {
         max_ratios: [f64; 3],
         arrived_at: Option<f64>,
         failures: usize,
+        detours: usize,
     }
 
     /// Synchronous team: every `cycle` s each agent replans from its measured state against the
     /// others' previous plans and flies its plan for one cycle. Distances and limits are
     /// checked on the executed motion in continuous time.
-    fn fly(starts: &[Vec3], slots: &[Vec3], radius: f64, time_limit: f64) -> Outcome {
+    fn fly(starts: &[Vec3], slots: &[Vec3], radius: f64, time_limit: f64, region: Option<&HPolytope<3>>) -> Outcome {
         let lim = Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 };
         let st = SwitchSettings::default();
         let h = st.mpc.horizon / st.mpc.steps as f64;
@@ -211,7 +263,9 @@ mod tests {
         let mut states: Vec<State> = starts.iter().map(|p| State::at_rest(*p)).collect();
         let mut plans: Vec<Trajectory> = states.iter().map(|x| Trajectory::hold(0.0, *x)).collect();
         let target = TargetSet::default();
-        let mut out = Outcome { min_distance: f64::INFINITY, max_ratios: [0.0; 3], arrived_at: None, failures: 0 };
+        let mut out =
+            Outcome { min_distance: f64::INFINITY, max_ratios: [0.0; 3], arrived_at: None, failures: 0, detours: 0 };
+        let mut monitors = vec![DeadlockMonitor::new(1.0, 1.0, 1.0); n];
         let mut t = 0.0;
         while t < time_limit {
             if (0..n).all(|i| target.contains(&states[i], &slots[i])) {
@@ -222,13 +276,15 @@ mod tests {
             for i in 0..n {
                 let nb: Vec<(AgentId, &Trajectory)> =
                     (0..n).filter(|&j| j != i).map(|j| (AgentId::from_index(j), &plans[j])).collect();
+                let (goal, started) = monitors[i].goal(t, &states[i].p, &slots[i], &target);
+                out.detours += usize::from(started);
                 let pr = SwitchProblem {
                     me: AgentId::from_index(i),
                     t0: t,
                     start: states[i],
-                    slot: slots[i],
+                    slot: goal,
                     limits: lim,
-                    region: RegionRef::None,
+                    region: region.map_or(RegionRef::None, RegionRef::Space),
                     previous: &plans[i],
                     neighbours: &nb,
                     radius,
@@ -313,12 +369,36 @@ mod tests {
             }
             let starts: Vec<Vec3> = from.iter().map(|o| c + Vec3::new(o[0], o[1], 0.0)).collect();
             let slots: Vec<Vec3> = perm.iter().map(|&k| c + Vec3::new(to[k][0], to[k][1], 0.0)).collect();
-            let o = fly(&starts, &slots, r, 20.0);
+            let o = fly(&starts, &slots, r, 20.0, None);
             // 2r plus the 0.02 m margin, less the 2·1e-6 m tightening absorbed at the start.
             assert!(o.min_distance >= 2.0 * r + 0.02 - 1e-5, "case {case}: {} m", o.min_distance);
             assert_eq!(o.failures, 0, "case {case}: recursive feasibility lost");
             assert!(o.max_ratios.iter().all(|&q| q <= 1.0 + 1e-7), "case {case}: {:?}", o.max_ratios);
             assert!(o.arrived_at.is_some(), "case {case}: not in T_i after 20 s ({} failed plans)", o.failures);
+        }
+    }
+
+    /// Antipodal swaps of 8 and 16 agents inside a narrow slab (0.3 m of height for vehicles
+    /// of radius 0.1): everyone's straight path crosses the centre, the corridors alone would
+    /// hold the team still there, and the deadlock monitor's detours dissolve the jam. No pair
+    /// closer than 2r + margin, no planning failure, everyone in T_i.
+    #[test]
+    fn eight_and_sixteen_agent_swaps_in_a_narrow_region_without_collision_or_deadlock() {
+        for (n, rad, limit) in [(8usize, 1.0, 20.0), (16, 1.6, 25.0)] {
+            let region = HPolytope::<3>::from_box(&Vec3::new(-2.5, -2.5, 0.85), &Vec3::new(2.5, 2.5, 1.15));
+            let starts: Vec<Vec3> = (0..n)
+                .map(|i| {
+                    let a = i as f64 / n as f64 * std::f64::consts::TAU;
+                    Vec3::new(rad * a.cos(), rad * a.sin(), 1.0)
+                })
+                .collect();
+            let slots: Vec<Vec3> = (0..n).map(|i| starts[(i + n / 2) % n]).collect();
+            let o = fly(&starts, &slots, 0.1, limit, Some(&region));
+            assert!(o.min_distance >= 0.22 - 1e-5, "{n} agents: {} m", o.min_distance);
+            assert_eq!(o.failures, 0, "{n} agents");
+            assert!(o.max_ratios.iter().all(|&q| q <= 1.0 + 1e-7), "{n} agents: {:?}", o.max_ratios);
+            assert!(o.arrived_at.is_some(), "{n} agents: deadlocked ({} detours)", o.detours);
+            assert!(o.detours > 0, "{n} agents: the symmetric swap should need detours");
         }
     }
 }
