@@ -520,6 +520,8 @@ impl<P: LeaderPlanner> Agent<P> {
                 }
                 self.reports[slot] = Some(*r);
             }
+            // Leader candidates are used from the receding-horizon cycle on (issue 5).
+            Payload::Candidate(_) => {}
             Payload::Planes(b) => {
                 let res = match &mut self.region.exchange {
                     Some(x) => x.receive(b),

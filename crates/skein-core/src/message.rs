@@ -74,6 +74,28 @@ pub enum Payload {
     State(StateReport),
     /// Faces of the sender's region (Algorithm 1).
     Planes(PlaneBatch),
+    /// The cheapest leader plan the sender knows (min-cost agreement, Sect. 3.2 step 4).
+    Candidate(Candidate),
+}
+
+/// A leader-trajectory candidate: who computed it, its cost, and the plan itself (start and
+/// piecewise-constant jerks on a uniform grid), so that the receiver can adopt it exactly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// Agreement epoch (cycle counter).
+    pub epoch: u64,
+    /// MPC cost of the plan (lower wins; ties go to the lower origin id).
+    pub cost: f64,
+    /// The agent that computed it.
+    pub origin: AgentId,
+    /// Plan start time, s.
+    pub t0: f64,
+    /// State at t0.
+    pub start: State,
+    /// Grid step, s.
+    pub step: f64,
+    /// Jerk per step, m/s³.
+    pub jerks: Vec<Vec3>,
 }
 
 /// A message on the wire: schema version, sender, payload.

@@ -502,24 +502,42 @@ pub(crate) fn solve_plan(problem: &LeaderProblem<'_>, settings: &MpcSettings, ex
         CscMatrix::new_from_triplets(nvar, nvar, r, c, vals)
     };
     let a_csc = CscMatrix::new_from_triplets(rows.n(), nvar, rows.ri, rows.ci, rows.vals);
-    let Ok(st) =
-        DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(1e-9).tol_gap_rel(1e-9).tol_feas(1e-9).build()
-    else {
-        return fail(PlanStatus::Failed { reason: "solver settings".into() });
-    };
-    let mut solver = match DefaultSolver::new(&p_csc, &q, &a_csc, &rows.b, &rows.cones, st) {
-        Ok(s) => s,
-        Err(e) => return fail(PlanStatus::Failed { reason: e.to_string() }),
-    };
-    solver.solve();
-    let sol = &solver.solution;
-    match sol.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            return Plan { iterations: sol.iterations, ..fail(PlanStatus::Infeasible) }
+    // Tight tolerances first; on a numerical failure once more with Clarabel's defaults (the
+    // plan is checked in continuous time either way, so a looser solve cannot slip through).
+    let mut last = String::new();
+    let mut solved = None;
+    for tol in [1e-9, 1e-8] {
+        let Ok(st) =
+            DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(tol).tol_gap_rel(tol).tol_feas(tol).build()
+        else {
+            return fail(PlanStatus::Failed { reason: "solver settings".into() });
+        };
+        let mut solver = match DefaultSolver::new(&p_csc, &q, &a_csc, &rows.b, &rows.cones, st) {
+            Ok(s) => s,
+            Err(e) => return fail(PlanStatus::Failed { reason: e.to_string() }),
+        };
+        solver.solve();
+        let sol = &solver.solution;
+        match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                solved = Some((sol.x.clone(), sol.obj_val, sol.iterations));
+                break;
+            }
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                return Plan { iterations: sol.iterations, ..fail(PlanStatus::Infeasible) }
+            }
+            s => last = format!("{s:?}"),
         }
-        s => return Plan { iterations: sol.iterations, ..fail(PlanStatus::Failed { reason: format!("{s:?}") }) },
     }
+    let Some((x, obj_val, iterations)) = solved else {
+        return fail(PlanStatus::Failed { reason: last });
+    };
+    struct Sol {
+        x: Vec<f64>,
+        obj_val: f64,
+        iterations: u32,
+    }
+    let sol = &Sol { x, obj_val, iterations };
     let pieces: Vec<(f64, Vec3)> =
         (0..n).map(|kk| (h, Vec3::new(sol.x[iu(kk, 0)], sol.x[iu(kk, 1)], sol.x[iu(kk, 2)]))).collect();
     let tr = Trajectory::from_jerks(problem.t0, x0, &pieces);
@@ -656,6 +674,75 @@ pub fn braking(t0: f64, start: &State, limits: &Limits, settings: &MpcSettings) 
     let tr = Trajectory::from_jerks(t0, x0, &pieces);
     let check = check_plan(&tr, limits, &RegionRef::None);
     (tr, check)
+}
+
+/// Min-cost agreement on the leader trajectory (Sect. 3.2 step 4) as a state machine: each
+/// agent starts with its own candidate, broadcasts the best it knows, and keeps the lower of
+/// (cost, origin id) among what it receives. After d rounds every agent holds the best
+/// candidate within d hops — with d the graph's diameter, the same plan everywhere, bit for bit
+/// (the plan travels in the message, so nobody recomputes it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MinCostAgreement {
+    best: crate::message::Candidate,
+}
+
+impl MinCostAgreement {
+    /// Starts with the agent's own candidate (an infeasible plan enters with cost +∞).
+    pub fn new(own: crate::message::Candidate) -> Self {
+        Self { best: own }
+    }
+
+    /// The candidate to broadcast this round.
+    pub fn outgoing(&self) -> &crate::message::Candidate {
+        &self.best
+    }
+
+    /// Takes a neighbour's candidate of the same epoch; returns whether it replaced the best.
+    /// Candidates with a NaN cost, another epoch, or non-finite data are ignored.
+    pub fn receive(&mut self, c: &crate::message::Candidate) -> bool {
+        let finite = c.start.is_finite()
+            && c.t0.is_finite()
+            && c.step > 0.0
+            && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()));
+        if c.epoch != self.best.epoch || c.cost.is_nan() || !finite {
+            return false;
+        }
+        let better = c.cost < self.best.cost || (c.cost == self.best.cost && c.origin < self.best.origin);
+        if better {
+            self.best = c.clone();
+        }
+        better
+    }
+
+    /// The agreed candidate so far.
+    pub fn best(&self) -> &crate::message::Candidate {
+        &self.best
+    }
+
+    /// The agreed plan as a trajectory.
+    pub fn trajectory(&self) -> Trajectory {
+        let b = &self.best;
+        Trajectory::from_jerks(b.t0, b.start, &b.jerks.iter().map(|j| (b.step, *j)).collect::<Vec<_>>())
+    }
+}
+
+/// The candidate message of a plan (cost +∞ when it did not solve).
+pub fn candidate(
+    epoch: u64,
+    origin: crate::graph::AgentId,
+    plan: &Plan,
+    step: f64,
+) -> Option<crate::message::Candidate> {
+    let tr = plan.trajectory.as_ref()?;
+    Some(crate::message::Candidate {
+        epoch,
+        cost: if plan.status == PlanStatus::Solved { plan.cost } else { f64::INFINITY },
+        origin,
+        t0: tr.start_time(),
+        start: tr.segments().first().map_or(tr.final_state(), |s| s.start),
+        step,
+        jerks: tr.segments().iter().map(|s| s.jerk).collect(),
+    })
 }
 
 #[cfg(test)]
@@ -822,5 +909,68 @@ mod tests {
         let (_, c2) =
             braking(0.0, &State { v: Vec3::new(0.9, 0.0, 0.0), ..State::at_rest(Vec3::zeros()) }, &limits(), &st);
         assert!(c2.speed_ratio <= 1.0 + 1e-7 && c2.accel_ratio <= 1.0 + 1e-7, "{c2:?}");
+    }
+
+    /// Random connected graphs and costs: after diameter rounds every agent holds the global
+    /// minimum (ties to the lower id), and the adopted trajectory is bit-identical everywhere.
+    #[test]
+    fn min_cost_agreement_reaches_the_global_minimum_after_diameter_rounds() {
+        use crate::graph::{AgentId, CommGraph};
+        use crate::message::Candidate;
+        let mut s = 0x1357_9bdf_2468_ace0u64;
+        for case in 0..50 {
+            let n = 2 + case % 12;
+            let mut edges = Vec::new();
+            for i in 1..n {
+                edges.push(((rnd(&mut s) * i as f64) as usize, i));
+            }
+            let graph = CommGraph::from_edges(
+                n,
+                &edges.iter().map(|&(i, j)| (i as u32 + 1, j as u32 + 1)).collect::<Vec<_>>(),
+                &[1],
+            )
+            .unwrap();
+            let d = graph.diameter().unwrap();
+            let mut agents: Vec<MinCostAgreement> = (0..n)
+                .map(|i| {
+                    // Some ties and some infeasible (∞) candidates.
+                    let cost = match (rnd(&mut s) * 5.0) as u32 {
+                        0 => f64::INFINITY,
+                        1 => 1.0,
+                        _ => 1.0 + rnd(&mut s),
+                    };
+                    MinCostAgreement::new(Candidate {
+                        epoch: 7,
+                        cost,
+                        origin: AgentId::from_index(i),
+                        t0: 0.0,
+                        start: State::at_rest(Vec3::new(i as f64, 0.0, 0.0)),
+                        step: 0.1,
+                        jerks: vec![Vec3::new(rnd(&mut s), 0.0, 0.0); 3],
+                    })
+                })
+                .collect();
+            let best = agents
+                .iter()
+                .map(|a| a.best().clone())
+                .min_by(|a, b| a.cost.total_cmp(&b.cost).then(a.origin.cmp(&b.origin)))
+                .unwrap();
+            for _ in 0..d {
+                let out: Vec<Candidate> = agents.iter().map(|a| a.outgoing().clone()).collect();
+                for (i, a) in agents.iter_mut().enumerate() {
+                    for &nb in graph.neighbours(AgentId::from_index(i)) {
+                        a.receive(&out[nb.index()]);
+                    }
+                }
+            }
+            for a in &agents {
+                assert_eq!(a.best(), &best, "case {case}");
+                assert_eq!(a.trajectory(), agents[0].trajectory());
+            }
+            // Other epochs and NaN costs never win.
+            let mut a = agents[0].clone();
+            assert!(!a.receive(&Candidate { epoch: 8, cost: -1.0, ..best.clone() }));
+            assert!(!a.receive(&Candidate { cost: f64::NAN, ..best.clone() }));
+        }
     }
 }

@@ -55,6 +55,32 @@ impl TargetSet {
     }
 }
 
+/// The switching condition (Sect. 4.3): the switch ends when every agent is inside its T_i.
+/// The worst values are reported with the verdict (for the event the cycle records).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SwitchCheck {
+    /// Every agent is in its T_i.
+    pub complete: bool,
+    /// max ‖p_i − p_i^{f2}‖, m.
+    pub max_distance: f64,
+    /// max ‖v_i‖, m/s.
+    pub max_speed: f64,
+    /// max ‖a_i‖, m/s².
+    pub max_accel: f64,
+}
+
+/// Checks the switching condition for measured `states` and their `slots` (same order).
+pub fn switch_check(states: &[State], slots: &[Vec3], target: &TargetSet) -> SwitchCheck {
+    let mut c = SwitchCheck { complete: true, max_distance: 0.0, max_speed: 0.0, max_accel: 0.0 };
+    for (x, slot) in states.iter().zip(slots) {
+        c.complete &= target.contains(x, slot);
+        c.max_distance = c.max_distance.max((x.p - slot).norm());
+        c.max_speed = c.max_speed.max(x.v.norm());
+        c.max_accel = c.max_accel.max(x.a.norm());
+    }
+    c
+}
+
 /// Deadlock detection and resolution. Corridors keep agents apart but can hold them still in
 /// symmetric situations (an antipodal swap: everyone waits at the shared planes). An agent that
 /// has not come 1 cm closer to its slot for `window` s takes a detour for `detour` s: it plans
@@ -268,7 +294,7 @@ mod tests {
         let mut monitors = vec![DeadlockMonitor::new(1.0, 1.0, 1.0); n];
         let mut t = 0.0;
         while t < time_limit {
-            if (0..n).all(|i| target.contains(&states[i], &slots[i])) {
+            if switch_check(&states, slots, &target).complete {
                 out.arrived_at = Some(t);
                 break;
             }
@@ -400,5 +426,71 @@ mod tests {
             assert!(o.arrived_at.is_some(), "{n} agents: deadlocked ({} detours)", o.detours);
             assert!(o.detours > 0, "{n} agents: the symmetric swap should need detours");
         }
+    }
+
+    /// Goal seeking (the paper's third branch): the same planner takes each agent to its own
+    /// goal — here random points in a room — with the same avoidance.
+    #[test]
+    fn goal_seeking_takes_every_agent_to_its_own_goal_safely() {
+        let mut s = 0xfeed_beef_0123_4567u64;
+        let room = HPolytope::<3>::from_box(&Vec3::new(-3.0, -3.0, 0.5), &Vec3::new(3.0, 3.0, 2.0));
+        for case in 0..3 {
+            let mut pick = |taken: &Vec<Vec3>| loop {
+                let p = Vec3::new(5.0 * rnd(&mut s) - 2.5, 5.0 * rnd(&mut s) - 2.5, 0.8 + 0.9 * rnd(&mut s));
+                if taken.iter().all(|q| (p - q).norm() > 0.5) {
+                    break p;
+                }
+            };
+            let mut starts = Vec::new();
+            for _ in 0..6 {
+                let p = pick(&starts);
+                starts.push(p);
+            }
+            let mut goals = Vec::new();
+            for _ in 0..6 {
+                let p = pick(&goals);
+                goals.push(p);
+            }
+            let o = fly(&starts, &goals, 0.1, 25.0, Some(&room));
+            assert!(o.min_distance >= 0.22 - 1e-5, "case {case}: {}", o.min_distance);
+            assert_eq!(o.failures, 0, "case {case}");
+            assert!(o.arrived_at.is_some(), "case {case}: goals not reached");
+        }
+    }
+
+    /// Infeasible starts are statuses, never panics or NaN: beyond the speed limit, outside an
+    /// empty region, non-finite.
+    #[test]
+    fn infeasible_switching_starts_are_statuses() {
+        let lim = Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 };
+        let prev = Trajectory::hold(0.0, State::at_rest(Vec3::new(0.0, 0.0, 1.0)));
+        let other = Trajectory::hold(0.0, State::at_rest(Vec3::new(1.0, 0.0, 1.0)));
+        let nb = [(AgentId(2), &other)];
+        let mut empty = HPolytope::<3>::from_box(&Vec3::new(-1.0, -1.0, 0.0), &Vec3::new(1.0, 1.0, 2.0));
+        empty.push(Vec3::z(), -1.0);
+        let base = SwitchProblem {
+            me: AgentId(1),
+            t0: 0.0,
+            start: prev.state_at(0.0),
+            slot: Vec3::new(0.0, 1.0, 1.0),
+            limits: lim,
+            region: RegionRef::None,
+            previous: &prev,
+            neighbours: &nb,
+            radius: 0.1,
+            margin: 0.02,
+        };
+        let st = SwitchSettings::default();
+        let fast = SwitchProblem { start: State { v: Vec3::new(2.5, 0.0, 0.0), ..base.start }, ..base };
+        let in_empty = SwitchProblem { region: RegionRef::Space(&empty), ..base };
+        let nan = SwitchProblem { start: State { p: Vec3::new(f64::NAN, 0.0, 1.0), ..base.start }, ..base };
+        for (name, pr) in [("fast", fast), ("empty", in_empty), ("nan", nan)] {
+            let (plan, _) = plan_switch(&pr, &st);
+            assert!(matches!(plan.status, PlanStatus::InfeasibleStart { .. }), "{name}: {:?}", plan.status);
+            assert!(plan.trajectory.is_none(), "{name}");
+        }
+        assert!(plan_switch(&base, &st).0.trajectory.is_some());
+        let c = switch_check(&[base.start], &[base.start.p], &TargetSet::default());
+        assert!(c.complete && c.max_distance == 0.0);
     }
 }
