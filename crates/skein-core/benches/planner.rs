@@ -66,6 +66,39 @@ fn bench(c: &mut Criterion) {
     let st = SwitchSettings::default();
     assert!(plan_switch(&pr, &st).0.trajectory.is_some(), "the benchmark problem must solve");
     c.bench_function("switching_planner_3_neighbours_20_steps", |b| b.iter(|| black_box(plan_switch(&pr, &st)).1));
+
+    // Scaling: N agents on a square grid (0.6 m apart) swapping to the mirrored slot; one agent
+    // near the middle plans against every agent within 1.5 m (its neighbourhood).
+    let mut g = c.benchmark_group("switching_scaling");
+    g.sample_size(10);
+    for n in [4usize, 16, 64] {
+        let side = (n as f64).sqrt().round() as usize;
+        let pos: Vec<Vec3> = (0..n).map(|i| Vec3::new(0.6 * (i % side) as f64, 0.6 * (i / side) as f64, 1.0)).collect();
+        let plans: Vec<Trajectory> = pos.iter().map(|p| Trajectory::hold(0.0, State::at_rest(*p))).collect();
+        let me = (side / 2) * side + side / 2;
+        let nb: Vec<(AgentId, &Trajectory)> = (0..n)
+            .filter(|&j| j != me && (pos[j] - pos[me]).norm() <= 1.5)
+            .map(|j| (AgentId::from_index(j), &plans[j]))
+            .collect();
+        let far = Vec3::new(0.6 * (side - 1) as f64, 0.6 * (side - 1) as f64, 2.0);
+        let pr = SwitchProblem {
+            me: AgentId::from_index(me),
+            t0: 0.0,
+            start: plans[me].state_at(0.0),
+            slot: far - pos[me] + Vec3::new(0.0, 0.0, 0.0),
+            limits: fl,
+            region: RegionRef::None,
+            previous: &plans[me],
+            neighbours: &nb,
+            radius: 0.1,
+            margin: 0.02,
+        };
+        assert!(plan_switch(&pr, &st).0.trajectory.is_some(), "scaling problem {n} must solve");
+        g.bench_function(format!("{n}_agents_{}_neighbours", nb.len()), |b| {
+            b.iter(|| black_box(plan_switch(&pr, &st)).1)
+        });
+    }
+    g.finish();
 }
 
 criterion_group!(benches, bench);
