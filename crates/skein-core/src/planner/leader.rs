@@ -579,8 +579,9 @@ pub(crate) fn solve_plan(problem: &LeaderProblem<'_>, settings: &MpcSettings, ex
 /// start beyond them gets the closest motion), no region. Always returns a trajectory; its
 /// continuous-time check says how close to the limits it is.
 pub fn braking(t0: f64, start: &State, limits: &Limits, settings: &MpcSettings) -> (Trajectory, PlanCheck) {
-    // Twice the planning horizon: long enough to stop from any state within the limits.
-    let n = 2 * settings.steps.max(1);
+    // Twice the planning horizon (long enough to stop from any state within the limits) on a
+    // grid of half the resolution: the fallback must be cheap, not fine.
+    let n = settings.steps.max(1);
     let h = 2.0 * settings.horizon.max(1e-3) / n as f64;
     let finite = start.is_finite();
     let x0 = if finite { *start } else { State::at_rest(Vec3::zeros()) };
