@@ -261,6 +261,22 @@ impl Rows {
     }
 }
 
+/// The upper triangle of a dense symmetric matrix as Clarabel's P.
+fn upper_csc(pm: &[Vec<f64>]) -> CscMatrix<f64> {
+    let n = pm.len();
+    let (mut r, mut c, mut vals) = (Vec::new(), Vec::new(), Vec::new());
+    for j in 0..n {
+        for i in 0..=j {
+            if pm[i][j] != 0.0 {
+                r.push(i);
+                c.push(j);
+                vals.push(pm[i][j]);
+            }
+        }
+    }
+    CscMatrix::new_from_triplets(n, n, r, c, vals)
+}
+
 /// The faces of the region as (spatial normal, time coefficient, offset, time offset).
 fn faces(region: &RegionRef<'_>) -> Vec<(Vec3, f64, f64)> {
     match region {
@@ -489,17 +505,7 @@ pub(crate) fn solve_plan(problem: &LeaderProblem<'_>, settings: &MpcSettings, ex
         let idx: Vec<usize> = (0..nvar).filter(|&i| pdiag[i] != 0.0).collect();
         CscMatrix::new_from_triplets(nvar, nvar, idx.clone(), idx.clone(), idx.iter().map(|&i| pdiag[i]).collect())
     } else {
-        let (mut r, mut c, mut vals) = (Vec::new(), Vec::new(), Vec::new());
-        for j in 0..nvar {
-            for i in 0..=j {
-                if pm[i][j] != 0.0 {
-                    r.push(i);
-                    c.push(j);
-                    vals.push(pm[i][j]);
-                }
-            }
-        }
-        CscMatrix::new_from_triplets(nvar, nvar, r, c, vals)
+        upper_csc(&pm)
     };
     let a_csc = CscMatrix::new_from_triplets(rows.n(), nvar, rows.ri, rows.ci, rows.vals);
     // Tight tolerances first; on a numerical failure once more with Clarabel's defaults (the
@@ -627,17 +633,7 @@ pub fn braking(t0: f64, start: &State, limits: &Limits, settings: &MpcSettings) 
     for i in nu..nvar {
         q[i] += 1e4;
     }
-    let (mut r, mut c, mut vals) = (Vec::new(), Vec::new(), Vec::new());
-    for j in 0..nvar {
-        for i in 0..=j {
-            if pm[i][j] != 0.0 {
-                r.push(i);
-                c.push(j);
-                vals.push(pm[i][j]);
-            }
-        }
-    }
-    let p_csc = CscMatrix::new_from_triplets(nvar, nvar, r, c, vals);
+    let p_csc = upper_csc(&pm);
     let a_csc = CscMatrix::new_from_triplets(rows.n(), nvar, rows.ri, rows.ci, rows.vals);
     let jerks: Vec<Vec3> = DefaultSettingsBuilder::default()
         .verbose(false)
