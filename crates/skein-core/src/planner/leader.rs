@@ -508,11 +508,12 @@ pub(crate) fn solve_plan(problem: &LeaderProblem<'_>, settings: &MpcSettings, ex
         upper_csc(&pm)
     };
     let a_csc = CscMatrix::new_from_triplets(rows.n(), nvar, rows.ri, rows.ci, rows.vals);
-    // Tight tolerances first; on a numerical failure once more with Clarabel's defaults (the
-    // plan is checked in continuous time either way, so a looser solve cannot slip through).
+    // Tolerance 1e-8 (the limits are tightened by 1e-6, so this never shows in the motion); on a
+    // numerical failure once more at 1e-7. The plan is checked in continuous time either way, so
+    // a looser solve cannot slip through.
     let mut last = String::new();
     let mut solved = None;
-    for tol in [1e-9, 1e-8] {
+    for tol in [1e-8, 1e-7] {
         let Ok(st) =
             DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(tol).tol_gap_rel(tol).tol_feas(tol).build()
         else {
