@@ -8,7 +8,8 @@ use skein_core::dynamics::{Limits, State, Vec3};
 use skein_core::geometry::HPolytope;
 use skein_core::graph::AgentId;
 use skein_core::planner::leader::{braking, plan_leader, Formulation, LeaderProblem, MpcSettings, RegionRef};
-use skein_core::planner::switching::{plan_switch, SwitchProblem, SwitchSettings};
+use skein_core::planner::leader::{plan_leader_cached, MpcCache};
+use skein_core::planner::switching::{plan_switch, plan_switch_cached, SwitchProblem, SwitchSettings};
 use skein_core::trajectory::Trajectory;
 
 fn region() -> HPolytope<3> {
@@ -40,6 +41,10 @@ fn bench(c: &mut Criterion) {
         g.bench_function(name, |b| b.iter(|| black_box(plan_leader(black_box(&pr), &st)).iterations));
     }
     let st = MpcSettings::default();
+    let mut cache = MpcCache::default();
+    g.bench_function("sparse_20_steps_20_faces_kept_solver", |b| {
+        b.iter(|| black_box(plan_leader_cached(black_box(&pr), &st, &mut cache)).iterations)
+    });
     g.bench_function("braking", |b| b.iter(|| black_box(braking(0.0, &pr.start, &lim, &st)).1));
     g.finish();
 
@@ -66,6 +71,10 @@ fn bench(c: &mut Criterion) {
     let st = SwitchSettings::default();
     assert!(plan_switch(&pr, &st).0.trajectory.is_some(), "the benchmark problem must solve");
     c.bench_function("switching_planner_3_neighbours_20_steps", |b| b.iter(|| black_box(plan_switch(&pr, &st)).1));
+    let mut cache = MpcCache::default();
+    c.bench_function("switching_planner_3_neighbours_20_steps_kept_solver", |b| {
+        b.iter(|| black_box(plan_switch_cached(&pr, &st, &mut cache)).1)
+    });
 
     // Scaling: N agents on a square grid (0.6 m apart) swapping to the mirrored slot; one agent
     // near the middle plans against every agent within 1.5 m (its neighbourhood).

@@ -243,12 +243,12 @@ impl Rows {
     /// Pushes the row of e(z) (as A z with b = rhs − e.c) without a cone.
     fn push_row(&mut self, e: &Lin, rhs: f64, _: f64) {
         let r = self.n();
+        // Zero coefficients are kept: the sparsity pattern then depends only on the problem's
+        // structure, so a kept solver can be updated in place.
         for &(i, v) in &e.terms {
-            if v != 0.0 {
-                self.ri.push(r);
-                self.ci.push(i);
-                self.vals.push(v);
-            }
+            self.ri.push(r);
+            self.ci.push(i);
+            self.vals.push(v);
         }
         self.b.push(rhs - e.c);
     }
@@ -339,10 +339,66 @@ pub(crate) struct Extra {
 /// Plans the leader (see the module docs). Never panics on finite input; non-finite input is
 /// an infeasible start.
 pub fn plan_leader(problem: &LeaderProblem<'_>, settings: &MpcSettings) -> Plan {
-    solve_plan(problem, settings, &Extra::default())
+    plan_leader_cached(problem, settings, &mut MpcCache::default())
 }
 
-pub(crate) fn solve_plan(problem: &LeaderProblem<'_>, settings: &MpcSettings, extra: &Extra) -> Plan {
+/// [`plan_leader`] with a solver kept between cycles (see [`MpcCache`]).
+pub fn plan_leader_cached(problem: &LeaderProblem<'_>, settings: &MpcSettings, cache: &mut MpcCache) -> Plan {
+    solve_plan(problem, settings, &Extra::default(), cache)
+}
+
+/// The structure of a conic problem: variables, sparsity of A and P, cones.
+#[derive(Debug, Clone, PartialEq)]
+struct Signature {
+    nvar: usize,
+    a: (Vec<usize>, Vec<usize>),
+    p: (Vec<usize>, Vec<usize>),
+    cones: Vec<(u8, usize)>,
+}
+
+impl Signature {
+    fn of(nvar: usize, a: &CscMatrix<f64>, p: &CscMatrix<f64>, cones: &[SupportedConeT<f64>]) -> Self {
+        let cone = |c: &SupportedConeT<f64>| match c {
+            SupportedConeT::ZeroConeT(n) => (0, *n),
+            SupportedConeT::NonnegativeConeT(n) => (1, *n),
+            SupportedConeT::SecondOrderConeT(n) => (2, *n),
+            _ => (3, 0),
+        };
+        Self {
+            nvar,
+            a: (a.colptr.clone(), a.rowval.clone()),
+            p: (p.colptr.clone(), p.rowval.clone()),
+            cones: cones.iter().map(cone).collect(),
+        }
+    }
+}
+
+/// A solver kept between cycles (the OpEn-style cache): when the next problem has the same
+/// structure (variables, sparsity of A and P, cones — e.g. the same neighbours and no change in
+/// the set of region faces that can be reached), Clarabel's data are updated in place instead
+/// of building a new solver, which saves the ordering and symbolic factorisation.
+#[derive(Default)]
+pub struct MpcCache {
+    solver: Option<DefaultSolver<f64>>,
+    signature: Option<Signature>,
+    /// Solves that reused the kept solver.
+    pub reused: u64,
+    /// Solves that built a new one.
+    pub rebuilt: u64,
+}
+
+impl std::fmt::Debug for MpcCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MpcCache").field("reused", &self.reused).field("rebuilt", &self.rebuilt).finish()
+    }
+}
+
+pub(crate) fn solve_plan(
+    problem: &LeaderProblem<'_>,
+    settings: &MpcSettings,
+    extra: &Extra,
+    cache: &mut MpcCache,
+) -> Plan {
     let fail = |status: PlanStatus| Plan { status, trajectory: None, cost: f64::NAN, iterations: 0, check: None };
     let n = settings.steps;
     if n == 0 || !settings.horizon.is_finite() || settings.horizon <= 0.0 {
@@ -514,15 +570,41 @@ pub(crate) fn solve_plan(problem: &LeaderProblem<'_>, settings: &MpcSettings, ex
     let mut last = String::new();
     let mut solved = None;
     for tol in [1e-8, 1e-7] {
-        let Ok(st) =
-            DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(tol).tol_gap_rel(tol).tol_feas(tol).build()
+        let Ok(st) = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol)
+            // Needed for updating the data of a kept solver in place.
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .build()
         else {
             return fail(PlanStatus::Failed { reason: "solver settings".into() });
         };
-        let mut solver = match DefaultSolver::new(&p_csc, &q, &a_csc, &rows.b, &rows.cones, st) {
-            Ok(s) => s,
-            Err(e) => return fail(PlanStatus::Failed { reason: e.to_string() }),
-        };
+        // The first attempt reuses the cached solver when the structure is unchanged.
+        let signature = Signature::of(nvar, &a_csc, &p_csc, &rows.cones);
+        let reuse = tol == 1e-8 && cache.solver.is_some() && cache.signature.as_ref() == Some(&signature);
+        let updated = reuse
+            && cache.solver.as_mut().is_some_and(|sv| {
+                sv.update_P(&p_csc).is_ok()
+                    && sv.update_A(&a_csc).is_ok()
+                    && sv.update_q(&q).is_ok()
+                    && sv.update_b(&rows.b).is_ok()
+            });
+        if updated {
+            cache.reused += 1;
+        } else {
+            match DefaultSolver::new(&p_csc, &q, &a_csc, &rows.b, &rows.cones, st) {
+                Ok(sv) => {
+                    cache.solver = Some(sv);
+                    cache.signature = Some(signature);
+                    cache.rebuilt += 1;
+                }
+                Err(e) => return fail(PlanStatus::Failed { reason: e.to_string() }),
+            }
+        }
+        let Some(solver) = cache.solver.as_mut() else { unreachable!("set above") };
         solver.solve();
         let sol = &solver.solution;
         match sol.status {
@@ -533,7 +615,11 @@ pub(crate) fn solve_plan(problem: &LeaderProblem<'_>, settings: &MpcSettings, ex
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
                 return Plan { iterations: sol.iterations, ..fail(PlanStatus::Infeasible) }
             }
-            s => last = format!("{s:?}"),
+            s => {
+                last = format!("{s:?}");
+                // The looser retry must not be mistaken for this structure's solver later.
+                cache.signature = None;
+            }
         }
     }
     let Some((x, obj_val, iterations)) = solved else {

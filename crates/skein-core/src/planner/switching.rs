@@ -25,7 +25,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::leader::{solve_plan, Extra, LeaderProblem, MpcSettings, Plan, RegionRef};
+use super::leader::{solve_plan, Extra, LeaderProblem, MpcCache, MpcSettings, Plan, RegionRef};
 use crate::dynamics::{Limits, State, Vec3};
 use crate::geometry::minnorm::min_norm_point;
 use crate::graph::AgentId;
@@ -231,6 +231,11 @@ impl Default for SwitchSettings {
 /// Outcomes are statuses as for the leader; the smallest previous-plan separation over the
 /// corridors is returned beside the plan (m).
 pub fn plan_switch(problem: &SwitchProblem<'_>, settings: &SwitchSettings) -> (Plan, f64) {
+    plan_switch_cached(problem, settings, &mut MpcCache::default())
+}
+
+/// [`plan_switch`] with a solver kept between cycles (see [`MpcCache`]).
+pub fn plan_switch_cached(problem: &SwitchProblem<'_>, settings: &SwitchSettings, cache: &mut MpcCache) -> (Plan, f64) {
     let n = settings.mpc.steps.max(1);
     let h = settings.mpc.horizon / n as f64;
     let keep = problem.radius + 0.5 * problem.margin;
@@ -252,7 +257,7 @@ pub fn plan_switch(problem: &SwitchProblem<'_>, settings: &SwitchSettings) -> (P
         region: problem.region,
     };
     let extra = Extra { halfspaces, terminal_rest: true, running_position: settings.running_position };
-    (solve_plan(&leader_like, &settings.mpc, &extra), min_sep)
+    (solve_plan(&leader_like, &settings.mpc, &extra, cache), min_sep)
 }
 
 #[cfg(test)]
@@ -275,6 +280,7 @@ mod tests {
         arrived_at: Option<f64>,
         failures: usize,
         detours: usize,
+        reused: u64,
     }
 
     /// Synchronous team: every `cycle` s each agent replans from its measured state against the
@@ -289,9 +295,16 @@ mod tests {
         let mut states: Vec<State> = starts.iter().map(|p| State::at_rest(*p)).collect();
         let mut plans: Vec<Trajectory> = states.iter().map(|x| Trajectory::hold(0.0, *x)).collect();
         let target = TargetSet::default();
-        let mut out =
-            Outcome { min_distance: f64::INFINITY, max_ratios: [0.0; 3], arrived_at: None, failures: 0, detours: 0 };
+        let mut out = Outcome {
+            min_distance: f64::INFINITY,
+            max_ratios: [0.0; 3],
+            arrived_at: None,
+            failures: 0,
+            detours: 0,
+            reused: 0,
+        };
         let mut monitors = vec![DeadlockMonitor::new(1.0, 1.0, 1.0); n];
+        let mut caches: Vec<MpcCache> = (0..n).map(|_| MpcCache::default()).collect();
         let mut t = 0.0;
         while t < time_limit {
             if switch_check(&states, slots, &target).complete {
@@ -316,7 +329,13 @@ mod tests {
                     radius,
                     margin: 0.02,
                 };
-                let (plan, _) = plan_switch(&pr, &st);
+                let (plan, _) = plan_switch_cached(&pr, &st, &mut caches[i]);
+                if t < 0.5 {
+                    // The kept solver gives the plan a fresh solver gives.
+                    let (fresh, _) = plan_switch(&pr, &st);
+                    assert_eq!(fresh.status, plan.status);
+                    assert!((fresh.cost - plan.cost).abs() <= 1e-6 * plan.cost.abs().max(1e-3) || plan.cost.is_nan());
+                }
                 match (plan.status, plan.trajectory) {
                     (PlanStatus::Solved, Some(tr)) => next.push(tr),
                     _ => {
@@ -347,6 +366,7 @@ mod tests {
                 states[i] = plans[i].state_at(t);
             }
         }
+        out.reused = caches.iter().map(|c| c.reused).sum();
         out
     }
 
@@ -399,6 +419,7 @@ mod tests {
             // 2r plus the 0.02 m margin, less the 2·1e-6 m tightening absorbed at the start.
             assert!(o.min_distance >= 2.0 * r + 0.02 - 1e-5, "case {case}: {} m", o.min_distance);
             assert_eq!(o.failures, 0, "case {case}: recursive feasibility lost");
+            assert!(o.reused > 0, "case {case}: the kept solvers were never reused");
             assert!(o.max_ratios.iter().all(|&q| q <= 1.0 + 1e-7), "case {case}: {:?}", o.max_ratios);
             assert!(o.arrived_at.is_some(), "case {case}: not in T_i after 20 s ({} failed plans)", o.failures);
         }
