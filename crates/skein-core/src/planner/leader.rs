@@ -243,12 +243,14 @@ impl Rows {
     /// Pushes the row of e(z) (as A z with b = rhs − e.c) without a cone.
     fn push_row(&mut self, e: &Lin, rhs: f64, _: f64) {
         let r = self.n();
-        // Zero coefficients are kept: the sparsity pattern then depends only on the problem's
-        // structure, so a kept solver can be updated in place.
+        // Zero coefficients are dropped (they cost time in every factorisation); a kept solver
+        // is reused only while the resulting pattern stays the same, which the signature checks.
         for &(i, v) in &e.terms {
-            self.ri.push(r);
-            self.ci.push(i);
-            self.vals.push(v);
+            if v != 0.0 {
+                self.ri.push(r);
+                self.ci.push(i);
+                self.vals.push(v);
+            }
         }
         self.b.push(rhs - e.c);
     }
