@@ -334,6 +334,10 @@ fn regions_run_end_to_end() {
     assert!(r["bytes_sent"].as_u64().unwrap() > 0);
     assert!(s["min_obstacle_clearance"].as_f64().unwrap() > 0.0);
     assert_eq!(s["obstacle_contacts"].as_u64().unwrap(), 0);
+    assert_eq!(s["collisions"].as_u64().unwrap(), 0);
+    assert_eq!(s["agent_collisions"].as_u64().unwrap(), 0);
+    assert_eq!(s["formation_timeline"][0]["formation"], "square");
+    assert_eq!(s["formation_timeline"][0]["t"], 0.0);
     let events = std::fs::read_to_string(out.join("events.jsonl")).unwrap();
     assert_eq!(events.lines().filter(|l| l.contains("\"region_snapshot\"")).count(), 3);
     assert!(events.lines().any(|l| l.contains("\"region_round\"") && l.contains("\"bytes_sent\"")));

@@ -104,7 +104,7 @@ pub struct RunSummary {
     pub jerk_guard_uses: u64,
     /// Limit-violation episodes (continuous-time check).
     pub limit_violations: u64,
-    /// Agent–agent contact episodes (continuous-time check).
+    /// Contact episodes, agent–agent and agent–obstacle (continuous-time check).
     pub collisions: u64,
     /// Events in events.jsonl.
     pub events: u64,
@@ -129,6 +129,10 @@ pub struct RunSummary {
     pub min_obstacle_clearance_at: Option<(f64, u32, i64)>,
     /// Obstacle contact episodes.
     pub obstacle_contacts: u64,
+    /// Agent–agent contact episodes.
+    pub agent_collisions: u64,
+    /// Every formation the team committed to, with the time (the start included).
+    pub formation_timeline: Vec<TimelineEntry>,
     /// Regions and Algorithm 1 (null when the scenario grows no regions).
     pub regions: Option<RegionSummary>,
     /// Per-follower detail.
@@ -175,6 +179,15 @@ struct RegionTally {
     bytes_round_max: usize,
     planes_total: u64,
     deliveries: u64,
+}
+
+/// One entry of the formation timeline.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TimelineEntry {
+    /// Time of the commitment, s.
+    pub t: f64,
+    /// Formation name.
+    pub formation: String,
 }
 
 /// Region and Algorithm 1 totals of a run (summary.json `regions`).
@@ -506,7 +519,12 @@ impl<L: LinkModel> Simulation<L> {
             targets_total: sc.targets.len(),
             jerk_guard_uses: self.guard_uses.iter().sum(),
             limit_violations: self.metrics.limit_violations(),
-            collisions: self.metrics.collisions(),
+            collisions: self.metrics.collisions() + self.metrics.obstacle_contacts(),
+            agent_collisions: self.metrics.collisions(),
+            formation_timeline: vec![TimelineEntry {
+                t: 0.0,
+                formation: sc.formations[sc.formation.0 as usize].name.clone(),
+            }],
             events: self.events,
             messages_dropped: self.dropped,
             consensus_gain: sc.gain.k,
