@@ -125,6 +125,15 @@ fn run(scenario: &Path, out: Option<PathBuf>, reproducible: bool, quiet: bool) -
             "  final formation error {:.2e} m  jerk guard uses {}  limit violations {}  collisions {}",
             summary.final_formation_error, summary.jerk_guard_uses, summary.limit_violations, summary.collisions
         );
+        if let Some(c) = summary.min_obstacle_clearance {
+            println!("  min obstacle clearance {c:.3} m  obstacle contacts {}", summary.obstacle_contacts);
+        }
+        if let Some(r) = &summary.regions {
+            println!(
+                "  regions: {} grown, {} common ({} without the seed), {} failed; Algorithm 1 {} rounds, {} bytes sent",
+                r.grown, r.common, r.seed_outside, r.failed, r.rounds, r.bytes_sent
+            );
+        }
         println!("  wrote {}", out.display());
     }
     Ok(())
