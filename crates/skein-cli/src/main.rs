@@ -99,6 +99,9 @@ fn run(scenario: &Path, out: Option<PathBuf>, reproducible: bool, quiet: bool) -
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
     summary.wall_time = if reproducible { None } else { Some(wall) };
+    if reproducible {
+        summary.cycle_compute_ms = None;
+    }
     write_run_folder(&out, &text, &sc, &sink, &summary).map_err(|e| match e {
         OutputError::NotARunFolder(_) | OutputError::BadPath(_) => bad_input(e),
         _ => failure(e),
@@ -133,6 +136,33 @@ fn run(scenario: &Path, out: Option<PathBuf>, reproducible: bool, quiet: bool) -
                 "  regions: {} grown, {} common ({} without the seed), {} failed; Algorithm 1 {} rounds, {} bytes sent",
                 r.grown, r.common, r.seed_outside, r.failed, r.rounds, r.bytes_sent
             );
+        }
+        if sc.cycle.is_some() {
+            let tl: Vec<String> =
+                summary.formation_timeline.iter().map(|e| format!("{} at {:.2} s", e.formation, e.t)).collect();
+            println!("  formations: {}", tl.join(" -> "));
+            for sw in &summary.switches {
+                let end = sw.t_end.map_or("not finished".to_string(), |t| format!("formed at {t:.2} s"));
+                println!("  switch {} -> {}: decided at {:.2} s, {end}", sw.from, sw.to, sw.t_start);
+            }
+            let m = &summary.time_in_mode;
+            println!(
+                "  time in mode: consensus {:.2} s, switching {:.2} s, goal seeking {:.2} s; leader braking {} cycles; \
+                 plan failures {}; detours {}; decision mismatches {}",
+                m.consensus,
+                m.switching,
+                m.goal_seeking,
+                summary.leader_braking,
+                summary.path_plan_failures,
+                summary.deadlock_detours,
+                summary.decision_mismatches
+            );
+            if let Some([med, p99, max]) = summary.cycle_compute_ms {
+                println!(
+                    "  cycle compute per agent: median {med:.2} ms, p99 {p99:.2} ms, max {max:.2} ms; {:.0} bytes/agent/cycle",
+                    summary.bytes_per_agent_per_cycle
+                );
+            }
         }
         println!("  wrote {}", out.display());
     }

@@ -70,6 +70,7 @@ fn bench(c: &mut Criterion) {
         bounds_max: Vector3::new(4.0, 4.0, 3.0),
         fov_radius: 2.5,
         iris: Default::default(),
+        inflate: 0.1,
     };
     let world: Vec<MovingObstacle> =
         [([0.8, -0.5, 0.0], [1.4, 0.5, 3.0]), ([-1.6, 0.6, 0.0], [-0.9, 1.5, 3.0]), ([2.5, 2.0, 0.0], [3.5, 3.0, 2.0])]
@@ -83,7 +84,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("sense_and_grow_one_agent", |b| {
         b.iter(|| {
             let view = sense(&world, &[], 0.0, &origin, 2.5, 0.0);
-            black_box(grow(&spec, &view, &Vector3::new(0.0, 0.0, 1.0), None).unwrap())
+            black_box(grow(&spec, &view, &Vector3::new(0.0, 0.0, 1.0), None, &[]).unwrap())
         })
     });
 }

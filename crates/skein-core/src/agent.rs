@@ -18,15 +18,20 @@
 use serde::{Deserialize, Serialize};
 
 use crate::consensus::{ConsensusLaw, JerkGuard, Zeta};
+use crate::cycle::{self, Agreement, CycleParams, Decision};
 use crate::dynamics::{Limits, State, Vec3};
+use crate::formation::FormationSelector;
 use crate::formation::{FormationId, FormationTemplate};
 use crate::geometry::HPolytope;
 use crate::graph::AgentId;
 use crate::leader::{LeaderEvent, LeaderPlanner, StraightLinePlanner, VirtualLeader};
-use crate::message::{Message, Payload, PlaneBatch, StateReport, WIRE_VERSION};
+use crate::message::{Candidate, Message, Payload, PlaneBatch, Proposal, StateReport, WIRE_VERSION};
+use crate::planner::leader::{braking, plan_leader_cached, LeaderProblem, MpcCache, PlanStatus, RegionRef};
+use crate::planner::switching::{plan_switch_cached, DeadlockMonitor, SwitchProblem};
 use crate::region::common::{BatchRejected, CommonRegion, RoundStats};
 use crate::region::local::{grow, LocalRegion, RegionSpec};
 use crate::region::sensing::SensorView;
+use crate::trajectory::Trajectory;
 
 /// What an agent is doing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -34,6 +39,10 @@ use crate::region::sensing::SensorView;
 pub enum Mode {
     /// Keeping the formation with the consensus law (12).
     Consensus,
+    /// Switching formation with the motion planner, towards the set T_i (Sect. 4.3).
+    Switching,
+    /// No formation fits: planning to the agent's own goal (Sect. 3.2 step 5, last case).
+    GoalSeeking,
 }
 
 impl Mode {
@@ -41,6 +50,8 @@ impl Mode {
     pub fn as_str(&self) -> &'static str {
         match self {
             Mode::Consensus => "consensus",
+            Mode::Switching => "switching",
+            Mode::GoalSeeking => "goal_seeking",
         }
     }
 }
@@ -182,6 +193,80 @@ pub enum AgentEvent {
         /// Rounds it completed.
         rounds_done: u32,
     },
+    /// The cycle's agreement was applied (Sect. 3.2 step 5), once per epoch.
+    CycleDecision {
+        /// Epoch.
+        epoch: u64,
+        /// Mode before the decision.
+        mode: Mode,
+        /// What was decided: "keep", "switch", "goal_seek", "continue", "complete".
+        decision: String,
+        /// Formation flown (or formed) after the decision.
+        formation: String,
+        /// The agreed leader plan's author and cost (∞: braking).
+        origin: AgentId,
+        /// Cost of the agreed plan.
+        cost: f64,
+        /// Templates fitting along the agreed plan (bit per template).
+        along: u32,
+    },
+    /// The leader flies a braking trajectory: no agent found a feasible MPC plan.
+    LeaderBraking {
+        /// Epoch.
+        epoch: u64,
+        /// Why (the agent's own planner status).
+        reason: String,
+    },
+    /// The team starts switching formation around the reference point `c`.
+    SwitchStarted {
+        /// Formation left.
+        from: String,
+        /// Formation to form.
+        to: String,
+        /// Reference point c, m.
+        c: [f64; 3],
+        /// This agent's slot in the new formation.
+        slot: usize,
+    },
+    /// No formation fits: the team goes to its goals (slots of the best template at the
+    /// leader's target).
+    GoalSeekingStarted {
+        /// This agent's goal, m.
+        goal: [f64; 3],
+    },
+    /// Every agent is inside its set T_i: the consensus law takes over with the leader at rest
+    /// at c. The values are this agent's own, measured.
+    SwitchCompleted {
+        /// Formation formed.
+        formation: String,
+        /// When the switch (or goal seeking) started, s.
+        started: f64,
+        /// ‖p − p_i^f‖, m.
+        distance: f64,
+        /// ‖v‖, m/s.
+        speed: f64,
+        /// ‖a‖, m/s².
+        accel: f64,
+    },
+    /// The switching planner returned no plan; the agent keeps flying its previous one (which
+    /// ends at rest and respects the corridors) or brakes.
+    PathPlanFailed {
+        /// Epoch.
+        epoch: u64,
+        /// The planner's status.
+        reason: String,
+    },
+    /// The deadlock monitor saw no progress and starts a detour.
+    DeadlockDetour {
+        /// Distance to the slot, m.
+        distance: f64,
+    },
+    /// Planning without a current plan of this agent (lost or late message): its latest known
+    /// plan is used.
+    PathStale {
+        /// The other agent.
+        other: AgentId,
+    },
 }
 
 /// Region-event payloads are in their own enum-free structs so events.jsonl stays flat.
@@ -244,6 +329,9 @@ pub struct AgentParams {
     pub stale_after: f64,
     /// Obstacle-free regions and Algorithm 1 (None: free-space flight, no regions).
     pub regions: Option<AgentRegionParams>,
+    /// The receding-horizon cycle with the MPC planners (None: the leader follows straight
+    /// lines and the team never changes formation). Needs `regions`.
+    pub cycle: Option<CycleParams>,
 }
 
 /// How an agent grows and shares its regions (Sect. 4.1).
@@ -397,6 +485,86 @@ pub struct Agent<P = StraightLinePlanner> {
     mode: Mode,
     leader_events: Vec<LeaderEvent>,
     region: RegionState,
+    cycle: Option<CycleState>,
+}
+
+/// A solver kept between cycles. Cloning gives a fresh solver and equality ignores it: it
+/// holds no state that changes a solution beyond rounding.
+#[derive(Default)]
+struct SolverCache(MpcCache);
+
+impl Clone for SolverCache {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl PartialEq for SolverCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for SolverCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+/// A path of another agent: (epoch, whether it is that agent's real plan rather than the
+/// formation prediction, the path).
+type KnownPath = Option<(u64, bool, Trajectory)>;
+
+/// The agent's part of the receding-horizon cycle.
+#[derive(Debug, Clone, PartialEq)]
+struct CycleState {
+    p: CycleParams,
+    /// Formation flown (or being left, while switching).
+    formation: FormationId,
+    /// Slot of each agent (by index) in `formation`.
+    slots: Vec<usize>,
+    /// Formation being formed and its slots, while switching or goal seeking.
+    target: Option<(FormationId, Vec<usize>)>,
+    /// This agent's goal while switching / goal seeking, m.
+    goal: Vec3,
+    /// The reference point of the switch, m.
+    c: Vec3,
+    started: f64,
+    agreement: Option<Agreement>,
+    committed: Option<u64>,
+    paths: Vec<KnownPath>,
+    relay: Vec<Candidate>,
+    own_plan: Option<Trajectory>,
+    monitor: DeadlockMonitor,
+    selector: FormationSelector,
+    leader_caches: Vec<SolverCache>,
+    switch_cache: SolverCache,
+}
+
+/// The set of reference points c at which every slot of a formation (offsets, m) with a
+/// further `margin` (m) lies in `region` (a region for the vehicle's centre): each face
+/// aᵀp ≤ b becomes aᵀc ≤ b − maxᵢ aᵀΔpᵢ − margin‖a‖.
+fn footprint(region: &HeldRegion, offsets: &[Vec3], margin: f64) -> HeldRegion {
+    let shift = |s: &Vec3| offsets.iter().map(|o| s.dot(o)).fold(f64::NEG_INFINITY, f64::max) + margin * s.norm();
+    match region {
+        HeldRegion::D3(p) => {
+            HeldRegion::D3(HPolytope::new(p.a.clone(), p.a.iter().zip(&p.b).map(|(a, b)| b - shift(a)).collect()))
+        }
+        HeldRegion::D4(p) => HeldRegion::D4(HPolytope::new(
+            p.a.clone(),
+            p.a.iter().zip(&p.b).map(|(a, b)| b - shift(&Vec3::new(a.x, a.y, a.z))).collect(),
+        )),
+    }
+}
+
+impl HeldRegion {
+    /// Whether the point p (m) at the region's time 0 is inside.
+    fn contains(&self, p: &Vec3, tol: f64) -> bool {
+        match self {
+            HeldRegion::D3(r) => r.contains(p, tol),
+            HeldRegion::D4(r) => r.contains(&nalgebra::Vector4::new(p.x, p.y, p.z, 0.0), tol),
+        }
+    }
 }
 
 impl<P: LeaderPlanner> Agent<P> {
@@ -413,6 +581,26 @@ impl<P: LeaderPlanner> Agent<P> {
             params.planner_period,
         );
         let n = params.neighbours.len();
+        let team = params.formations[params.formation.0 as usize].offsets.len();
+        let cycle = params.cycle.map(|p| CycleState {
+            p,
+            formation: params.formation,
+            slots: (0..team).collect(),
+            target: None,
+            goal: Vec3::zeros(),
+            c: Vec3::zeros(),
+            started: 0.0,
+            agreement: None,
+            committed: None,
+            paths: vec![None; team],
+            relay: Vec::new(),
+            own_plan: None,
+            monitor: p.deadlock,
+            selector: FormationSelector::new(p.hysteresis),
+            leader_caches: Vec::new(),
+            switch_cache: SolverCache::default(),
+        });
+        let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
         let agent = Self {
             params,
             offset,
@@ -422,6 +610,7 @@ impl<P: LeaderPlanner> Agent<P> {
             mode: Mode::Consensus,
             leader_events: Vec::new(),
             region: RegionState { exchange: None, running: None, last_epoch: None, common: None },
+            cycle,
         };
         let mut events = Vec::new();
         agent.translate_leader_events(&lev, &mut events);
@@ -461,7 +650,28 @@ impl<P: LeaderPlanner> Agent<P> {
     /// Whether the next step at time `t` (s) starts a region epoch, so that the caller must pass
     /// the sensor's view in [`AgentInput::view`].
     pub fn needs_view(&self, t: f64) -> bool {
+        // The cycle also looks at the commit instant: a switch that starts there plans in a
+        // region grown around the agent itself at once.
         self.epoch_at(t).is_some()
+            || self.cycle.as_ref().is_some_and(|c| self.epoch_step(t).is_some_and(|(_, s)| s == c.p.commit_steps))
+    }
+
+    /// The slot offset Δp_i this agent flies (or heads for while switching), m.
+    pub fn offset(&self) -> Vec3 {
+        self.offset
+    }
+
+    /// The formation flown, or being formed while switching.
+    pub fn formation(&self) -> FormationId {
+        match &self.cycle {
+            Some(c) => c.target.as_ref().map_or(c.formation, |t| t.0),
+            None => self.params.formation,
+        }
+    }
+
+    /// The agent's own planned path while switching or goal seeking.
+    pub fn own_plan(&self) -> Option<&Trajectory> {
+        self.cycle.as_ref().and_then(|c| c.own_plan.as_ref())
     }
 
     /// The latest finished common region (for the vehicle's centre).
@@ -481,7 +691,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 stamp: t,
                 state: *measured,
                 jerk,
-                formation: self.params.formation,
+                formation: self.formation(),
                 offset: self.offset,
             }),
         )
@@ -520,8 +730,42 @@ impl<P: LeaderPlanner> Agent<P> {
                 }
                 self.reports[slot] = Some(*r);
             }
-            // Leader candidates are used from the receding-horizon cycle on (issue 5).
-            Payload::Candidate(_) => {}
+            Payload::Proposal(pr) => {
+                let templates = self.params.formations.len();
+                if let Some(cs) = &mut self.cycle {
+                    let ok = cs.agreement.as_mut().is_some_and(|a| a.receive(pr, templates));
+                    if !ok {
+                        events.push(AgentEvent::MessageDropped {
+                            from: msg.from,
+                            reason: DropReason::WrongEpoch { epoch: pr.candidate.epoch },
+                        });
+                    }
+                }
+            }
+            Payload::Paths(list) => {
+                let me = self.params.id;
+                if let Some(cs) = &mut self.cycle {
+                    for c in list {
+                        let i = c.origin.index();
+                        let finite = c.start.is_finite()
+                            && c.t0.is_finite()
+                            && c.step > 0.0
+                            && c.jerks.len() <= 10_000
+                            && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()));
+                        if c.origin == me || i >= cs.paths.len() || !finite {
+                            continue;
+                        }
+                        let newer = match &cs.paths[i] {
+                            None => true,
+                            Some((e, real, _)) => c.epoch > *e || (c.epoch == *e && !real),
+                        };
+                        if newer {
+                            cs.paths[i] = Some((c.epoch, true, cycle::candidate_trajectory(c)));
+                            cs.relay.push(c.clone());
+                        }
+                    }
+                }
+            }
             Payload::Planes(b) => {
                 let res = match &mut self.region.exchange {
                     Some(x) => x.receive(b),
@@ -541,7 +785,8 @@ impl<P: LeaderPlanner> Agent<P> {
         }
     }
 
-    /// One control step: read the inbox, update the leader, evaluate eq. (12), fill `out`.
+    /// One control step: read the inbox, update the leader, run the cycle (regions,
+    /// agreement, decisions, planners), evaluate eq. (12) or follow the own plan, fill `out`.
     pub fn step(&mut self, input: &AgentInput<'_>, out: &mut AgentOutput) {
         out.clear();
         let t = input.t;
@@ -553,8 +798,29 @@ impl<P: LeaderPlanner> Agent<P> {
         self.leader.update(t, &mut lev);
         self.translate_leader_events(&lev, &mut out.events);
         self.leader_events = lev;
+        if self.cycle.is_none() {
+            // Free-space flight: the consensus law, then Algorithm 1 (regions are only
+            // measured, they do not steer).
+            out.jerk = self.consensus_jerk(t, &input.measured, out);
+            out.outbox.push(self.report(t, &input.measured, out.jerk));
+            self.region_step(input, out);
+            return;
+        }
+        self.region_step(input, out);
+        self.cycle_step(input, out);
+        out.jerk = match self.mode {
+            Mode::Consensus => self.consensus_jerk(t, &input.measured, out),
+            Mode::Switching | Mode::GoalSeeking => {
+                self.cycle.as_ref().and_then(|c| c.own_plan.as_ref()).map_or(Vec3::zeros(), |p| p.sample(t).1)
+            }
+        };
+        out.outbox.push(self.report(t, &input.measured, out.jerk));
+    }
 
-        let mut own = input.measured;
+    /// Eq. (12) for this agent at time `t` (s) from its measured state and its neighbours'
+    /// newest reports.
+    fn consensus_jerk(&mut self, t: f64, measured: &State, out: &mut AgentOutput) -> Vec3 {
+        let mut own = *measured;
         own.p -= self.offset;
         let mut zeta = Zeta::zero();
         for k in 0..self.params.neighbours.len() {
@@ -602,9 +868,431 @@ impl<P: LeaderPlanner> Agent<P> {
         if let Some(JerkGuard { requested, applied, linear_part }) = c.guard {
             out.events.push(AgentEvent::JerkGuard { requested, applied, linear_part });
         }
-        out.jerk = c.jerk;
-        out.outbox.push(self.report(t, &input.measured, c.jerk));
-        self.region_step(input, out);
+        c.jerk
+    }
+
+    /// The steps of the epoch since its start, if an epoch is running.
+    fn epoch_step(&self, t: f64) -> Option<(u64, u32)> {
+        let rp = self.params.regions.as_ref()?;
+        let cs = self.cycle.as_ref()?;
+        let e = self.region.last_epoch?;
+        let s = ((t - e as f64 * rp.period) / cs.p.control_period).round();
+        (s >= 0.0).then_some((e, s as u32))
+    }
+
+    /// The finished common region of epoch `epoch`, as the planners and the verdict take it.
+    fn region_of(&self, epoch: u64) -> Option<&CommonSnapshot> {
+        self.region.common.as_ref().filter(|c| c.epoch == epoch)
+    }
+
+    /// Steps 3–5 of Sect. 3.2 (module docs of [`crate::cycle`]).
+    fn cycle_step(&mut self, input: &AgentInput<'_>, out: &mut AgentOutput) {
+        let t = input.t;
+        let Some((epoch, s)) = self.epoch_step(t) else { return };
+        let (commit_steps, dt) = {
+            let cs = self.cycle.as_ref().expect("cycle");
+            (cs.p.commit_steps, cs.p.control_period)
+        };
+        // Own proposal once this epoch's region is there.
+        let need = self.cycle.as_ref().is_some_and(|c| c.agreement.as_ref().is_none_or(|a| a.epoch() != epoch));
+        if need && s < commit_steps && self.region_of(epoch).is_some() {
+            let t_commit = self.region_of(epoch).map_or(t, |c| c.t0) + commit_steps as f64 * dt;
+            let own = self.own_proposal(epoch, t_commit, &input.measured, out);
+            self.cycle.as_mut().expect("cycle").agreement = Some(Agreement::new(own));
+        }
+        if s == commit_steps && self.cycle.as_ref().is_some_and(|c| c.committed != Some(epoch)) {
+            self.commit(epoch, t, &input.measured, input.view, out);
+        }
+        let me = self.params.id;
+        let cs = self.cycle.as_mut().expect("cycle");
+        if let Some(a) = cs.agreement.as_mut().filter(|a| a.epoch() == epoch) {
+            if s < commit_steps {
+                if let Some(p) = a.outgoing() {
+                    out.outbox.push(Message::new(me, Payload::Proposal(p)));
+                }
+            }
+        }
+        if !cs.relay.is_empty() {
+            let list = std::mem::take(&mut cs.relay);
+            out.outbox.push(Message::new(me, Payload::Paths(list)));
+        }
+    }
+
+    fn own_proposal(&mut self, epoch: u64, t_commit: f64, measured: &State, out: &mut AgentOutput) -> Proposal {
+        let me = self.params.id;
+        let formations = &self.params.formations;
+        let cs = self.cycle.as_mut().expect("cycle");
+        let snap = self.region.common.as_ref().expect("region of this epoch");
+        if self.mode != Mode::Consensus {
+            let ready = cs.p.target_set.contains(measured, &cs.goal);
+            return Proposal {
+                candidate: Candidate {
+                    epoch,
+                    cost: 0.0,
+                    origin: me,
+                    t0: t_commit,
+                    start: State::at_rest(cs.c),
+                    step: 1.0,
+                    jerks: Vec::new(),
+                },
+                verdict: crate::message::Verdict { along: 0, at: vec![None; formations.len()] },
+                ready,
+            };
+        }
+        let (x0, _) = self.leader.sample(t_commit);
+        let targets = self.leader.targets();
+        let target = targets.get(self.leader.current_target()).or(targets.last()).copied().unwrap_or(x0.p);
+        let limits = self.params.leader_limits;
+        let prediction = epoch.is_multiple_of(cs.p.prediction_every.max(1));
+        let m = formations.len();
+        if cs.leader_caches.len() != m + 1 {
+            cs.leader_caches = (0..=m).map(|_| SolverCache::default()).collect();
+        }
+        // One leader MPC inside a region (the common one, or a formation's footprint in it).
+        let solve = |region: &HeldRegion, cache: &mut SolverCache| {
+            let rr = match region {
+                HeldRegion::D3(p) => RegionRef::Space(p),
+                HeldRegion::D4(p) => RegionRef::PositionTime { region: p, t_offset: t_commit - snap.t0 },
+            };
+            let problem = LeaderProblem { t0: t_commit, start: x0, target, limits, region: rr };
+            let plan = plan_leader_cached(&problem, &cs.p.leader_mpc, &mut cache.0);
+            match (&plan.status, plan.trajectory) {
+                (PlanStatus::Solved, Some(tr)) => Ok((tr, plan.cost)),
+                (status, _) => Err(format!("{status:?}")),
+            }
+        };
+        // The leader alone (step 3 of the paper: its own volume only) — the progress a
+        // formation is measured against.
+        let reference = solve(&snap.region, &mut cs.leader_caches[m]);
+        let d0 = (x0.p - target).norm();
+        let d_ref = reference.as_ref().map_or(d0, |(tr, _)| (tr.final_state().p - target).norm());
+        // A formation keeps up when its footprint plan makes at least half the leader's
+        // progress towards the target (less 5 cm), so a corridor it cannot enter shows.
+        let keeps_up = |tr: &Trajectory| d0 - (tr.final_state().p - target).norm() >= 0.5 * (d0 - d_ref) - 0.05;
+        let cur = cs.formation;
+        let mut order = vec![cur];
+        let by_priority = {
+            let mut o: Vec<FormationId> = (0..m as u32).map(FormationId).collect();
+            o.sort_by(|a, b| formations[b.0 as usize].priority.cmp(&formations[a.0 as usize].priority).then(a.cmp(b)));
+            o
+        };
+        let cur_pri = formations[cur.0 as usize].priority;
+        if prediction {
+            order.extend(by_priority.iter().copied().filter(|f| formations[f.0 as usize].priority > cur_pri));
+        }
+        let mut along = 0u32;
+        let mut at = vec![None; m];
+        let mut chosen: Option<(Trajectory, f64)> = None;
+        let mut k = 0;
+        while k < order.len() {
+            let f = order[k];
+            k += 1;
+            let fp = footprint(&snap.region, &formations[f.0 as usize].offsets, cs.p.fit_margin);
+            if fp.contains(&x0.p, 0.0) {
+                at[f.0 as usize] = Some(x0.p);
+                let res = solve(&fp, &mut cs.leader_caches[f.0 as usize]);
+                if std::env::var("SKEIN_DEBUG").is_ok() && me.0 == 1 {
+                    eprintln!("  f {f:?}: {:?}", res.as_ref().map(|(tr, c)| (c, (tr.final_state().p - target).norm())));
+                }
+                if let Ok((tr, cost)) = res {
+                    if keeps_up(&tr) {
+                        along |= 1 << f.0;
+                        if f == cur {
+                            chosen = Some((tr, cost));
+                        }
+                    }
+                }
+            }
+            if along & (1 << cur.0) == 0 && along != 0 {
+                break;
+            }
+            // The current formation does not keep up: look for the best one that does.
+            if k == order.len() && along == 0 {
+                let more: Vec<FormationId> = by_priority.iter().copied().filter(|g| !order.contains(g)).collect();
+                order.extend(more);
+            }
+        }
+        let (traj, cost) = match (chosen, reference) {
+            (Some(c), _) => c,
+            (None, Ok(r)) => r,
+            (None, Err(reason)) => {
+                out.events.push(AgentEvent::LeaderBraking { epoch, reason });
+                (braking(t_commit, &x0, &limits, &cs.p.leader_mpc).0, f64::INFINITY)
+            }
+        };
+        if std::env::var("SKEIN_DEBUG").is_ok() && me.0 == 1 {
+            eprintln!(
+                "epoch {epoch} x0 {:?} target {:?} d0 {d0:.3} dref {d_ref:.3} along {along} at {:?} order {:?}",
+                x0.p.as_slice(),
+                target.as_slice(),
+                at.iter().map(|a| a.is_some()).collect::<Vec<_>>(),
+                order
+            );
+            if let HeldRegion::D3(p) = &snap.region {
+                for (a, b) in p.a.iter().zip(&p.b) {
+                    eprintln!("   face {:.3} {:.3} {:.3} <= {:.3}", a.x, a.y, a.z, b);
+                }
+            }
+        }
+        let verdict = crate::message::Verdict { along, at };
+        let mut candidate = cycle::path_message(epoch, me, &traj).unwrap_or(Candidate {
+            epoch,
+            cost,
+            origin: me,
+            t0: t_commit,
+            start: x0,
+            step: 1.0,
+            jerks: Vec::new(),
+        });
+        candidate.cost = cost;
+        Proposal { candidate, verdict, ready: false }
+    }
+
+    /// Applies the agreement at t_k + Δt1 (step 5).
+    fn commit(&mut self, epoch: u64, t: f64, measured: &State, view: Option<&SensorView>, out: &mut AgentOutput) {
+        let prediction = {
+            let cs = self.cycle.as_mut().expect("cycle");
+            cs.committed = Some(epoch);
+            epoch.is_multiple_of(cs.p.prediction_every.max(1))
+        };
+        let agreed = self
+            .cycle
+            .as_ref()
+            .and_then(|c| c.agreement.as_ref().filter(|a| a.epoch() == epoch))
+            .map(|a| a.proposal().clone());
+        let mode_before = self.mode;
+        let (origin, cost, along) = agreed
+            .as_ref()
+            .map_or((self.params.id, f64::INFINITY, 0), |p| (p.candidate.origin, p.candidate.cost, p.verdict.along));
+        let decision: &str = match self.mode {
+            Mode::Consensus => {
+                let Some(p) = agreed else {
+                    // No agreement this epoch (no region): brake the leader, keep the formation.
+                    let x0 = self.leader.sample(t).0;
+                    let mpc = self.cycle.as_ref().expect("cycle").p.leader_mpc;
+                    let (tr, _) = braking(t, &x0, &self.params.leader_limits, &mpc);
+                    self.leader.adopt(&tr);
+                    out.events.push(AgentEvent::LeaderBraking { epoch, reason: "no agreement this epoch".into() });
+                    self.push_decision(epoch, mode_before, "keep", origin, cost, along, out);
+                    return;
+                };
+                let cs = self.cycle.as_mut().expect("cycle");
+                match cycle::decide(&self.params.formations, cs.formation, &p.verdict, prediction, &mut cs.selector) {
+                    Decision::Keep => {
+                        let tr = cycle::candidate_trajectory(&p.candidate);
+                        if tr.segments().is_empty() {
+                            self.leader.park(t, self.leader.sample(t).0.p);
+                        } else {
+                            self.leader.adopt(&tr);
+                        }
+                        "keep"
+                    }
+                    Decision::Switch { to, c } => {
+                        self.start_switch(epoch, t, to, c, false, out);
+                        "switch"
+                    }
+                    Decision::GoalSeek => {
+                        let best = cycle::best_template(&self.params.formations);
+                        let targets = self.leader.targets();
+                        let c = targets
+                            .get(self.leader.current_target())
+                            .or(targets.last())
+                            .copied()
+                            .unwrap_or(self.leader.sample(t).0.p);
+                        self.start_switch(epoch, t, best, c, true, out);
+                        "goal_seek"
+                    }
+                }
+            }
+            Mode::Switching | Mode::GoalSeeking => {
+                if agreed.is_some_and(|p| p.ready) {
+                    self.finish_switch(t, measured, out);
+                    "complete"
+                } else {
+                    self.plan_own(epoch, t, measured, out);
+                    "continue"
+                }
+            }
+        };
+        self.push_decision(epoch, mode_before, decision, origin, cost, along, out);
+        if self.mode != Mode::Consensus && decision != "continue" {
+            if let Some(view) = view {
+                self.own_region_now(epoch, t, measured, view, out);
+            }
+            self.plan_own(epoch, t, measured, out);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn push_decision(
+        &self,
+        epoch: u64,
+        mode: Mode,
+        decision: &str,
+        origin: AgentId,
+        cost: f64,
+        along: u32,
+        out: &mut AgentOutput,
+    ) {
+        let f = self.formation();
+        out.events.push(AgentEvent::CycleDecision {
+            epoch,
+            mode,
+            decision: decision.into(),
+            formation: self.params.formations[f.0 as usize].name.clone(),
+            origin,
+            cost,
+            along,
+        });
+    }
+
+    /// Starts a switch to `to` around `c` (or goal seeking: the best template at the target).
+    fn start_switch(&mut self, epoch: u64, t: f64, to: FormationId, c: Vec3, goal_seek: bool, out: &mut AgentOutput) {
+        let me = self.params.id.index();
+        let leader_plan = self.leader.plan().clone();
+        let x0 = self.leader.sample(t).0;
+        let formations = &self.params.formations;
+        let cs = self.cycle.as_mut().expect("cycle");
+        let from = cs.formation;
+        let old = &formations[from.0 as usize];
+        let new = &formations[to.0 as usize];
+        // Everyone's path so far, as every agent predicts it from shared data: the leader's
+        // plan moved by the slot offset (identical at every agent, so the first corridors are
+        // the same planes on both sides).
+        for (j, path) in cs.paths.iter_mut().enumerate() {
+            *path = Some((epoch, false, leader_plan.shifted(&old.offset(cs.slots[j]))));
+        }
+        cs.own_plan = None;
+        let slots = if cs.p.assign_slots {
+            let at: Vec<Vec3> = cs.slots.iter().map(|&k| x0.p + old.offset(k)).collect();
+            crate::formation::assign_slots(&at, &new.slots(&c))
+        } else {
+            (0..cs.slots.len()).collect()
+        };
+        cs.goal = c + new.offset(slots[me]);
+        cs.c = c;
+        cs.started = t;
+        cs.monitor = cs.p.deadlock;
+        out.events.push(if goal_seek {
+            AgentEvent::GoalSeekingStarted { goal: [cs.goal.x, cs.goal.y, cs.goal.z] }
+        } else {
+            AgentEvent::SwitchStarted {
+                from: old.name.clone(),
+                to: new.name.clone(),
+                c: [c.x, c.y, c.z],
+                slot: slots[me],
+            }
+        });
+        self.offset = new.offset(slots[me]);
+        cs.target = Some((to, slots));
+        self.mode = if goal_seek { Mode::GoalSeeking } else { Mode::Switching };
+        // The reference point: the leader waits at rest at c for the consensus law to resume.
+        self.leader.park(t, c);
+    }
+
+    fn finish_switch(&mut self, t: f64, measured: &State, out: &mut AgentOutput) {
+        let cs = self.cycle.as_mut().expect("cycle");
+        let Some((to, slots)) = cs.target.take() else { return };
+        cs.formation = to;
+        cs.slots = slots;
+        cs.own_plan = None;
+        cs.selector = FormationSelector::new(cs.p.hysteresis);
+        out.events.push(AgentEvent::SwitchCompleted {
+            formation: self.params.formations[to.0 as usize].name.clone(),
+            started: cs.started,
+            distance: (measured.p - cs.goal).norm(),
+            speed: measured.v.norm(),
+            accel: measured.a.norm(),
+        });
+        self.mode = Mode::Consensus;
+        self.leader.park(t, cs.c);
+    }
+
+    /// Grows the agent's own region around itself (towards its goal) from the view at the
+    /// commit instant, so that the first switching plan does not wait for the next epoch.
+    fn own_region_now(&mut self, epoch: u64, t: f64, measured: &State, view: &SensorView, out: &mut AgentOutput) {
+        let (Some(rp), Some(cs)) = (self.params.regions.as_ref(), self.cycle.as_ref()) else { return };
+        let rr = (rp.vehicle_radius - rp.spec.inflate).max(0.0);
+        match grow(&rp.spec, view, &measured.p, Some(&cs.goal), &[]) {
+            Ok((region, _)) => {
+                let region = match region {
+                    LocalRegion::D3(r) => HeldRegion::D3(r.polytope.shrunk_by(rr)),
+                    LocalRegion::D4(r) => HeldRegion::D4(r.polytope.shrunk_by(rr)),
+                };
+                self.region.common = Some(CommonSnapshot { epoch, t0: t, seed: measured.p, region, rounds: 0 });
+            }
+            Err(e) => out.events.push(AgentEvent::RegionFailed { epoch, reason: e.to_string() }),
+        }
+    }
+
+    /// Plans this agent's own path (switching or goal seeking) from its measured state.
+    fn plan_own(&mut self, epoch: u64, t: f64, measured: &State, out: &mut AgentOutput) {
+        let me = self.params.id;
+        let snap = self.region.common.as_ref().filter(|c| c.epoch == epoch);
+        let cs = self.cycle.as_mut().expect("cycle");
+        let (goal, detour) = cs.monitor.goal(t, &measured.p, &cs.goal, &cs.p.target_set);
+        if detour {
+            out.events.push(AgentEvent::DeadlockDetour { distance: (measured.p - cs.goal).norm() });
+        }
+        let previous = match (&cs.own_plan, &cs.paths[me.index()]) {
+            (Some(p), _) => p.clone(),
+            (None, Some((_, _, p))) => p.clone(),
+            (None, None) => Trajectory::hold(t, *measured),
+        };
+        let mut others: Vec<(AgentId, &Trajectory)> = Vec::with_capacity(cs.paths.len());
+        for (j, path) in cs.paths.iter().enumerate() {
+            if j == me.index() {
+                continue;
+            }
+            if let Some((e, _, p)) = path {
+                if *e + 1 < epoch {
+                    out.events.push(AgentEvent::PathStale { other: AgentId::from_index(j) });
+                }
+                others.push((AgentId::from_index(j), p));
+            }
+        }
+        let plan = match snap {
+            Some(snap) => {
+                let region = match &snap.region {
+                    HeldRegion::D3(p) => RegionRef::Space(p),
+                    HeldRegion::D4(p) => RegionRef::PositionTime { region: p, t_offset: t - snap.t0 },
+                };
+                let pr = SwitchProblem {
+                    me,
+                    t0: t,
+                    start: *measured,
+                    slot: goal,
+                    limits: self.params.limits,
+                    region,
+                    previous: &previous,
+                    neighbours: &others,
+                    radius: cs.p.radius,
+                    margin: cs.p.margin,
+                };
+                let (plan, _) = plan_switch_cached(&pr, &cs.p.switch, &mut cs.switch_cache.0);
+                match (plan.status, plan.trajectory) {
+                    (PlanStatus::Solved, Some(tr)) => Some(tr),
+                    (status, _) => {
+                        out.events.push(AgentEvent::PathPlanFailed { epoch, reason: format!("{status:?}") });
+                        None
+                    }
+                }
+            }
+            None => {
+                out.events.push(AgentEvent::PathPlanFailed { epoch, reason: "no region this epoch".into() });
+                None
+            }
+        };
+        let own = match (plan, cs.own_plan.take()) {
+            (Some(p), _) => p,
+            // Keep flying the previous plan: it ends at rest and keeps to its corridors.
+            (None, Some(prev)) => prev,
+            (None, None) => braking(t, measured, &self.params.limits, &cs.p.switch.mpc).0,
+        };
+        if let Some(msg) = cycle::path_message(epoch, me, &own) {
+            out.outbox.push(Message::new(me, Payload::Paths(vec![msg])));
+        }
+        cs.own_plan = Some(own);
     }
 
     fn send_batch(&mut self, out: &mut AgentOutput) {
@@ -642,10 +1330,49 @@ impl<P: LeaderPlanner> Agent<P> {
             out.events.push(AgentEvent::RegionIncomplete { epoch: x.epoch(), rounds_done: x.rounds_done() });
         }
         self.region.last_epoch = Some(epoch);
-        let (x0, _) = self.leader.sample(input.t);
-        let ahead = rp.seed_ahead.then(|| self.leader.sample(input.t + rp.horizon).0.p);
+        // Consensus flight: every agent seeds with the leader (so the regions intersect around
+        // it). Switching / goal seeking: each agent plans in its own region, seeded where it is
+        // and towards its goal, and runs no exchange.
+        let own_region = self.cycle.as_ref().filter(|_| self.mode != Mode::Consensus).map(|c| c.goal);
+        let rounds = if own_region.is_some() { 0 } else { rp.rounds };
+        let (seed, ahead) = match own_region {
+            Some(goal) => (input.measured.p, Some(goal)),
+            None => {
+                let x0 = self.leader.sample(input.t).0.p;
+                let ahead = if self.cycle.is_some() {
+                    // Where the leader would be after Δt3 heading straight for its target at
+                    // v0_max: the region then reaches towards the target whenever that segment
+                    // is free (a corridor on the way shows up in the region), and is grown from
+                    // the leader alone otherwise. The planned trajectory would not do: it was
+                    // planned inside the previous region and never looks past it.
+                    let targets = self.leader.targets();
+                    targets.get(self.leader.current_target()).or(targets.last()).map(|g| {
+                        let d = g - x0;
+                        let reach = self.params.leader_limits.v_max * rp.horizon;
+                        if d.norm() <= reach {
+                            *g
+                        } else {
+                            x0 + d * (reach / d.norm())
+                        }
+                    })
+                } else {
+                    Some(self.leader.sample(input.t + rp.horizon).0.p)
+                };
+                (x0, ahead.filter(|_| rp.seed_ahead))
+            }
+        };
+        let x0 = State::at_rest(seed);
         let seen = view.obstacles.len() + view.points.len();
-        let own = match grow(&rp.spec, view, &x0.p, ahead.as_ref()) {
+        // The formation's slots as further seeds, so that the region holds the formation where
+        // it flies (a line half out of a corridor, say).
+        let slots: Vec<Vec3> = match &self.cycle {
+            Some(cs) if own_region.is_none() => {
+                let f = &self.params.formations[cs.formation.0 as usize];
+                cs.slots.iter().map(|&k| x0.p + f.offset(k)).collect()
+            }
+            _ => Vec::new(),
+        };
+        let own = match grow(&rp.spec, view, &x0.p, ahead.as_ref(), &slots) {
             Ok((region, seed_ahead)) => {
                 let (faces, volume, iterations) = match &region {
                     LocalRegion::D3(r) => (r.polytope.faces(), r.ellipsoid.volume(), r.iterations),
@@ -683,11 +1410,11 @@ impl<P: LeaderPlanner> Agent<P> {
             }
         };
         self.region.exchange = Some(match own {
-            LocalRegion::D3(r) => Exchange::D3(CommonRegion::new(epoch, &r.polytope, rp.rounds)),
-            LocalRegion::D4(r) => Exchange::D4(CommonRegion::new(epoch, &r.polytope, rp.rounds)),
+            LocalRegion::D3(r) => Exchange::D3(CommonRegion::new(epoch, &r.polytope, rounds)),
+            LocalRegion::D4(r) => Exchange::D4(CommonRegion::new(epoch, &r.polytope, rounds)),
         });
         self.region.running = Some((epoch, input.t, x0.p));
-        if rp.rounds == 0 {
+        if rounds == 0 {
             self.finish_exchange(&rp, out);
         } else {
             self.send_batch(out);
@@ -697,7 +1424,8 @@ impl<P: LeaderPlanner> Agent<P> {
     fn finish_exchange(&mut self, rp: &AgentRegionParams, out: &mut AgentOutput) {
         let Some(x) = self.region.exchange.take() else { return };
         let Some((epoch, t0, seed)) = self.region.running.take() else { return };
-        let r = rp.vehicle_radius;
+        // Regions grown with inflated obstacles are already for the centre.
+        let r = (rp.vehicle_radius - rp.spec.inflate).max(0.0);
         let (region, faces, seed_inside) = match &x {
             Exchange::D3(c) => {
                 let p = c.held().shrunk_by(r);

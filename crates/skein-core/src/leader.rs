@@ -152,6 +152,8 @@ pub struct VirtualLeader<P = StraightLinePlanner> {
     plan: Trajectory,
     next_tick: u64,
     reached_at: Vec<Option<f64>>,
+    /// Plans come from outside (the receding-horizon cycle's MPC), not from `planner`.
+    external: bool,
 }
 
 impl<P: LeaderPlanner> VirtualLeader<P> {
@@ -177,13 +179,43 @@ impl<P: LeaderPlanner> VirtualLeader<P> {
             plan: Trajectory::hold(t0, State::at_rest(start)),
             next_tick: 0,
             reached_at: vec![None; n],
+            external: false,
         };
         let mut events = Vec::new();
         leader.replan(t0, &mut events);
         (leader, events)
     }
 
+    /// Hands planning to the receding-horizon cycle (Sect. 3.2 step 3): the leader is at rest
+    /// at its start from `t0` (s) and moves only along plans given by [`Self::adopt`] and
+    /// [`Self::park`]; reaching radii are still checked here.
+    pub fn with_external_plans(mut self, t0: f64) -> Self {
+        let start = self.plan.state_at(t0).p;
+        self.plan = Trajectory::hold(t0, State::at_rest(start));
+        self.external = true;
+        self
+    }
+
+    /// Follows `plan` from its start time on (the executed past is kept). The plan must start
+    /// at the leader's state at that time (the cycle plans from it).
+    pub fn adopt(&mut self, plan: &Trajectory) {
+        let t = plan.start_time();
+        self.plan.truncate_after(t);
+        self.plan.append(plan);
+    }
+
+    /// Puts the leader at rest at `c` (m) from time `t` (s): the reference point of a formation
+    /// switch, from which the consensus law starts again (Sect. 4.3). The leader is virtual, so
+    /// this may be a jump; it is recorded as one.
+    pub fn park(&mut self, t: f64, c: Vec3) {
+        self.plan.truncate_after(t);
+        self.plan.push_piece(t, State::at_rest(c), self.planner_period, Vec3::zeros());
+    }
+
     fn replan(&mut self, t: f64, events: &mut Vec<LeaderEvent>) {
+        if self.external {
+            return;
+        }
         let Some(target) = self.targets.get(self.current) else {
             return;
         };

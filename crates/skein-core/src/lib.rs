@@ -19,6 +19,7 @@
 //! | [`region`] | obstacle-free convex regions: IRIS, sensing, Algorithm 1, Sect. 2.2, 4.1 |
 //! | [`planner`] | MPC trajectory generation, Sect. 4.4 |
 //! | [`message`] | what agents exchange, Sect. 3.2 |
+//! | [`cycle`] | the receding-horizon cycle, steps 3–5, Sect. 3.2 |
 //! | [`agent`] | one follower's state machine, Fig. 3 |
 //!
 //! Units are SI throughout (m, s, m/s, m/s², m/s³); the world frame is right-handed with z up.
@@ -26,6 +27,7 @@
 
 pub mod agent;
 pub mod consensus;
+pub mod cycle;
 pub mod dynamics;
 pub mod formation;
 pub mod geometry;

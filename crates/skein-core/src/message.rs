@@ -14,7 +14,7 @@ use crate::formation::FormationId;
 use crate::graph::AgentId;
 
 /// Version of the message schema; receivers drop messages of another version.
-pub const WIRE_VERSION: u16 = 1;
+pub const WIRE_VERSION: u16 = 2;
 
 /// One agent's state broadcast.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -74,8 +74,37 @@ pub enum Payload {
     State(StateReport),
     /// Faces of the sender's region (Algorithm 1).
     Planes(PlaneBatch),
-    /// The cheapest leader plan the sender knows (min-cost agreement, Sect. 3.2 step 4).
-    Candidate(Candidate),
+    /// The sender's view of this cycle's agreement (Sect. 3.2 steps 4–5): the cheapest leader
+    /// plan it knows with that plan's formation verdict, and whether everyone it heard from is
+    /// inside its switching set.
+    Proposal(Proposal),
+    /// Planned trajectories of agents in the switching or goal-seeking modes (the sender's own
+    /// and those it relays), for the others' collision-avoidance corridors.
+    Paths(Vec<Candidate>),
+}
+
+/// Which formations fit along a leader plan (Sect. 3.2 step 5), as computed by the agent that
+/// made the plan against its common region. Bit f of `along` is set when template f fits at
+/// every instant of the plan; `at[f]` is where template f can be formed (the plan's start, or
+/// its end as in the paper, whichever fits first), if anywhere.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Verdict {
+    /// Templates that fit along the whole plan (bit per template index).
+    pub along: u32,
+    /// Reference point c (m) at which each template fits, if any.
+    pub at: Vec<Option<Vec3>>,
+}
+
+/// One agent's contribution to the agreement of a cycle. Receivers keep the lower-cost
+/// candidate (ties: lower origin) with its verdict, and AND the `ready` flags.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Proposal {
+    /// The candidate leader plan (empty jerks while the team switches).
+    pub candidate: Candidate,
+    /// The formation verdict of that plan.
+    pub verdict: Verdict,
+    /// Whether the sender and everyone it has heard from are inside their sets T_i.
+    pub ready: bool,
 }
 
 /// A leader-trajectory candidate: who computed it, its cost, and the plan itself (start and

@@ -98,6 +98,33 @@ impl Trajectory {
         self.segments.extend_from_slice(&other.segments);
     }
 
+    /// Appends one piece that starts at time `t` (s) from `start` — not necessarily where the
+    /// trajectory ended (a virtual leader may be moved) — holding `jerk` for `duration` s.
+    /// Pieces after `t` are dropped first.
+    pub fn push_piece(&mut self, t: f64, start: State, duration: f64, jerk: Vec3) {
+        self.truncate_after(t);
+        if self.segments.is_empty() {
+            self.origin_t = t;
+            self.origin = start;
+        } else if self.end_time() < t {
+            // Coast to `t` so that the pieces stay contiguous in time.
+            self.extend(&[(t - self.end_time(), Vec3::zeros())]);
+        }
+        if duration > 0.0 {
+            self.segments.push(Segment { t0: t, duration, start, jerk });
+        }
+    }
+
+    /// The same motion moved by `d` (m): a formation slot's path from the leader's.
+    pub fn shifted(&self, d: &Vec3) -> Trajectory {
+        let mut out = self.clone();
+        out.origin.p += d;
+        for s in &mut out.segments {
+            s.start.p += d;
+        }
+        out
+    }
+
     /// The constant-jerk pieces.
     pub fn segments(&self) -> &[Segment] {
         &self.segments

@@ -10,10 +10,13 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use skein_core::agent::AgentRegionParams;
 use skein_core::consensus::{ConsensusLaw, SignMode};
+use skein_core::cycle::CycleParams;
 use skein_core::dynamics::{Limits, State, Vec3};
 use skein_core::formation::{FormationId, FormationTemplate};
 use skein_core::geometry::VPolytope;
 use skein_core::graph::{AgentId, CommGraph, GraphError};
+use skein_core::planner::leader::MpcSettings;
+use skein_core::planner::switching::{DeadlockMonitor, SwitchSettings, TargetSet};
 use skein_core::region::iris::IrisOptions;
 use skein_core::region::local::{RegionSpace, RegionSpec};
 use skein_core::region::sensing::MovingObstacle;
@@ -79,6 +82,20 @@ struct RawScenario {
     obstacles: Vec<RawObstacle>,
     world: Option<RawWorld>,
     regions: Option<RawRegions>,
+    planner: Option<RawPlanner>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPlanner {
+    leader: Option<String>,
+    steps: Option<usize>,
+    margin: Option<f64>,
+    fit_margin: Option<f64>,
+    target_set: Option<[f64; 3]>,
+    hysteresis: Option<u32>,
+    assign_slots: Option<bool>,
+    deadlock_window: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -332,6 +349,8 @@ pub struct Scenario {
     pub world: Option<WorldBounds>,
     /// Regions (None: no regions are grown).
     pub regions: Option<RegionsConfig>,
+    /// The receding-horizon cycle with the MPC planners (`[planner]` with leader = "mpc").
+    pub cycle: Option<CycleParams>,
 }
 
 struct Ctx<'a> {
@@ -791,6 +810,106 @@ impl Scenario {
                 Some(RegionsConfig { space, rounds, seed_ahead: r.seed_ahead.unwrap_or(true), plot_at })
             }
         };
+        let mut regions = regions;
+        let cycle = match &raw.planner {
+            None => None,
+            Some(pl) => match pl.leader.as_deref() {
+                None | Some("mpc") => {
+                    let Some(rc) = regions.as_mut() else {
+                        return Err(
+                            c.err("planner", "the MPC cycle needs a [regions] table (it plans inside the regions)")
+                        );
+                    };
+                    let period = 1.0 / timing.planner_rate;
+                    let h = 1.0 / timing.control_rate;
+                    let per_epoch = period / h;
+                    if (per_epoch - per_epoch.round()).abs() > 1e-6 {
+                        return Err(c.err(
+                            "timing.planner_rate",
+                            format!("the control rate ({} Hz) must be a multiple of it", timing.control_rate),
+                        ));
+                    }
+                    let commit = (timing.dt1 / h).round() as u32;
+                    let diameter =
+                        (0..n).flat_map(|i| graph.hops_from(AgentId::from_index(i))).flatten().max().unwrap_or(0)
+                            as u32;
+                    if commit < rc.rounds + diameter || commit as f64 >= per_epoch {
+                        return Err(c.err(
+                            "timing.dt1",
+                            format!(
+                                "the communication part must hold {} rounds of Algorithm 1 and {diameter} of agreement \
+                                 ({} control steps of {h} s) within one cycle of {period} s, got {} s",
+                                rc.rounds,
+                                rc.rounds + diameter,
+                                timing.dt1
+                            ),
+                        ));
+                    }
+                    // The leader's plans start Δt1 into the epoch and span Δt3.
+                    if let RegionSpace::PositionTime { tau } = &mut rc.space {
+                        *tau = timing.dt1 + timing.dt3;
+                    }
+                    let steps = pl.steps.unwrap_or(20);
+                    if !(2..=200).contains(&steps) {
+                        return Err(c.err("planner.steps", format!("must be in 2..=200, got {steps}")));
+                    }
+                    let margin = match pl.margin {
+                        Some(m) if !(m.is_finite() && m >= 0.0) => {
+                            return Err(c.err("planner.margin", format!("must be >= 0 m, got {m}")))
+                        }
+                        m => m.unwrap_or(0.02),
+                    };
+                    let fit_margin = match pl.fit_margin {
+                        Some(m) if !(m.is_finite() && m >= 0.0) => {
+                            return Err(c.err("planner.fit_margin", format!("must be >= 0 m, got {m}")))
+                        }
+                        m => m.unwrap_or(0.05),
+                    };
+                    let ts = pl.target_set.unwrap_or([0.05, 0.02, 0.02]);
+                    for (k, v) in ts.iter().enumerate() {
+                        c.positive(&format!("planner.target_set[{k}]"), *v)?;
+                    }
+                    let window = c.positive("planner.deadlock_window", pl.deadlock_window.unwrap_or(1.0))?;
+                    let leader_mpc = MpcSettings { steps, horizon: timing.dt3, ..MpcSettings::default() };
+                    let mut switch = SwitchSettings::default();
+                    // Pieces of half a cycle: every re-plan starts on the previous plan's grid
+                    // (the corridors' recursive feasibility needs it), every piece is a whole
+                    // number of control periods (so the plant flies the plan exactly), and
+                    // neighbours in a line moving along it stay apart over a piece.
+                    let half = per_epoch.round() / 2.0;
+                    if (half - half.round()).abs() > 1e-9 {
+                        return Err(c.err(
+                            "timing.control_rate",
+                            format!(
+                                "the switching planner's pieces are half a cycle: the control rate must be \
+                                 an even multiple of the planner rate, got {} and {} Hz",
+                                timing.control_rate, timing.planner_rate
+                            ),
+                        ));
+                    }
+                    switch.mpc.steps = steps;
+                    switch.mpc.horizon = steps as f64 * period / 2.0;
+                    Some(CycleParams {
+                        leader_mpc,
+                        switch,
+                        target_set: TargetSet { radius: ts[0], speed: ts[1], accel: ts[2] },
+                        radius: vehicle_radius,
+                        margin,
+                        fit_margin,
+                        commit_steps: commit,
+                        control_period: h,
+                        prediction_every: (timing.planner_rate / timing.prediction_rate).round().max(1.0) as u64,
+                        hysteresis: pl.hysteresis.unwrap_or(2).max(1),
+                        assign_slots: pl.assign_slots.unwrap_or(false),
+                        deadlock: DeadlockMonitor::new(window, window, 1.0),
+                    })
+                }
+                Some("straight") => None,
+                Some(other) => {
+                    return Err(c.err("planner.leader", format!("must be \"mpc\" or \"straight\", got \"{other}\"")))
+                }
+            },
+        };
 
         Ok(Self {
             name: raw.name,
@@ -819,6 +938,7 @@ impl Scenario {
             obstacles,
             world,
             regions,
+            cycle,
         })
     }
 
@@ -883,6 +1003,7 @@ impl Scenario {
                     bounds_max: w.max,
                     fov_radius: self.field_of_view.unwrap_or(0.0),
                     iris: IrisOptions::default(),
+                    inflate: self.vehicle_radius,
                 },
                 period: 1.0 / self.timing.planner_rate,
                 rounds: r.rounds,
@@ -890,6 +1011,7 @@ impl Scenario {
                 horizon: self.timing.dt3,
                 vehicle_radius: self.vehicle_radius,
             }),
+            cycle: self.cycle,
         }
     }
 

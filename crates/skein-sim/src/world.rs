@@ -22,7 +22,7 @@ use skein_core::message::Message;
 use skein_core::poly;
 use skein_core::region::local::RegionSpace;
 use skein_core::region::sensing::{sense, MovingObstacle};
-use skein_core::AgentEvent;
+use skein_core::{AgentEvent, Mode};
 
 use crate::metrics::{AgentMetrics, Metrics};
 use crate::scenario::Scenario;
@@ -133,6 +133,24 @@ pub struct RunSummary {
     pub agent_collisions: u64,
     /// Every formation the team committed to, with the time (the start included).
     pub formation_timeline: Vec<TimelineEntry>,
+    /// Formation switches (and goal-seeking phases, `to` = "goal_seeking"), as agent 1 saw
+    /// them (all agents decide identically; `decision_mismatches` counts otherwise).
+    pub switches: Vec<SwitchEntry>,
+    /// Epochs in which the agents' decisions differed (must be 0).
+    pub decision_mismatches: u64,
+    /// Epochs in which the leader flew a braking trajectory (no feasible MPC plan).
+    pub leader_braking: u64,
+    /// Switching-planner calls that returned no plan (the agent kept its previous plan).
+    pub path_plan_failures: u64,
+    /// Deadlock detours started.
+    pub deadlock_detours: u64,
+    /// Time per mode (agent 1), s: consensus, switching, goal_seeking.
+    pub time_in_mode: ModeTimes,
+    /// Bytes broadcast per agent per cycle (all message kinds, postcard encoding), mean.
+    pub bytes_per_agent_per_cycle: f64,
+    /// Compute time of one agent's cycle (all its steps in one epoch), ms: [median, p99, max]
+    /// (filled by the caller from [`Simulation::cycle_times`]; null in reproducible runs).
+    pub cycle_compute_ms: Option<[f64; 3]>,
     /// Regions and Algorithm 1 (null when the scenario grows no regions).
     pub regions: Option<RegionSummary>,
     /// Per-follower detail.
@@ -163,6 +181,19 @@ pub struct Simulation<L: LinkModel = PerfectLinks> {
     snapshot_epochs: Vec<u64>,
     /// Followers' positions (the sensors' centres) at the latest epoch start, m.
     epoch_positions: Vec<[f64; 3]>,
+    timeline: Vec<TimelineEntry>,
+    switches: Vec<SwitchEntry>,
+    /// Per epoch: each agent's decision string, to compare.
+    decisions: std::collections::BTreeMap<u64, Vec<String>>,
+    mismatches: u64,
+    braking_epochs: std::collections::BTreeSet<u64>,
+    path_failures: u64,
+    detours: u64,
+    mode_times: ModeTimes,
+    bytes_sent: u64,
+    /// Wall-clock seconds each agent spent in its steps, per epoch (index: agent).
+    cycle_times: Vec<Vec<f64>>,
+    epoch_time: Vec<f64>,
 }
 
 #[derive(Debug, Default, Clone)]
@@ -179,6 +210,30 @@ struct RegionTally {
     bytes_round_max: usize,
     planes_total: u64,
     deliveries: u64,
+}
+
+/// One formation switch.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SwitchEntry {
+    /// Decision time, s.
+    pub t_start: f64,
+    /// Time every agent was inside its T_i, s (null if the run ended first).
+    pub t_end: Option<f64>,
+    /// Formation left.
+    pub from: String,
+    /// Formation formed ("goal_seeking" for that phase).
+    pub to: String,
+}
+
+/// Seconds spent in each mode.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct ModeTimes {
+    /// Consensus flight, s.
+    pub consensus: f64,
+    /// Switching, s.
+    pub switching: f64,
+    /// Goal seeking, s.
+    pub goal_seeking: f64,
 }
 
 /// One entry of the formation timeline.
@@ -273,6 +328,20 @@ impl<L: LinkModel> Simulation<L> {
                 })
                 .unwrap_or_default(),
             epoch_positions: Vec::new(),
+            timeline: vec![TimelineEntry {
+                t: 0.0,
+                formation: scenario.formations[scenario.formation.0 as usize].name.clone(),
+            }],
+            switches: Vec::new(),
+            decisions: Default::default(),
+            mismatches: 0,
+            braking_epochs: Default::default(),
+            path_failures: 0,
+            detours: 0,
+            mode_times: ModeTimes::default(),
+            bytes_sent: 0,
+            cycle_times: vec![Vec::new(); n],
+            epoch_time: vec![0.0; n],
         };
         sim.emit(
             sink,
@@ -337,8 +406,22 @@ impl<L: LinkModel> Simulation<L> {
         &self.agents
     }
 
+    /// The virtual leader as the team flies it: agent 1's copy when the cycle plans it (all
+    /// copies agree), else the world's own straight-line leader.
+    pub fn leader(&self) -> &VirtualLeader {
+        match self.agents.first() {
+            Some(a) if self.scenario.cycle.is_some() => a.leader(),
+            _ => &self.leader,
+        }
+    }
+
+    /// Wall-clock seconds each agent spent per cycle (index: agent), for compute statistics.
+    pub fn cycle_times(&self) -> &[Vec<f64>] {
+        &self.cycle_times
+    }
+
     fn record(&self, sink: &mut dyn Sink, t: f64) {
-        let (x0, j0) = self.leader.sample(t);
+        let (x0, j0) = self.leader().sample(t);
         sink.sample(&SampleRow { t, agent: 0, mode: "leader", state: x0, jerk: j0 });
         for (i, a) in self.agents.iter().enumerate() {
             sink.sample(&SampleRow {
@@ -357,10 +440,14 @@ impl<L: LinkModel> Simulation<L> {
         let h = self.scenario.control_period();
         let t = self.k as f64 * h;
         // Reference leader (the same computation every agent does on its own).
-        self.leader_events.clear();
-        self.leader.update(t, &mut self.leader_events);
-        for e in std::mem::take(&mut self.leader_events) {
-            self.emit(sink, t, 0, EventKind::Agent(AgentEvent::from(&e)));
+        // The world's own straight-line leader is the reference only without the cycle (with
+        // it, the agents plan the leader and agent 1's copy is recorded).
+        if self.scenario.cycle.is_none() {
+            self.leader_events.clear();
+            self.leader.update(t, &mut self.leader_events);
+            for e in std::mem::take(&mut self.leader_events) {
+                self.emit(sink, t, 0, EventKind::Agent(AgentEvent::from(&e)));
+            }
         }
         // 1–2: measure and step every agent.
         let horizon = match self.scenario.regions.as_ref().map(|r| r.space) {
@@ -369,6 +456,16 @@ impl<L: LinkModel> Simulation<L> {
         };
         if self.agents.first().is_some_and(|a| a.needs_view(t)) {
             self.epoch_positions = self.plants.iter().map(|x| [x.p.x, x.p.y, x.p.z]).collect();
+            if t > 0.0 {
+                for (i, e) in self.epoch_time.iter_mut().enumerate() {
+                    self.cycle_times[i].push(std::mem::take(e));
+                }
+            }
+        }
+        match self.agents.first().map(|a| a.mode()) {
+            Some(Mode::Switching) => self.mode_times.switching += h,
+            Some(Mode::GoalSeeking) => self.mode_times.goal_seeking += h,
+            _ => self.mode_times.consensus += h,
         }
         for i in 0..n {
             // The sensor: what agent i sees now, only when its state machine asks for it.
@@ -377,7 +474,11 @@ impl<L: LinkModel> Simulation<L> {
                 sense(&self.sensing.0, &self.sensing.1, t, &self.plants[i].p, fov, horizon)
             });
             let input = AgentInput { t, measured: self.plants[i], inbox: &self.inboxes[i], view: view.as_ref() };
+            // Compute time is measured here, outside the pure agent; it never enters the
+            // outputs of a reproducible run.
+            let clock = std::time::Instant::now();
             self.agents[i].step(&input, &mut self.outputs[i]);
+            self.epoch_time[i] += clock.elapsed().as_secs_f64();
             sink.agent_step(AgentId::from_index(i), &input, &self.outputs[i]);
             self.jerks[i] = self.outputs[i].jerk;
         }
@@ -406,11 +507,43 @@ impl<L: LinkModel> Simulation<L> {
                         r.rounds_max = r.rounds_max.max(*rounds);
                         r.seed_outside += u64::from(!seed_inside);
                     }
+                    AgentEvent::CycleDecision { epoch, decision, formation, .. } => {
+                        let d = self.decisions.entry(*epoch).or_default();
+                        d.push(format!("{decision}/{formation}"));
+                        if d.len() == n {
+                            if d.iter().any(|x| x != &d[0]) {
+                                self.mismatches += 1;
+                            }
+                            self.decisions.remove(epoch);
+                        }
+                    }
+                    AgentEvent::LeaderBraking { epoch, .. } => {
+                        self.braking_epochs.insert(*epoch);
+                    }
+                    AgentEvent::PathPlanFailed { .. } => self.path_failures += 1,
+                    AgentEvent::DeadlockDetour { .. } => self.detours += 1,
+                    AgentEvent::SwitchStarted { from, to, .. } if i == 0 => {
+                        self.timeline.push(TimelineEntry { t, formation: to.clone() });
+                        self.switches.push(SwitchEntry { t_start: t, t_end: None, from: from.clone(), to: to.clone() });
+                    }
+                    AgentEvent::GoalSeekingStarted { .. } if i == 0 => {
+                        let from = self.timeline.last().map(|e| e.formation.clone()).unwrap_or_default();
+                        self.switches.push(SwitchEntry { t_start: t, t_end: None, from, to: "goal_seeking".into() });
+                    }
+                    AgentEvent::SwitchCompleted { formation, .. } if i == 0 => {
+                        if let Some(sw) = self.switches.last_mut() {
+                            sw.t_end = Some(t);
+                        }
+                        if self.timeline.last().is_none_or(|e| &e.formation != formation) {
+                            self.timeline.push(TimelineEntry { t, formation: formation.clone() });
+                        }
+                    }
                     _ => {}
                 }
                 self.emit(sink, t, id.0, EventKind::Agent(e.clone()));
             }
             for msg in &out.outbox {
+                self.bytes_sent += msg.wire_len() as u64;
                 self.route(t, id, msg);
             }
             self.outputs[i] = out;
@@ -488,19 +621,21 @@ impl<L: LinkModel> Simulation<L> {
         self.record(sink, t);
         self.emit(sink, t, 0, EventKind::Sim(SimEvent::RunFinished { sim_time: t }));
         let sc = &self.scenario;
-        let (x0, _) = self.leader.sample(t);
-        let formation = &sc.formations[sc.formation.0 as usize];
-        let errors: Vec<f64> = (0..sc.n()).map(|i| (self.plants[i].p - x0.p - formation.offset(i)).norm()).collect();
+        let (x0, _) = self.leader().sample(t);
+        // The offset each agent flies at the end (its slot in the formation it committed to).
+        let errors: Vec<f64> =
+            (0..sc.n()).map(|i| (self.plants[i].p - x0.p - self.agents[i].offset()).norm()).collect();
         // The leader's own limits, exactly per plan segment.
         let mut lr = [0.0f64; 3];
-        for seg in self.leader.plan().segments() {
+        for seg in self.leader().plan().segments() {
             lr[0] = lr[0].max(poly::max_speed(&seg.start, &seg.jerk, seg.duration) / sc.leader_limits.v_max);
             lr[1] = lr[1].max(poly::max_accel(&seg.start, &seg.jerk, seg.duration) / sc.leader_limits.a_max);
             lr[2] = lr[2].max(seg.jerk.norm() / sc.leader_limits.j_max);
         }
         let (min_pair, min_pair_at) = self.metrics.min_pair();
         let (rv, ra, rj) = self.metrics.max_ratios();
-        let reached = self.leader.reached_at();
+        let reached = self.leader().reached_at().to_vec();
+        let cycles = (t * sc.timing.planner_rate).max(1.0) * sc.n() as f64;
         RunSummary {
             scenario: sc.name.clone(),
             seed: sc.seed,
@@ -521,10 +656,22 @@ impl<L: LinkModel> Simulation<L> {
             limit_violations: self.metrics.limit_violations(),
             collisions: self.metrics.collisions() + self.metrics.obstacle_contacts(),
             agent_collisions: self.metrics.collisions(),
-            formation_timeline: vec![TimelineEntry {
-                t: 0.0,
-                formation: sc.formations[sc.formation.0 as usize].name.clone(),
-            }],
+            formation_timeline: self.timeline.clone(),
+            switches: self.switches.clone(),
+            decision_mismatches: self.mismatches,
+            leader_braking: self.braking_epochs.len() as u64,
+            path_plan_failures: self.path_failures,
+            deadlock_detours: self.detours,
+            time_in_mode: self.mode_times,
+            bytes_per_agent_per_cycle: self.bytes_sent as f64 / cycles,
+            cycle_compute_ms: {
+                let mut all: Vec<f64> = self.cycle_times.iter().flatten().map(|s| s * 1e3).collect();
+                all.sort_by(f64::total_cmp);
+                (!all.is_empty()).then(|| {
+                    let q = |p: f64| all[((all.len() - 1) as f64 * p).round() as usize];
+                    [q(0.5), q(0.99), all[all.len() - 1]]
+                })
+            },
             events: self.events,
             messages_dropped: self.dropped,
             consensus_gain: sc.gain.k,

@@ -296,7 +296,7 @@ fn face_violation(faces: &[(Vec3, f64, f64)], p: &Vec3, t: f64) -> f64 {
 }
 
 /// The Bézier control points of one piece's position (p0..p3) and of its velocity (v0..v2).
-fn control_points(x: &State, u: &Vec3, h: f64) -> ([Vec3; 4], [Vec3; 3]) {
+pub(crate) fn control_points(x: &State, u: &Vec3, h: f64) -> ([Vec3; 4], [Vec3; 3]) {
     let end = x.propagate(u, h);
     (
         [x.p, x.p + x.v * (h / 3.0), x.p + x.v * (2.0 * h / 3.0) + x.a * (h * h / 6.0), end.p],

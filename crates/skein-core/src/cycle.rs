@@ -1,0 +1,394 @@
+//! The receding-horizon cycle of Sect. 3.2 (steps 3–5, Fig. 2–3): the pieces of an agent's
+//! cycle that are pure functions of agreed data — the formation verdict of a leader plan, the
+//! decision rule, and the agreement state machine.
+//!
+//! One cycle (an *epoch*, every 1/planner-rate s, the same instants for every agent):
+//!
+//! ```text
+//! step 0        own region C_i from the sensor view                      (step 1)
+//! steps 1..d    Algorithm 1 over the graph, one round per control step    (step 2)
+//! step d        candidate leader plan from x₀(t_k + Δt1), inside C; its verdict
+//! steps d..n1   flood: keep the cheapest candidate (ties: lower id) with its verdict,
+//!               AND the "inside T_i" flags                                (steps 3–4)
+//! step n1       (t_k + Δt1) commit: keep f1 / switch / goal seeking       (step 5)
+//! ```
+//!
+//! Because the winning plan travels with the verdict its author computed, every agent applies
+//! the same decision to the same data, bit for bit, even when their fields of view differ: no
+//! agent re-derives the decision from its own (possibly different) region.
+//!
+//! **Verdict** (step 5, stronger than the paper): template f *fits along* a plan when every slot
+//! c(t) + Δp_f with the vehicle's ball (radius r + a margin) is inside the common region at
+//! every instant of the plan. The region is convex and the slot's path on each piece is a cubic
+//! Bézier curve, so checking its four control points is exact for the whole piece. The paper
+//! checks only c(t0 + Δt3); we use that as the fallback switching point.
+//!
+//! **Decision**: keep f1 while it fits along the plan; at prediction epochs (2 Hz by default)
+//! a higher-priority template that fits along replaces it after `hysteresis` consecutive
+//! checks ([`FormationSelector`]). When f1 does not fit, the highest-priority template that
+//! fits along the plan is formed at the plan's start (a switch in place), or else a *lower*
+//! priority template that fits at the start or the end of the plan; none: goal seeking.
+//! Switching back up only through the selector keeps the team from flipping between two
+//! templates in front of a corridor.
+
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::Vec3;
+use crate::formation::{FormationId, FormationSelector, FormationTemplate};
+use crate::geometry::HPolytope;
+use crate::message::{Candidate, Proposal, Verdict};
+use crate::planner::leader::{control_points, MpcSettings};
+use crate::planner::switching::{DeadlockMonitor, SwitchSettings, TargetSet};
+use crate::trajectory::Trajectory;
+
+/// Settings of the receding-horizon cycle (scenario `[planner]`, docs/cycle.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CycleParams {
+    /// The leader MPC (horizon Δt3).
+    pub leader_mpc: MpcSettings,
+    /// The switching / goal-seeking planner.
+    pub switch: SwitchSettings,
+    /// The sets T_i of eq. (14).
+    pub target_set: TargetSet,
+    /// Vehicle radius r, m.
+    pub radius: f64,
+    /// Extra distance kept between vehicles beyond 2r while planning, m.
+    pub margin: f64,
+    /// Extra distance kept between a formation slot's ball and the region's faces, m (covers
+    /// the consensus law's tracking error).
+    pub fit_margin: f64,
+    /// Control steps from the epoch start to the commit instant t_k + Δt1.
+    pub commit_steps: u32,
+    /// The control period, s.
+    pub control_period: f64,
+    /// Formations are predicted every this many epochs (4 Hz / 2 Hz = 2).
+    pub prediction_every: u64,
+    /// Consecutive fits before the team moves up to a higher-priority template.
+    pub hysteresis: u32,
+    /// Re-assign slots at a switch to minimise the travelled distances (Hungarian); off: the
+    /// paper's fixed slot indices.
+    pub assign_slots: bool,
+    /// Deadlock detection and the detour used to resolve it.
+    pub deadlock: DeadlockMonitor,
+}
+
+/// Where a position-time or spatial region is, for the verdict.
+#[derive(Debug, Clone, Copy)]
+pub enum RegionView<'a> {
+    /// A 3-D region (m).
+    Space(&'a HPolytope<3>),
+    /// A position-time region whose time axis starts at `t0` (s, absolute).
+    PositionTime {
+        /// The region.
+        region: &'a HPolytope<4>,
+        /// Absolute time of its t = 0, s.
+        t0: f64,
+    },
+}
+
+impl RegionView<'_> {
+    /// Whether the ball of radius `m` (m, spatial) around `p` (m) at absolute time `t` (s) is
+    /// inside.
+    pub fn holds(&self, p: &Vec3, t: f64, m: f64) -> bool {
+        match self {
+            RegionView::Space(r) => r.contains_ball(p, m, 0.0),
+            RegionView::PositionTime { region, t0 } => region.a.iter().zip(&region.b).all(|(a, b)| {
+                let s = Vec3::new(a.x, a.y, a.z);
+                s.dot(p) + a.w * (t - t0) + m * s.norm() <= *b
+            }),
+        }
+    }
+}
+
+/// The formation verdict of a leader plan (see the module docs). `region` is the common region
+/// for the vehicle's centre (already pulled in by r); `margin` (m) is kept in addition.
+pub fn verdict(plan: &Trajectory, region: &RegionView<'_>, templates: &[FormationTemplate], margin: f64) -> Verdict {
+    let t_start = plan.start_time();
+    let t_end = plan.end_time();
+    let start = plan.state_at(t_start).p;
+    let end = plan.final_state().p;
+    let mut along = 0u32;
+    let mut at = Vec::with_capacity(templates.len());
+    for (f, tpl) in templates.iter().enumerate() {
+        let fits_at = |c: &Vec3, t: f64| tpl.offsets.iter().all(|o| region.holds(&(c + o), t, margin));
+        let at_start = fits_at(&start, t_start);
+        let mut ok = at_start;
+        'pieces: for s in plan.segments() {
+            if !ok {
+                break;
+            }
+            let (pc, _) = control_points(&s.start, &s.jerk, s.duration);
+            for (k, p) in pc.iter().enumerate() {
+                if !fits_at(p, s.t0 + s.duration * k as f64 / 3.0) {
+                    ok = false;
+                    break 'pieces;
+                }
+            }
+        }
+        if ok && f < 32 {
+            along |= 1 << f;
+        }
+        at.push(if at_start {
+            Some(start)
+        } else if fits_at(&end, t_end) {
+            Some(end)
+        } else {
+            None
+        });
+    }
+    Verdict { along, at }
+}
+
+/// What the team does after a cycle's agreement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "decision", rename_all = "snake_case")]
+pub enum Decision {
+    /// Keep the formation and fly the agreed leader plan with the consensus law.
+    Keep,
+    /// Switch to formation `to` around the reference point `c` (m).
+    Switch {
+        /// The new formation.
+        to: FormationId,
+        /// Its reference point, m.
+        c: Vec3,
+    },
+    /// No formation fits: every agent plans to its own goal.
+    GoalSeek,
+}
+
+fn by_priority(templates: &[FormationTemplate]) -> Vec<FormationId> {
+    let mut order: Vec<FormationId> = (0..templates.len() as u32).map(FormationId).collect();
+    order.sort_by(|a, b| templates[b.0 as usize].priority.cmp(&templates[a.0 as usize].priority).then(a.cmp(b)));
+    order
+}
+
+/// The decision rule of step 5 (module docs). `prediction`: whether this epoch predicts
+/// formations (may move up in priority). `selector` is updated only at prediction epochs.
+pub fn decide(
+    templates: &[FormationTemplate],
+    current: FormationId,
+    v: &Verdict,
+    prediction: bool,
+    selector: &mut FormationSelector,
+) -> Decision {
+    let along = |f: FormationId| f.0 < 32 && (v.along >> f.0) & 1 == 1;
+    let at = |f: FormationId| v.at.get(f.0 as usize).copied().flatten();
+    if prediction {
+        match selector.choose(templates, current, along) {
+            Some(f) if f == current => return Decision::Keep,
+            Some(f) => {
+                if let Some(c) = at(f) {
+                    return Decision::Switch { to: f, c };
+                }
+            }
+            None => {}
+        }
+    } else if along(current) {
+        return Decision::Keep;
+    }
+    let order = by_priority(templates);
+    if let Some(&f) = order.iter().find(|&&f| f != current && along(f)) {
+        if let Some(c) = at(f) {
+            return Decision::Switch { to: f, c };
+        }
+    }
+    Decision::GoalSeek
+}
+
+/// The highest-priority template (goal seeking heads for its slots at the leader's target).
+pub fn best_template(templates: &[FormationTemplate]) -> FormationId {
+    by_priority(templates)[0]
+}
+
+/// The agreement of one cycle as a state machine: the cheapest candidate with its verdict,
+/// and the AND of the ready flags. Sends only when its view changed, so that a flood over a
+/// graph of diameter d settles after d rounds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Agreement {
+    proposal: Proposal,
+    dirty: bool,
+}
+
+impl Agreement {
+    /// Starts with the agent's own proposal (to be sent).
+    pub fn new(own: Proposal) -> Self {
+        Self { proposal: own, dirty: true }
+    }
+
+    /// The epoch agreed on.
+    pub fn epoch(&self) -> u64 {
+        self.proposal.candidate.epoch
+    }
+
+    /// Takes a neighbour's proposal. Another epoch, non-finite data or a verdict of the wrong
+    /// size: ignored, `false`.
+    pub fn receive(&mut self, p: &Proposal, templates: usize) -> bool {
+        let c = &p.candidate;
+        let finite = c.start.is_finite()
+            && c.t0.is_finite()
+            && c.step > 0.0
+            && !c.cost.is_nan()
+            && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()))
+            && p.verdict.at.iter().flatten().all(|q| q.iter().all(|v| v.is_finite()));
+        if c.epoch != self.epoch() || !finite || p.verdict.at.len() != templates {
+            return false;
+        }
+        let mine = &self.proposal.candidate;
+        if c.cost < mine.cost || (c.cost == mine.cost && c.origin < mine.origin) {
+            self.proposal.candidate = c.clone();
+            self.proposal.verdict = p.verdict.clone();
+            self.dirty = true;
+        }
+        if self.proposal.ready && !p.ready {
+            self.proposal.ready = false;
+            self.dirty = true;
+        }
+        true
+    }
+
+    /// The proposal to broadcast, if it changed since the last one.
+    pub fn outgoing(&mut self) -> Option<Proposal> {
+        std::mem::take(&mut self.dirty).then(|| self.proposal.clone())
+    }
+
+    /// The agreement so far.
+    pub fn proposal(&self) -> &Proposal {
+        &self.proposal
+    }
+}
+
+/// A candidate's plan as a trajectory.
+pub fn candidate_trajectory(c: &Candidate) -> Trajectory {
+    Trajectory::from_jerks(c.t0, c.start, &c.jerks.iter().map(|j| (c.step, *j)).collect::<Vec<_>>())
+}
+
+/// A trajectory on a uniform grid as a path message (`None` if its pieces are not uniform).
+pub fn path_message(epoch: u64, origin: crate::graph::AgentId, tr: &Trajectory) -> Option<Candidate> {
+    let segs = tr.segments();
+    let step = segs.first()?.duration;
+    segs.iter().all(|s| (s.duration - step).abs() <= 1e-9 * step.max(1.0)).then(|| Candidate {
+        epoch,
+        cost: 0.0,
+        origin,
+        t0: tr.start_time(),
+        start: segs[0].start,
+        step,
+        jerks: segs.iter().map(|s| s.jerk).collect(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::State;
+
+    fn templates() -> Vec<FormationTemplate> {
+        vec![FormationTemplate::grid("square", 2, 4, 0.8), FormationTemplate::line("line", 1, 4, 0.4)]
+    }
+
+    /// A straight plan from x = 0 to x = 2 at y = 0 inside a corridor |y| ≤ w.
+    fn setup(w: f64) -> (Trajectory, HPolytope<3>) {
+        let tr = Trajectory::from_jerks(
+            0.0,
+            State::at_rest(Vec3::new(0.0, 0.0, 1.0)),
+            &[(1.0, Vec3::new(1.0, 0.0, 0.0)), (1.0, Vec3::new(-1.0, 0.0, 0.0))],
+        );
+        let region = HPolytope::<3>::from_box(&Vec3::new(-1.0, -w, 0.0), &Vec3::new(3.0, w, 2.0));
+        (tr, region)
+    }
+
+    #[test]
+    fn verdict_tests_every_slot_along_the_plan() {
+        let t = templates();
+        // Wide: both fit along.
+        let (tr, wide) = setup(2.0);
+        let v = verdict(&tr, &RegionView::Space(&wide), &t, 0.0);
+        assert_eq!(v.along, 0b11);
+        // Narrow (0.5 m half-width): the square's ±0.4 slots with a 0.15 ball do not fit.
+        let (_, narrow) = setup(0.5);
+        let v = verdict(&tr, &RegionView::Space(&narrow), &t, 0.15);
+        let line_along = t[1].offsets.iter().all(|o| o.y.abs() + 0.15 <= 0.5);
+        assert_eq!(v.along & 1, 0);
+        assert_eq!(v.along >> 1 & 1, u32::from(line_along));
+        assert!(v.at[0].is_none());
+    }
+
+    /// A region that ends before the plan does: the square fits at the start only.
+    #[test]
+    fn verdict_reports_where_a_template_can_be_formed() {
+        let t = templates();
+        let (tr, _) = setup(2.0);
+        let short = HPolytope::<3>::from_box(&Vec3::new(-1.0, -2.0, 0.0), &Vec3::new(1.0, 2.0, 2.0));
+        let v = verdict(&tr, &RegionView::Space(&short), &t, 0.0);
+        assert_eq!(v.along & 1, 0);
+        assert_eq!(v.at[0], Some(Vec3::new(0.0, 0.0, 1.0)));
+    }
+
+    #[test]
+    fn decisions_follow_priority_with_hysteresis() {
+        let t = templates();
+        let sq = FormationId(0);
+        let line = FormationId(1);
+        let mut sel = FormationSelector::new(2);
+        let c = Vec3::new(1.0, 2.0, 1.0);
+        let both = Verdict { along: 0b11, at: vec![Some(c), Some(c)] };
+        let only_line = Verdict { along: 0b10, at: vec![None, Some(c)] };
+        let line_at_end = Verdict { along: 0, at: vec![None, Some(c)] };
+        let none = Verdict { along: 0, at: vec![None, None] };
+        assert_eq!(decide(&t, sq, &both, true, &mut sel), Decision::Keep);
+        assert_eq!(decide(&t, sq, &only_line, false, &mut sel), Decision::Switch { to: line, c });
+        // Back up to the square only after two consecutive prediction epochs.
+        assert_eq!(decide(&t, line, &both, true, &mut sel), Decision::Keep);
+        assert_eq!(decide(&t, line, &both, false, &mut sel), Decision::Keep);
+        assert_eq!(decide(&t, line, &both, true, &mut sel), Decision::Switch { to: sq, c });
+        // The square fails and the line fits only somewhere, not along: nothing keeps up.
+        assert_eq!(decide(&t, sq, &line_at_end, false, &mut sel), Decision::GoalSeek);
+        // The line fails and only the square fits somewhere but not along: no flip up.
+        let sq_at = Verdict { along: 0, at: vec![Some(c), None] };
+        assert_eq!(decide(&t, line, &sq_at, false, &mut sel), Decision::GoalSeek);
+        assert_eq!(decide(&t, sq, &none, true, &mut sel), Decision::GoalSeek);
+    }
+
+    fn proposal(epoch: u64, origin: u32, cost: f64, ready: bool, along: u32) -> Proposal {
+        Proposal {
+            candidate: Candidate {
+                epoch,
+                cost,
+                origin: crate::graph::AgentId(origin),
+                t0: 0.0,
+                start: State::at_rest(Vec3::zeros()),
+                step: 0.1,
+                jerks: vec![Vec3::zeros()],
+            },
+            verdict: Verdict { along, at: vec![None, None] },
+            ready,
+        }
+    }
+
+    #[test]
+    fn agreement_keeps_the_cheapest_with_its_verdict_and_ands_ready() {
+        let mut a = Agreement::new(proposal(3, 2, 1.0, true, 0b01));
+        assert!(a.outgoing().is_some());
+        assert!(a.outgoing().is_none(), "unchanged: nothing to send");
+        assert!(a.receive(&proposal(3, 1, 1.0, true, 0b10), 2));
+        assert_eq!(a.proposal().candidate.origin.0, 1, "tie goes to the lower id");
+        assert_eq!(a.proposal().verdict.along, 0b10, "the verdict travels with its plan");
+        assert!(a.receive(&proposal(3, 4, 5.0, false, 0b11), 2));
+        assert_eq!(a.proposal().candidate.origin.0, 1);
+        assert!(!a.proposal().ready);
+        assert!(a.outgoing().is_some());
+        assert!(!a.receive(&proposal(4, 0, 0.0, true, 0), 2), "other epoch");
+        assert!(!a.receive(&proposal(3, 0, f64::NAN, true, 0), 2), "NaN cost");
+        assert!(!a.receive(&Proposal { verdict: Verdict { along: 0, at: vec![] }, ..proposal(3, 0, 0.0, true, 0) }, 2));
+    }
+
+    #[test]
+    fn path_messages_round_trip() {
+        let (tr, _) = setup(1.0);
+        let m = path_message(7, crate::graph::AgentId(3), &tr).unwrap();
+        let back = candidate_trajectory(&m);
+        assert_eq!(back, tr);
+        let uneven = Trajectory::from_jerks(0.0, State::at_rest(Vec3::zeros()), &[(0.1, Vec3::x()), (0.2, Vec3::y())]);
+        assert!(path_message(0, crate::graph::AgentId(0), &uneven).is_none());
+    }
+}
