@@ -226,6 +226,13 @@ impl Rows {
     }
     /// ‖w(z)‖ ≤ bound (+ extra(z) if given).
     fn soc(&mut self, bound: f64, extra: Option<usize>, w: &Lin3) {
+        // A cone on data only (the first piece's middle velocity control point, v₀ + a₀h/2):
+        // no choice of the plan changes it, and it may exceed the bound although the curve
+        // itself does not (a Bézier hull is conservative). The start was checked against the
+        // limits and the continuous-time check after the solve covers the curve.
+        if extra.is_none() && w.iter().all(|e| e.terms.is_empty()) {
+            return;
+        }
         // s₀ = bound + σ: row −σ with b = bound.
         let r = self.n();
         if let Some(sig) = extra {
