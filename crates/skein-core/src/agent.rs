@@ -990,11 +990,7 @@ impl<P: LeaderPlanner> Agent<P> {
             let fp = footprint(&snap.region, &formations[f.0 as usize].offsets, cs.p.fit_margin);
             if fp.contains(&x0.p, 0.0) {
                 at[f.0 as usize] = Some(x0.p);
-                let res = solve(&fp, &mut cs.leader_caches[f.0 as usize]);
-                if std::env::var("SKEIN_DEBUG").is_ok() && me.0 == 1 {
-                    eprintln!("  f {f:?}: {:?}", res.as_ref().map(|(tr, c)| (c, (tr.final_state().p - target).norm())));
-                }
-                if let Ok((tr, cost)) = res {
+                if let Ok((tr, cost)) = solve(&fp, &mut cs.leader_caches[f.0 as usize]) {
                     if keeps_up(&tr) {
                         along |= 1 << f.0;
                         if f == cur {
@@ -1016,24 +1012,19 @@ impl<P: LeaderPlanner> Agent<P> {
             (Some(c), _) => c,
             (None, Ok(r)) => r,
             (None, Err(reason)) => {
+                // No plan at all: the leader brakes. The formation is kept if it fits along the
+                // braking path (checked in continuous time on the Bézier control points).
                 out.events.push(AgentEvent::LeaderBraking { epoch, reason });
-                (braking(t_commit, &x0, &limits, &cs.p.leader_mpc).0, f64::INFINITY)
+                let tr = braking(t_commit, &x0, &limits, &cs.p.leader_mpc).0;
+                let view = match &snap.region {
+                    HeldRegion::D3(p) => cycle::RegionView::Space(p),
+                    HeldRegion::D4(p) => cycle::RegionView::PositionTime { region: p, t0: snap.t0 },
+                };
+                let v = cycle::verdict(&tr, &view, formations, cs.p.fit_margin);
+                along |= v.along & (1 << cur.0);
+                (tr, f64::INFINITY)
             }
         };
-        if std::env::var("SKEIN_DEBUG").is_ok() && me.0 == 1 {
-            eprintln!(
-                "epoch {epoch} x0 {:?} target {:?} d0 {d0:.3} dref {d_ref:.3} along {along} at {:?} order {:?}",
-                x0.p.as_slice(),
-                target.as_slice(),
-                at.iter().map(|a| a.is_some()).collect::<Vec<_>>(),
-                order
-            );
-            if let HeldRegion::D3(p) = &snap.region {
-                for (a, b) in p.a.iter().zip(&p.b) {
-                    eprintln!("   face {:.3} {:.3} {:.3} <= {:.3}", a.x, a.y, a.z, b);
-                }
-            }
-        }
         let verdict = crate::message::Verdict { along, at };
         let mut candidate = cycle::path_message(epoch, me, &traj).unwrap_or(Candidate {
             epoch,

@@ -143,6 +143,7 @@ struct RawAgent {
     velocity: [f64; 3],
     #[serde(default)]
     acceleration: [f64; 3],
+    field_of_view: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -275,6 +276,8 @@ pub struct AgentSpec {
     pub id: AgentId,
     /// Initial state.
     pub initial: State,
+    /// Its own field-of-view radius (m), if it differs from `vehicle.field_of_view`.
+    pub field_of_view: Option<f64>,
 }
 
 /// Timing of the receding-horizon cycle (Sect. 3.2, Remark 1) and of the controller.
@@ -505,7 +508,22 @@ impl Scenario {
                     format!("norm {} exceeds vehicle.a_max {}", initial.a.norm(), limits.a_max),
                 ));
             }
-            *slot = Some(AgentSpec { id: AgentId(a.id), initial });
+            let fov = a
+                .field_of_view
+                .map(|f| c.positive(&format!("agents[{k}].field_of_view"), f))
+                .transpose()?
+                .filter(|f| *f > vehicle_radius)
+                .map(Ok)
+                .or_else(|| {
+                    a.field_of_view.map(|f| {
+                        Err(c.err(
+                            format!("agents[{k}].field_of_view"),
+                            format!("{f} m must exceed the vehicle radius {vehicle_radius} m"),
+                        ))
+                    })
+                })
+                .transpose()?;
+            *slot = Some(AgentSpec { id: AgentId(a.id), initial, field_of_view: fov });
         }
         let agents: Vec<AgentSpec> =
             agents.into_iter().map(|a| a.expect("every id 1..=n filled: n distinct ids in range")).collect();
@@ -980,6 +998,11 @@ impl Scenario {
         ConsensusLaw::new(&self.gain, self.mu, self.leader_limits.j_max, self.limits.j_max, self.sign)
     }
 
+    /// The field-of-view radius of follower `id`, m (its own, or the vehicle's).
+    pub fn fov_of(&self, id: AgentId) -> f64 {
+        self.agents.get(id.index()).and_then(|a| a.field_of_view).or(self.field_of_view).unwrap_or(0.0)
+    }
+
     /// The parameters of follower `id`.
     pub fn agent_params(&self, id: AgentId) -> AgentParams {
         AgentParams {
@@ -1001,7 +1024,7 @@ impl Scenario {
                     space: r.space,
                     bounds_min: w.min,
                     bounds_max: w.max,
-                    fov_radius: self.field_of_view.unwrap_or(0.0),
+                    fov_radius: self.fov_of(id),
                     iris: IrisOptions::default(),
                     inflate: self.vehicle_radius,
                 },

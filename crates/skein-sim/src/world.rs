@@ -470,7 +470,7 @@ impl<L: LinkModel> Simulation<L> {
         for i in 0..n {
             // The sensor: what agent i sees now, only when its state machine asks for it.
             let view = self.agents[i].needs_view(t).then(|| {
-                let fov = self.scenario.field_of_view.unwrap_or(0.0);
+                let fov = self.scenario.fov_of(AgentId::from_index(i));
                 sense(&self.sensing.0, &self.sensing.1, t, &self.plants[i].p, fov, horizon)
             });
             let input = AgentInput { t, measured: self.plants[i], inbox: &self.inboxes[i], view: view.as_ref() };

@@ -50,7 +50,7 @@ fn bits(o: &AgentOutput) -> [u64; 3] {
 /// Also with regions: the sensor view and the Algorithm 1 batches cross the same seam.
 #[test]
 fn agent_fed_recorded_inbox_replays_bit_identically() {
-    for name in ["free-space", "regions"] {
+    for name in ["free-space", "regions", "paper"] {
         replay(&scenario(name));
     }
 }
