@@ -18,7 +18,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::consensus::{ConsensusLaw, JerkGuard, Zeta};
-use crate::cycle::{self, Agreement, CycleParams, Decision};
+use crate::cycle::{self, Agreement, Baseline, CycleParams, Decision};
 use crate::dynamics::{Limits, State, Vec3};
 use crate::formation::FormationSelector;
 use crate::formation::{FormationId, FormationTemplate};
@@ -1068,7 +1068,14 @@ impl<P: LeaderPlanner> Agent<P> {
                     return;
                 };
                 let cs = self.cycle.as_mut().expect("cycle");
-                match cycle::decide(&self.params.formations, cs.formation, &p.verdict, prediction, &mut cs.selector) {
+                let d = match cs.p.baseline {
+                    Baseline::Framework => {
+                        cycle::decide(&self.params.formations, cs.formation, &p.verdict, prediction, &mut cs.selector)
+                    }
+                    Baseline::ConsensusOnly => Decision::Keep,
+                    Baseline::MpcOnly => Decision::GoalSeek,
+                };
+                match d {
                     Decision::Keep => {
                         let tr = cycle::candidate_trajectory(&p.candidate);
                         if tr.segments().is_empty() {

@@ -70,6 +70,23 @@ pub struct CycleParams {
     pub assign_slots: bool,
     /// Deadlock detection and the detour used to resolve it.
     pub deadlock: DeadlockMonitor,
+    /// The framework, or one of the baselines it is compared with.
+    pub baseline: Baseline,
+}
+
+/// What the cycle runs: the paper's framework or a baseline for comparison.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Baseline {
+    /// The framework of Sect. 3.2.
+    #[default]
+    Framework,
+    /// Consensus only: the formation is never changed and no formation check steers the leader
+    /// (the leader plans with its own body only) — shows why the framework is needed.
+    ConsensusOnly,
+    /// Motion planning only (the paper's Remark 2): every agent always plans its own path to its
+    /// slot at the leader's next target with the switching planner; no consensus flight.
+    MpcOnly,
 }
 
 /// Where a position-time or spatial region is, for the verdict.

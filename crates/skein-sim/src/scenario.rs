@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use skein_core::agent::AgentRegionParams;
 use skein_core::consensus::{ConsensusLaw, SignMode};
-use skein_core::cycle::CycleParams;
+use skein_core::cycle::{Baseline, CycleParams};
 use skein_core::dynamics::{Limits, State, Vec3};
 use skein_core::formation::{FormationId, FormationTemplate};
 use skein_core::geometry::VPolytope;
@@ -96,6 +96,7 @@ struct RawPlanner {
     hysteresis: Option<u32>,
     assign_slots: Option<bool>,
     deadlock_window: Option<f64>,
+    baseline: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -268,6 +269,9 @@ pub struct RegionsConfig {
     /// Instants (s) at which the run's top view shows the fields of view and the common region.
     pub plot_at: Vec<f64>,
 }
+
+/// Extra obstacle clearance the planners keep beyond the vehicle radius, m.
+pub const PLANNING_CLEARANCE: f64 = 0.01;
 
 /// One follower's initial condition.
 #[derive(Debug, Clone, PartialEq)]
@@ -920,6 +924,17 @@ impl Scenario {
                         hysteresis: pl.hysteresis.unwrap_or(2).max(1),
                         assign_slots: pl.assign_slots.unwrap_or(false),
                         deadlock: DeadlockMonitor::new(window, window, 1.0),
+                        baseline: match pl.baseline.as_deref() {
+                            None | Some("framework") => Baseline::Framework,
+                            Some("consensus") => Baseline::ConsensusOnly,
+                            Some("mpc") => Baseline::MpcOnly,
+                            Some(other) => {
+                                return Err(c.err(
+                                    "planner.baseline",
+                                    format!("must be \"framework\", \"consensus\" or \"mpc\", got \"{other}\""),
+                                ))
+                            }
+                        },
                     })
                 }
                 Some("straight") => None,
@@ -1026,7 +1041,9 @@ impl Scenario {
                     bounds_max: w.max,
                     fov_radius: self.fov_of(id),
                     iris: IrisOptions::default(),
-                    inflate: self.vehicle_radius,
+                    // The cycle's planners run at the region's faces; a centimetre more keeps the
+                    // measured clearance (a lower bound between samples) off zero.
+                    inflate: self.vehicle_radius + self.cycle.map_or(0.0, |_| PLANNING_CLEARANCE),
                 },
                 period: 1.0 / self.timing.planner_rate,
                 rounds: r.rounds,
