@@ -48,6 +48,33 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         repeats: usize,
     },
+    /// Run many random scenarios of a family in parallel and write runs.csv, report.json and
+    /// report.md (methods side by side).
+    Batch {
+        /// Family: forest, corridor or mixed.
+        family: String,
+        /// Number of random cases.
+        #[arg(long, default_value_t = 100)]
+        runs: usize,
+        /// Base seed (case i uses a seed derived from it and i).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Methods, comma-separated: framework, consensus (never switch), mpc (planner only).
+        #[arg(long, default_value = "framework,consensus,mpc")]
+        methods: String,
+        /// Output folder (default: runs/batch-<family>-<seed>); replaced atomically.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Leave compute-time columns empty so that the output is byte-identical across runs.
+        #[arg(long)]
+        reproducible: bool,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+        /// Exit with status 1 if the framework had a collision or a limit violation.
+        #[arg(long)]
+        require_safe: bool,
+    },
     /// Validate a scenario and print what the controller will use.
     Check {
         /// Scenario file (TOML).
@@ -101,6 +128,7 @@ fn run(scenario: &Path, out: Option<PathBuf>, reproducible: bool, quiet: bool) -
     summary.wall_time = if reproducible { None } else { Some(wall) };
     if reproducible {
         summary.cycle_compute_ms = None;
+        summary.cycle_compute_mean_ms = None;
     }
     write_run_folder(&out, &text, &sc, &sink, &summary).map_err(|e| match e {
         OutputError::NotARunFolder(_) | OutputError::BadPath(_) => bad_input(e),
@@ -169,6 +197,84 @@ fn run(scenario: &Path, out: Option<PathBuf>, reproducible: bool, quiet: bool) -
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
+fn batch(
+    family: &str,
+    runs: usize,
+    seed: u64,
+    methods: &str,
+    out: Option<PathBuf>,
+    reproducible: bool,
+    quiet: bool,
+    require_safe: bool,
+) -> Result<(), Failure> {
+    use skein_sim::batch::{self, Family, Method};
+    let fam: Family = family.parse().map_err(|m: String| Failure { code: 2, message: m })?;
+    let methods: Vec<Method> = methods
+        .split(',')
+        .map(|m| m.trim().parse())
+        .collect::<Result<_, String>>()
+        .map_err(|m| Failure { code: 2, message: m })?;
+    if runs == 0 || methods.is_empty() {
+        return Err(Failure { code: 2, message: "--runs and --methods must not be empty".into() });
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("batch-{family}-{seed}")));
+    check_out_path(&out).map_err(bad_input)?;
+    let total = (runs * methods.len()) as u64;
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} batch {msg} [{bar:40}] {pos}/{len} runs, eta {eta}")
+            .map_err(failure)?
+            .progress_chars("=> "),
+    );
+    bar.set_message(family.to_string());
+    let start = Instant::now();
+    let rows = batch::run_batch(fam, runs, seed, &methods, reproducible, || bar.inc(1)).map_err(failure)?;
+    bar.finish_and_clear();
+    let reports = batch::report(&rows, &methods);
+    let mut csv = String::from(batch::CSV_HEADER);
+    csv.push('\n');
+    for r in &rows {
+        csv.push_str(&r.csv());
+        csv.push('\n');
+    }
+    let md = batch::report_markdown(fam, runs, seed, &reports);
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "family": fam, "runs": runs, "seed": seed,
+        "wall_time": if reproducible { None } else { Some(start.elapsed().as_secs_f64()) },
+        "methods": reports,
+    }))
+    .map_err(failure)?;
+    let mut files =
+        vec![("runs.csv".into(), csv), ("report.json".into(), json + "\n"), ("report.md".into(), md.clone())];
+    // Every case as a scenario file, so any row can be re-run alone with `skein run`.
+    for i in 0..runs {
+        for m in &methods {
+            let case = batch::generate(fam, seed, i, *m);
+            files.push((format!("case-{i:04}-{}.toml", m.as_str()), case.toml));
+        }
+    }
+    skein_sim::output::write_files(&out, &files).map_err(failure)?;
+    if !quiet {
+        println!("{md}");
+        println!("{} runs in {:.1} s; wrote {}", rows.len(), start.elapsed().as_secs_f64(), out.display());
+    }
+    if require_safe {
+        if let Some(r) = reports.iter().find(|r| r.method == Method::Framework) {
+            if r.agent_collisions + r.obstacle_contacts + r.limit_violations > 0 {
+                return Err(Failure {
+                    code: 1,
+                    message: format!(
+                        "the framework was not safe: {} agent contacts, {} obstacle contacts, {} limit violations",
+                        r.agent_collisions, r.obstacle_contacts, r.limit_violations
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -182,6 +288,9 @@ fn main() -> ExitCode {
         Command::Run { scenario, out, reproducible, quiet } => run(&scenario, out, reproducible, quiet),
         Command::Region { scene, json, repeats } => {
             region::region(&scene, json.as_deref(), repeats).map_err(|(code, message)| Failure { code, message })
+        }
+        Command::Batch { family, runs, seed, methods, out, reproducible, quiet, require_safe } => {
+            batch(&family, runs, seed, &methods, out, reproducible, quiet, require_safe)
         }
         Command::Check { scenario, json } => {
             load(&scenario).and_then(|(sc, _)| check::check(&sc, json).map_err(failure))

@@ -967,8 +967,15 @@ impl<P: LeaderPlanner> Agent<P> {
         let d0 = (x0.p - target).norm();
         let d_ref = reference.as_ref().map_or(d0, |(tr, _)| (tr.final_state().p - target).norm());
         // A formation keeps up when its footprint plan makes at least half the leader's
-        // progress towards the target (less 5 cm), so a corridor it cannot enter shows.
-        let keeps_up = |tr: &Trajectory| d0 - (tr.final_state().p - target).norm() >= 0.5 * (d0 - d_ref) - 0.05;
+        // progress towards the target (less 5 cm), so a corridor it cannot enter shows — or a
+        // quarter of what the leader could do in free space: a large formation is held back by
+        // the edge of what its rear agents see, which the leader alone is not, and that is no
+        // reason to give it up.
+        let free_progress = 0.25 * limits.v_max * cs.p.leader_mpc.horizon;
+        let keeps_up = |tr: &Trajectory| {
+            let gained = d0 - (tr.final_state().p - target).norm();
+            gained >= 0.5 * (d0 - d_ref) - 0.05 || gained >= free_progress.min(0.5 * d0)
+        };
         let cur = cs.formation;
         let mut order = vec![cur];
         let by_priority = {
@@ -988,7 +995,15 @@ impl<P: LeaderPlanner> Agent<P> {
             let f = order[k];
             k += 1;
             let fp = footprint(&snap.region, &formations[f.0 as usize].offsets, cs.p.fit_margin);
-            if fp.contains(&x0.p, 0.0) {
+            // Another template that does not fit where the leader is may fit where the leader
+            // alone would be at the end of the horizon: the paper's own test, c(t0 + Δt3).
+            let end = reference.as_ref().ok().map(|(tr, _)| tr.final_state().p);
+            if f != cur && !fp.contains(&x0.p, 0.0) {
+                if let Some(e) = end.filter(|e| fp.contains(e, 0.0)) {
+                    at[f.0 as usize] = Some(e);
+                    along |= 1 << f.0;
+                }
+            } else if fp.contains(&x0.p, 0.0) {
                 at[f.0 as usize] = Some(x0.p);
                 if let Ok((tr, cost)) = solve(&fp, &mut cs.leader_caches[f.0 as usize]) {
                     if keeps_up(&tr) {

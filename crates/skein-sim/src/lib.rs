@@ -6,6 +6,7 @@
 //! pictures ([`plot`]).
 #![warn(missing_docs)]
 
+pub mod batch;
 pub mod metrics;
 pub mod output;
 pub mod plot;

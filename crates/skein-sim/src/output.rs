@@ -101,7 +101,9 @@ fn is_replaceable(out: &Path) -> bool {
         return false;
     }
     let empty = fs::read_dir(out).map(|mut d| d.next().is_none()).unwrap_or(false);
-    empty || (out.join("summary.json").is_file() && out.join("trajectory.csv").is_file())
+    empty
+        || (out.join("summary.json").is_file() && out.join("trajectory.csv").is_file())
+        || (out.join("report.json").is_file() && out.join("runs.csv").is_file())
 }
 
 /// Checks, before a run, that `out` can receive a run folder: it has a name and is either absent,
@@ -124,6 +126,33 @@ pub fn write_run_folder(
     rec: &MemorySink,
     summary: &RunSummary,
 ) -> Result<(), OutputError> {
+    replace_folder(out, |tmp| {
+        let w = |file: &str, text: &str| {
+            let p = tmp.join(file);
+            fs::write(&p, text).map_err(io(&p))
+        };
+        w("trajectory.csv", &trajectory_csv(rec))?;
+        w("events.jsonl", &events_jsonl(rec))?;
+        w("summary.json", &summary_json(summary))?;
+        w("scenario.toml", scenario_text)?;
+        plot::write_plots(tmp, sc, &rec.samples, &rec.events)?;
+        Ok(())
+    })
+}
+
+/// Writes a folder of text files at `out` (atomically replaced; `out` must be absent, empty, or
+/// an earlier run or batch folder).
+pub fn write_files(out: &Path, files: &[(String, String)]) -> Result<(), OutputError> {
+    replace_folder(out, |tmp| {
+        for (name, text) in files {
+            let p = tmp.join(name);
+            fs::write(&p, text).map_err(io(&p))?;
+        }
+        Ok(())
+    })
+}
+
+fn replace_folder(out: &Path, fill: impl FnOnce(&Path) -> Result<(), OutputError>) -> Result<(), OutputError> {
     check_out_path(out)?;
     let name = out.file_name().ok_or_else(|| OutputError::BadPath(out.to_path_buf()))?.to_string_lossy().into_owned();
     let parent = match out.parent() {
@@ -136,18 +165,7 @@ pub fn write_run_folder(
         fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
     }
     fs::create_dir(&tmp).map_err(io(&tmp))?;
-    let result = (|| {
-        let w = |file: &str, text: &str| {
-            let p = tmp.join(file);
-            fs::write(&p, text).map_err(io(&p))
-        };
-        w("trajectory.csv", &trajectory_csv(rec))?;
-        w("events.jsonl", &events_jsonl(rec))?;
-        w("summary.json", &summary_json(summary))?;
-        w("scenario.toml", scenario_text)?;
-        plot::write_plots(&tmp, sc, &rec.samples, &rec.events)?;
-        Ok(())
-    })();
+    let result = fill(&tmp);
     if let Err(e) = result {
         let _ = fs::remove_dir_all(&tmp);
         return Err(e);

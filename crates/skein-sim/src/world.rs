@@ -148,6 +148,12 @@ pub struct RunSummary {
     pub time_in_mode: ModeTimes,
     /// Bytes broadcast per agent per cycle (all message kinds, postcard encoding), mean.
     pub bytes_per_agent_per_cycle: f64,
+    /// RMS of ‖p_i − p₀ − Δp_i‖ over the agent-steps flown with the consensus law, m.
+    pub formation_error_rms: f64,
+    /// Time the last target was reached, s (null if not all were).
+    pub time_to_goal: Option<f64>,
+    /// Mean compute time of one agent's cycle, ms (null in reproducible runs).
+    pub cycle_compute_mean_ms: Option<f64>,
     /// Compute time of one agent's cycle (all its steps in one epoch), ms: [median, p99, max]
     /// (filled by the caller from [`Simulation::cycle_times`]; null in reproducible runs).
     pub cycle_compute_ms: Option<[f64; 3]>,
@@ -194,6 +200,10 @@ pub struct Simulation<L: LinkModel = PerfectLinks> {
     /// Wall-clock seconds each agent spent in its steps, per epoch (index: agent).
     cycle_times: Vec<Vec<f64>>,
     epoch_time: Vec<f64>,
+    /// Σ‖p_i − p₀ − Δp_i‖² over consensus-mode agent-steps, and their count.
+    formation_sq: (f64, u64),
+    /// Since when every target is reached and every agent flies the consensus law, s.
+    complete_since: Option<f64>,
 }
 
 #[derive(Debug, Default, Clone)]
@@ -342,6 +352,8 @@ impl<L: LinkModel> Simulation<L> {
             bytes_sent: 0,
             cycle_times: vec![Vec::new(); n],
             epoch_time: vec![0.0; n],
+            formation_sq: (0.0, 0),
+            complete_since: None,
         };
         sim.emit(
             sink,
@@ -415,6 +427,12 @@ impl<L: LinkModel> Simulation<L> {
         }
     }
 
+    /// How long (s) the mission has been complete: every target reached and every agent in
+    /// consensus flight (0 while it is not).
+    pub fn complete_for(&self) -> f64 {
+        self.complete_since.map_or(0.0, |t0| self.time() - t0)
+    }
+
     /// Wall-clock seconds each agent spent per cycle (index: agent), for compute statistics.
     pub fn cycle_times(&self) -> &[Vec<f64>] {
         &self.cycle_times
@@ -467,6 +485,18 @@ impl<L: LinkModel> Simulation<L> {
             Some(Mode::GoalSeeking) => self.mode_times.goal_seeking += h,
             _ => self.mode_times.consensus += h,
         }
+        let x0 = self.leader().sample(t).0.p;
+        let mut all_consensus = true;
+        for (a, x) in self.agents.iter().zip(&self.plants) {
+            if a.mode() == Mode::Consensus {
+                self.formation_sq.0 += (x.p - x0 - a.offset()).norm_squared();
+                self.formation_sq.1 += 1;
+            } else {
+                all_consensus = false;
+            }
+        }
+        let done = self.leader().reached_at().iter().all(|r| r.is_some()) && all_consensus;
+        self.complete_since = if done { self.complete_since.or(Some(t)) } else { None };
         for i in 0..n {
             // The sensor: what agent i sees now, only when its state machine asks for it.
             let view = self.agents[i].needs_view(t).then(|| {
@@ -664,6 +694,12 @@ impl<L: LinkModel> Simulation<L> {
             deadlock_detours: self.detours,
             time_in_mode: self.mode_times,
             bytes_per_agent_per_cycle: self.bytes_sent as f64 / cycles,
+            formation_error_rms: (self.formation_sq.0 / self.formation_sq.1.max(1) as f64).sqrt(),
+            time_to_goal: reached.iter().copied().collect::<Option<Vec<f64>>>().and_then(|v| v.last().copied()),
+            cycle_compute_mean_ms: {
+                let all: Vec<f64> = self.cycle_times.iter().flatten().copied().collect();
+                (!all.is_empty()).then(|| 1e3 * all.iter().sum::<f64>() / all.len() as f64)
+            },
             cycle_compute_ms: {
                 let mut all: Vec<f64> = self.cycle_times.iter().flatten().map(|s| s * 1e3).collect();
                 all.sort_by(f64::total_cmp);
