@@ -71,6 +71,9 @@ enum Command {
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
+        /// Largest team drawn (cases have 4–16 followers).
+        #[arg(long, default_value_t = 16)]
+        max_agents: usize,
         /// Exit with status 1 if the framework had a collision or a limit violation.
         #[arg(long)]
         require_safe: bool,
@@ -206,6 +209,7 @@ fn batch(
     out: Option<PathBuf>,
     reproducible: bool,
     quiet: bool,
+    max_agents: usize,
     require_safe: bool,
 ) -> Result<(), Failure> {
     use skein_sim::batch::{self, Family, Method};
@@ -215,6 +219,9 @@ fn batch(
         .map(|m| m.trim().parse())
         .collect::<Result<_, String>>()
         .map_err(|m| Failure { code: 2, message: m })?;
+    if !(4..=16).contains(&max_agents) {
+        return Err(Failure { code: 2, message: format!("--max-agents must be in 4..=16, got {max_agents}") });
+    }
     if runs == 0 || methods.is_empty() {
         return Err(Failure { code: 2, message: "--runs and --methods must not be empty".into() });
     }
@@ -229,7 +236,7 @@ fn batch(
     );
     bar.set_message(family.to_string());
     let start = Instant::now();
-    let rows = batch::run_batch(fam, runs, seed, &methods, reproducible, || bar.inc(1)).map_err(failure)?;
+    let rows = batch::run_batch(fam, runs, seed, &methods, max_agents, reproducible, || bar.inc(1)).map_err(failure)?;
     bar.finish_and_clear();
     let reports = batch::report(&rows, &methods);
     let mut csv = String::from(batch::CSV_HEADER);
@@ -250,7 +257,7 @@ fn batch(
     // Every case as a scenario file, so any row can be re-run alone with `skein run`.
     for i in 0..runs {
         for m in &methods {
-            let case = batch::generate(fam, seed, i, *m);
+            let case = batch::generate(fam, seed, i, *m, max_agents);
             files.push((format!("case-{i:04}-{}.toml", m.as_str()), case.toml));
         }
     }
@@ -289,8 +296,8 @@ fn main() -> ExitCode {
         Command::Region { scene, json, repeats } => {
             region::region(&scene, json.as_deref(), repeats).map_err(|(code, message)| Failure { code, message })
         }
-        Command::Batch { family, runs, seed, methods, out, reproducible, quiet, require_safe } => {
-            batch(&family, runs, seed, &methods, out, reproducible, quiet, require_safe)
+        Command::Batch { family, runs, seed, methods, out, reproducible, quiet, max_agents, require_safe } => {
+            batch(&family, runs, seed, &methods, out, reproducible, quiet, max_agents, require_safe)
         }
         Command::Check { scenario, json } => {
             load(&scenario).and_then(|(sc, _)| check::check(&sc, json).map_err(failure))

@@ -810,9 +810,12 @@ impl<P: LeaderPlanner> Agent<P> {
         self.cycle_step(input, out);
         out.jerk = match self.mode {
             Mode::Consensus => self.consensus_jerk(t, &input.measured, out),
-            Mode::Switching | Mode::GoalSeeking => {
-                self.cycle.as_ref().and_then(|c| c.own_plan.as_ref()).map_or(Vec3::zeros(), |p| p.sample(t).1)
-            }
+            // The plan's jerk over this control period, read at the period's middle: plan
+            // pieces are whole periods long, and their end times carry rounding, so reading at
+            // t itself could take the previous piece's jerk for one period.
+            Mode::Switching | Mode::GoalSeeking => self.cycle.as_ref().map_or(Vec3::zeros(), |c| {
+                c.own_plan.as_ref().map_or(Vec3::zeros(), |p| p.sample(t + 0.5 * c.p.control_period).1)
+            }),
         };
         out.outbox.push(self.report(t, &input.measured, out.jerk));
     }

@@ -176,6 +176,32 @@ impl Trajectory {
 mod tests {
     use super::*;
 
+    /// Regression: an agent flying a plan of 0.125 s pieces at 200 Hz read the jerk at the
+    /// control instant; piece end times are sums that carry rounding, so at a boundary it could
+    /// take the previous piece's jerk for one period and exceed a_max by 0.3 %. Reading at the
+    /// middle of the period is always inside the right piece.
+    #[test]
+    fn regression_plan_jerk_read_at_a_piece_boundary_took_the_previous_piece() {
+        let h = 0.125;
+        let pieces: Vec<(f64, Vec3)> = (0..40).map(|k| (h, Vec3::new(k as f64, 0.0, 0.0))).collect();
+        let mut wrong_at_instant = 0;
+        let dt = 1.0 / 200.0;
+        for epoch in 0..400u64 {
+            // Start times as the cycle makes them: the commit step, 10 periods into the epoch.
+            let start = epoch * 50 + 10;
+            let t0 = start as f64 * dt;
+            let tr = Trajectory::from_jerks(t0, State::at_rest(Vec3::zeros()), &pieces);
+            for k in 0..(40 * 25) {
+                let t = (start + k) as f64 * dt;
+                let piece = (k / 25) as f64;
+                assert_eq!(tr.sample(t + 0.5 * dt).1.x, piece, "epoch {epoch} step {k}");
+                wrong_at_instant += usize::from(tr.sample(t).1.x != piece);
+            }
+        }
+        // The failure mode exists (so the half-period read is what makes it right).
+        assert!(wrong_at_instant > 0);
+    }
+
     #[test]
     fn sampling_matches_propagation() {
         let x0 = State::at_rest(Vec3::new(1.0, 0.0, 0.0));

@@ -120,8 +120,9 @@ fn centred(mut o: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     o
 }
 
-/// The scenario of case `index` of `family` for base `seed` (deterministic).
-pub fn generate(family: Family, seed: u64, index: usize, method: Method) -> Case {
+/// The scenario of case `index` of `family` for base `seed` (deterministic), with at most
+/// `max_agents` followers (4–16 are drawn).
+pub fn generate(family: Family, seed: u64, index: usize, method: Method, max_agents: usize) -> Case {
     let mut rng = rng_for(seed, index);
     let kind = match family {
         Family::Forest => "forest",
@@ -134,7 +135,7 @@ pub fn generate(family: Family, seed: u64, index: usize, method: Method) -> Case
             }
         }
     };
-    let n = [4usize, 4, 6, 8, 9, 12, 16][rng.random_range(0..7)];
+    let n = [4usize, 4, 6, 8, 9, 12, 16][rng.random_range(0..7)].min(max_agents.max(4));
     let (wx, wy) = (12.0, 8.0);
     let leader = [1.8, 4.0, 1.0];
     let cols = (n as f64).sqrt().ceil() as usize;
@@ -239,7 +240,7 @@ pub fn generate(family: Family, seed: u64, index: usize, method: Method) -> Case
     let tl: Vec<String> = targets.iter().map(|p| v3(*p)).collect();
     let path = ((targets[0][0] - leader[0]).powi(2) + (targets[0][1] - leader[1]).powi(2)).sqrt()
         + (targets[1][1] - targets[0][1]).abs();
-    let duration = (path / 0.4 + 40.0).round();
+    let duration = (path / 0.4 + 20.0).round();
     let _ = writeln!(t, "[targets]\npoints = [{}]\nreach_radius = 0.15\n", tl.join(", "));
     let _ = writeln!(t, "[control]\nepsilon = 0.1\nmu = 2.0\nformation = \"grid\"\n");
     let _ = writeln!(
@@ -399,13 +400,14 @@ pub fn run_batch(
     runs: usize,
     seed: u64,
     methods: &[Method],
+    max_agents: usize,
     reproducible: bool,
     progress: impl Fn() + Sync,
 ) -> Result<Vec<BatchRow>, ScenarioError> {
     let jobs: Vec<(usize, Method)> = (0..runs).flat_map(|i| methods.iter().map(move |m| (i, *m))).collect();
     jobs.par_iter()
         .map(|&(i, m)| {
-            let case = generate(family, seed, i, m);
+            let case = generate(family, seed, i, m, max_agents);
             let row = run_case(&case, m, reproducible);
             progress();
             row
@@ -529,8 +531,8 @@ mod tests {
     fn generated_cases_are_valid_deterministic_scenarios() {
         for family in [Family::Forest, Family::Corridor] {
             for i in 0..20 {
-                let a = generate(family, 7, i, Method::Framework);
-                assert_eq!(a, generate(family, 7, i, Method::Framework));
+                let a = generate(family, 7, i, Method::Framework, 16);
+                assert_eq!(a, generate(family, 7, i, Method::Framework, 16));
                 let sc = Scenario::from_toml_str(&a.toml, std::path::Path::new("case.toml"))
                     .unwrap_or_else(|e| panic!("{family:?} case {i}: {e}\n{}", a.toml));
                 assert!((4..=16).contains(&sc.n()));

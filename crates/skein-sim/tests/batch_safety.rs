@@ -1,0 +1,24 @@
+//! Fifty seeded random scenarios (forests at three densities and corridors of random width and
+//! direction, 4–8 agents here — up to 16 in `skein batch` — random template sets) through the full framework: no agent–agent
+//! or agent–obstacle contact, no limit violation (continuous-time checks), one decision per
+//! cycle for the whole team. Success (every target reached) is measured and printed, not
+//! required: a random forest may have no way through for a formation or for a goal.
+
+use skein_sim::batch::{report, report_markdown, run_batch, Family, Method};
+
+#[test]
+fn fifty_seeded_random_runs_have_no_collision_and_no_limit_violation() {
+    let methods = [Method::Framework];
+    let rows = run_batch(Family::Mixed, 50, 2026, &methods, 8, true, || {}).unwrap();
+    assert_eq!(rows.len(), 50);
+    let r = &report(&rows, &methods)[0];
+    println!("{}", report_markdown(Family::Mixed, 50, 2026, &report(&rows, &methods)));
+    for row in &rows {
+        assert_eq!(row.agent_collisions + row.obstacle_contacts, 0, "case {}: {row:?}", row.index);
+        assert_eq!(row.limit_violations, 0, "case {}: {row:?}", row.index);
+        assert_eq!(row.decision_mismatches, 0, "case {}", row.index);
+        assert!(row.max_ratio <= 1.0 + 1e-9, "case {}: {}", row.index, row.max_ratio);
+        assert!(row.min_pair_distance >= 0.2, "case {}", row.index);
+    }
+    assert!(r.success_rate > 0.3, "success rate {}", r.success_rate);
+}
