@@ -1,7 +1,10 @@
 //! Pictures of a run: the top view (the paper's Figs. 4 and 7: obstacles, trajectories,
 //! formation snapshots, and at the scenario's `regions.plot_at` instants each follower's field of
 //! view and the common obstacle-free region sliced at the formation's altitude), the speed norms
-//! over time (Fig. 11), and each follower's formation error over time (log scale). Drawn with
+//! over time (Fig. 11), each follower's formation error in consensus flight (log scale), a side
+//! view (x–z, with Fig. 10's trajectories), every follower's mode and the team's formation over
+//! time, and the separations over time (closest pair against 2r, and the smallest obstacle
+//! clearance, a lower bound from the faces). Drawn with
 //! plotters; text uses the DejaVu Sans font shipped in `assets/fonts/` (embedded in the binary),
 //! so no system font is needed.
 
@@ -341,32 +344,69 @@ fn draw_speeds<DB: DrawingBackend>(
     root.present()
 }
 
+/// Each follower's slot offset over time: the start formation, then every switch it began
+/// (the offset it flies from then on), from the events.
+fn offsets_over_time(sc: &Scenario, events: &[EventRecord]) -> BTreeMap<u32, Vec<(f64, skein_core::Vec3)>> {
+    let mut m: BTreeMap<u32, Vec<(f64, skein_core::Vec3)>> = BTreeMap::new();
+    let start = &sc.formations[sc.formation.0 as usize];
+    for i in 0..sc.n() {
+        m.insert(i as u32 + 1, vec![(0.0, start.offset(i))]);
+    }
+    for e in events {
+        if let EventKind::Agent(skein_core::AgentEvent::SwitchStarted { to, slot, .. }) = &e.event {
+            if let Some(f) = sc.formations.iter().find(|f| &f.name == to) {
+                m.entry(e.agent).or_default().push((e.t, f.offset(*slot)));
+            }
+        }
+        if let EventKind::Agent(skein_core::AgentEvent::GoalSeekingStarted { .. }) = &e.event {
+            // Goal seeking ends in the best template with the agent's own index.
+            let best = skein_core::cycle::best_template(&sc.formations);
+            let f = &sc.formations[best.0 as usize];
+            m.entry(e.agent).or_default().push((e.t, f.offset(e.agent as usize - 1)));
+        }
+    }
+    m
+}
+
+fn offset_at(list: &[(f64, skein_core::Vec3)], t: f64) -> skein_core::Vec3 {
+    list.iter().rev().find(|(t0, _)| *t0 <= t).or(list.first()).map_or(skein_core::Vec3::zeros(), |x| x.1)
+}
+
 fn draw_formation_error<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     sc: &Scenario,
     samples: &[SampleRow],
+    events: &[EventRecord],
 ) -> DrawResult<DB> {
     root.fill(&WHITE)?;
     let groups = by_agent(samples);
     let t_end = samples.iter().map(|s| s.t).fold(0.0, f64::max).max(1e-3);
-    let formation = &sc.formations[sc.formation.0 as usize];
+    let offsets = offsets_over_time(sc, events);
     let leader = groups.get(&0).cloned().unwrap_or_default();
     // Floor for the log axis: errors below it are drawn on it.
     const FLOOR: f64 = 1e-7;
-    let mut series: Vec<(u32, Vec<(f64, f64)>)> = Vec::new();
+    let mut series: Vec<(u32, Vec<Vec<(f64, f64)>>)> = Vec::new();
     let mut top = 1e-3f64;
     for (&id, rows) in &groups {
         if id == 0 {
             continue;
         }
-        let off = formation.offset(id as usize - 1);
-        let pts: Vec<(f64, f64)> =
-            rows.iter().zip(&leader).map(|(r, l)| (r.t, (r.state.p - l.state.p - off).norm().max(FLOOR))).collect();
-        top = pts.iter().map(|p| p.1).fold(top, f64::max);
-        series.push((id, pts));
+        let offs = offsets.get(&id).cloned().unwrap_or_default();
+        // Only consensus flight has a formation error; breaks in the line mark the switches.
+        let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for (r, l) in rows.iter().zip(&leader) {
+            if r.mode == "consensus" {
+                let e = (r.state.p - l.state.p - offset_at(&offs, r.t)).norm().max(FLOOR);
+                top = top.max(e);
+                runs.last_mut().expect("one run").push((r.t, e));
+            } else if !runs.last().expect("one run").is_empty() {
+                runs.push(Vec::new());
+            }
+        }
+        series.push((id, runs));
     }
     let mut chart = ChartBuilder::on(root)
-        .caption(format!("{}: formation error ‖p_i − p₀ − Δp_i‖", sc.name), ("sans-serif", 26))
+        .caption(format!("{}: formation error ‖p_i − p₀ − Δp_i‖ in consensus flight", sc.name), ("sans-serif", 26))
         .margin(16)
         .x_label_area_size(44)
         .y_label_area_size(72)
@@ -379,8 +419,250 @@ fn draw_formation_error<DB: DrawingBackend>(
         .label_style(("sans-serif", 16))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    for (id, pts) in series {
+    for (id, runs) in series {
+        let mut first = true;
+        for pts in runs.into_iter().filter(|r| !r.is_empty()) {
+            if first {
+                agent_line(&mut chart, id, pts)?;
+                first = false;
+            } else {
+                chart.draw_series(LineSeries::new(pts, agent_color(id).stroke_width(2)))?;
+            }
+        }
+    }
+    legend(&mut chart)?;
+    root.present()
+}
+
+/// Side view (x–z): trajectories and the obstacles' x–z extents (Fig. 10 seen from the side).
+fn draw_side<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    sc: &Scenario,
+    samples: &[SampleRow],
+) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let groups = by_agent(samples);
+    let (mut x0, mut x1, mut z0, mut z1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, f64::NEG_INFINITY);
+    for r in samples {
+        x0 = x0.min(r.state.p.x);
+        x1 = x1.max(r.state.p.x);
+        z0 = z0.min(r.state.p.z);
+        z1 = z1.max(r.state.p.z);
+    }
+    if let Some(w) = &sc.world {
+        x0 = x0.min(w.min.x);
+        x1 = x1.max(w.max.x);
+        z0 = z0.min(w.min.z);
+        z1 = z1.max(w.max.z);
+    }
+    let (x0, x1, z0, z1) = (x0 - 0.3, x1 + 0.3, z0 - 0.1, z1.max(z0 + 1.0) + 0.3);
+    let mut chart = ChartBuilder::on(root)
+        .caption(format!("{}: side view (x–z)", sc.name), ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x0..x1, z0..z1)?;
+    chart
+        .configure_mesh()
+        .x_desc("x [m]")
+        .y_desc("z [m]")
+        .label_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    let (polys, _) = sc.sensing_obstacles();
+    for o in &polys {
+        let v = &o.shape.hull.vertices;
+        let (a, b) = (
+            v.iter().map(|p| p.x).fold(f64::INFINITY, f64::min),
+            v.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max),
+        );
+        let (c, d) = (
+            v.iter().map(|p| p.z).fold(f64::INFINITY, f64::min),
+            v.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max),
+        );
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(a, c), (b, d)],
+            RGBColor(150, 150, 150).mix(0.35).filled(),
+        )))?;
+    }
+    for (&id, rows) in &groups {
+        let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.state.p.x, r.state.p.z)).collect();
         agent_line(&mut chart, id, pts)?;
+    }
+    legend(&mut chart)?;
+    root.present()
+}
+
+fn mode_color(mode: &str) -> RGBColor {
+    match mode {
+        "consensus" => RGBColor(44, 160, 44),
+        "switching" => RGBColor(255, 127, 14),
+        _ => RGBColor(214, 39, 40),
+    }
+}
+
+/// Every follower's mode over time as a band, and the team's formations (from the timeline).
+fn draw_modes<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    sc: &Scenario,
+    samples: &[SampleRow],
+    events: &[EventRecord],
+) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let groups = by_agent(samples);
+    let n = sc.n() as f64;
+    let t_end = samples.iter().map(|s| s.t).fold(0.0, f64::max).max(1e-3);
+    let mut chart = ChartBuilder::on(root)
+        .caption(format!("{}: mode of each follower and the team's formation", sc.name), ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(72)
+        .build_cartesian_2d(0.0..t_end, 0.4..n + 1.6)?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc("agent")
+        .y_labels(sc.n() + 2)
+        .y_label_formatter(&|v| {
+            let k = v.round();
+            if (v - k).abs() < 1e-6 && k >= 1.0 && k <= n {
+                format!("{k:.0}")
+            } else {
+                String::new()
+            }
+        })
+        .label_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for (&id, rows) in &groups {
+        if id == 0 {
+            continue;
+        }
+        let y = id as f64;
+        for w in rows.windows(2) {
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(w[0].t, y - 0.35), (w[1].t, y + 0.35)],
+                mode_color(w[0].mode).filled(),
+            )))?;
+        }
+    }
+    for (mode, label) in [
+        ("consensus", "consensus (eq. 12)"),
+        ("switching", "switching (planner to T_i)"),
+        ("goal_seeking", "goal seeking"),
+    ] {
+        let c = mode_color(mode);
+        chart
+            .draw_series(std::iter::once(Rectangle::new([(0.0, -1.0), (0.0, -1.0)], c.filled())))?
+            .label(label)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], c.filled()));
+    }
+    // Formations the team committed to, written above the bands.
+    let mut marks: Vec<(f64, String)> = vec![(0.0, sc.formations[sc.formation.0 as usize].name.clone())];
+    for e in events {
+        if e.agent != 1 {
+            continue;
+        }
+        match &e.event {
+            EventKind::Agent(skein_core::AgentEvent::SwitchStarted { to, .. }) => marks.push((e.t, format!("→ {to}"))),
+            EventKind::Agent(skein_core::AgentEvent::GoalSeekingStarted { .. }) => marks.push((e.t, "→ goals".into())),
+            _ => {}
+        }
+    }
+    for (t, name) in marks {
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(t, 0.5), (t, n + 0.5)],
+            BLACK.mix(0.6).stroke_width(1),
+        )))?;
+        chart.draw_series(std::iter::once(Text::new(name, (t, n + 1.3), ("sans-serif", 16).into_font())))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.5))
+        .draw()?;
+    root.present()
+}
+
+/// Closest pair of followers and smallest obstacle clearance over time (recorded samples; the
+/// run's summary has the exact continuous-time minima).
+fn draw_separation<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    sc: &Scenario,
+    samples: &[SampleRow],
+) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let mut by_t: BTreeMap<u64, Vec<&SampleRow>> = BTreeMap::new();
+    for r in samples.iter().filter(|r| r.agent > 0) {
+        by_t.entry(r.t.to_bits()).or_default().push(r);
+    }
+    let (polys, points) = sc.sensing_obstacles();
+    let mut pair = Vec::new();
+    let mut clear = Vec::new();
+    for rows in by_t.values() {
+        let t = rows[0].t;
+        let mut d = f64::INFINITY;
+        for (i, a) in rows.iter().enumerate() {
+            for b in &rows[i + 1..] {
+                d = d.min((a.state.p - b.state.p).norm());
+            }
+        }
+        if d.is_finite() {
+            pair.push((t, d));
+        }
+        let mut c = f64::INFINITY;
+        for r in rows {
+            for o in &polys {
+                if let Some(f) = &o.shape.faces {
+                    let p = r.state.p - o.velocity * t;
+                    let sd =
+                        f.a.iter().zip(&f.b).map(|(a, b)| (a.dot(&p) - b) / a.norm()).fold(f64::NEG_INFINITY, f64::max);
+                    c = c.min(sd - sc.vehicle_radius);
+                }
+            }
+            for q in &points {
+                c = c.min((r.state.p - q).norm() - sc.vehicle_radius);
+            }
+        }
+        if c.is_finite() {
+            clear.push((t, c));
+        }
+    }
+    let t_end = samples.iter().map(|s| s.t).fold(0.0, f64::max).max(1e-3);
+    let top = pair.iter().chain(&clear).map(|p| p.1).fold(2.0 * sc.vehicle_radius, f64::max).min(4.0) * 1.1;
+    let bottom = clear.iter().map(|p| p.1).fold(0.0f64, f64::min).min(0.0);
+    let mut chart = ChartBuilder::on(root)
+        .caption(format!("{}: closest pair and obstacle clearance", sc.name), ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..t_end, bottom..top)?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc("distance [m]")
+        .label_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    let two_r = 2.0 * sc.vehicle_radius;
+    chart
+        .draw_series(DashedLineSeries::new(vec![(0.0, two_r), (t_end, two_r)], 8, 5, RED.stroke_width(2)))?
+        .label("2r (vehicles touch)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+    chart.draw_series(DashedLineSeries::new(vec![(0.0, 0.0), (t_end, 0.0)], 8, 5, BLACK.stroke_width(1)))?;
+    let blue = RGBColor(31, 119, 180);
+    chart
+        .draw_series(LineSeries::new(pair, blue.stroke_width(2)))?
+        .label("closest pair of followers")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2)));
+    if !clear.is_empty() {
+        let g = RGBColor(100, 100, 100);
+        chart
+            .draw_series(LineSeries::new(clear, g.stroke_width(2)))?
+            .label("obstacle clearance (lower bound)")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], g.stroke_width(2)));
     }
     legend(&mut chart)?;
     root.present()
@@ -450,9 +732,23 @@ pub fn write_plots(dir: &Path, sc: &Scenario, samples: &[SampleRow], events: &[E
     let f = dir.join("speeds.svg");
     draw_speeds(&SVGBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
     let f = dir.join("formation_error.png");
-    draw_formation_error(&BitMapBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples)
+    draw_formation_error(&BitMapBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples, events)
         .map_err(|e| err(&f, e))?;
     let f = dir.join("formation_error.svg");
-    draw_formation_error(&SVGBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
+    draw_formation_error(&SVGBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples, events)
+        .map_err(|e| err(&f, e))?;
+    let f = dir.join("side.png");
+    draw_side(&BitMapBackend::new(&f, (1100, 500)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
+    let f = dir.join("side.svg");
+    draw_side(&SVGBackend::new(&f, (1100, 500)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
+    let f = dir.join("modes.png");
+    draw_modes(&BitMapBackend::new(&f, (1100, 420)).into_drawing_area(), sc, samples, events)
+        .map_err(|e| err(&f, e))?;
+    let f = dir.join("modes.svg");
+    draw_modes(&SVGBackend::new(&f, (1100, 420)).into_drawing_area(), sc, samples, events).map_err(|e| err(&f, e))?;
+    let f = dir.join("separation.png");
+    draw_separation(&BitMapBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
+    let f = dir.join("separation.svg");
+    draw_separation(&SVGBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
     Ok(())
 }
