@@ -53,6 +53,7 @@ fn bench(c: &mut Criterion) {
         planner_period: 0.25,
         stale_after: 0.5,
         regions: None,
+        cycle: None,
     };
     let (mut agent, _) = Agent::new(params, StraightLinePlanner, 0.0);
     let report = |id: u32, x: State, t: f64| {

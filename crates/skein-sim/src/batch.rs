@@ -128,7 +128,7 @@ pub fn generate(family: Family, seed: u64, index: usize, method: Method, max_age
         Family::Forest => "forest",
         Family::Corridor => "corridor",
         Family::Mixed => {
-            if index % 2 == 0 {
+            if index.is_multiple_of(2) {
                 "forest"
             } else {
                 "corridor"
@@ -540,8 +540,8 @@ mod tests {
             }
         }
         assert_ne!(
-            generate(Family::Forest, 7, 0, Method::Framework).toml,
-            generate(Family::Forest, 8, 0, Method::Framework).toml
+            generate(Family::Forest, 7, 0, Method::Framework, 16).toml,
+            generate(Family::Forest, 8, 0, Method::Framework, 16).toml
         );
     }
 }

@@ -385,7 +385,9 @@ fn draw_formation_error<DB: DrawingBackend>(
     let leader = groups.get(&0).cloned().unwrap_or_default();
     // Floor for the log axis: errors below it are drawn on it.
     const FLOOR: f64 = 1e-7;
-    let mut series: Vec<(u32, Vec<Vec<(f64, f64)>>)> = Vec::new();
+    // Per follower: its stretches of consensus flight as (t, error) lines.
+    type Stretches = Vec<Vec<(f64, f64)>>;
+    let mut series: Vec<(u32, Stretches)> = Vec::new();
     let mut top = 1e-3f64;
     for (&id, rows) in &groups {
         if id == 0 {
