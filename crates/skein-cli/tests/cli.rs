@@ -488,3 +488,146 @@ fn bad_region_scenes_give_one_line_errors_and_exit_2() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Bad `[planner]` settings and cycle timing, as edits of scenarios/paper.toml.
+fn bad_planner_cases() -> Vec<BadCase> {
+    let rep = |a: &'static str, b: &'static str| -> Box<dyn Fn(&str) -> String> {
+        Box::new(move |s: &str| s.replacen(a, b, 1))
+    };
+    vec![
+        ("leader", rep("leader = \"mpc\"", "leader = \"magic\""), "planner.leader: must be \"mpc\" or \"straight\""),
+        (
+            "baseline",
+            rep("assign_slots = false", "assign_slots = false\nbaseline = \"none\""),
+            "planner.baseline: must be",
+        ),
+        ("steps", rep("steps = 20 ", "steps = 1 "), "planner.steps: must be in 2..=200, got 1"),
+        ("margin", rep("margin = 0.02 ", "margin = -0.1 "), "planner.margin: must be >= 0 m"),
+        ("fit_margin", rep("fit_margin = 0.05", "fit_margin = nan"), "planner.fit_margin"),
+        (
+            "target_set",
+            rep("target_set = [0.05, 0.02, 0.02]", "target_set = [0.05, 0.0, 0.02]"),
+            "planner.target_set[1]: must be > 0",
+        ),
+        (
+            "dt1_short",
+            Box::new(|s: &str| s.replacen("dt1 = 0.05 ", "dt1 = 0.01 ", 1).replacen("dt2 = 0.2 ", "dt2 = 0.24 ", 1)),
+            "timing.dt1: the communication part must hold 2 rounds of Algorithm 1",
+        ),
+        (
+            "odd_rate",
+            rep("control_rate = 200.0", "control_rate = 100.0"),
+            "timing.control_rate: the switching planner's pieces are half a cycle",
+        ),
+        (
+            "no_regions",
+            rep("[regions]\nspace = \"space\"\nseed_ahead = true\nplot_at = [1.0, 4.0, 7.0, 10.0, 14.0]", ""),
+            "planner: the MPC cycle needs a [regions] table",
+        ),
+        (
+            "agent_fov",
+            rep("id = 2\n", "id = 2\nfield_of_view = 0.05\n"),
+            "agents[1].field_of_view: 0.05 m must exceed the vehicle radius",
+        ),
+    ]
+}
+
+#[test]
+fn bad_planner_settings_give_one_line_errors_exit_2() {
+    let dir = tmp("badplan");
+    let base = std::fs::read_to_string(repo().join("scenarios/paper.toml")).unwrap();
+    for (name, edit, expect) in bad_planner_cases() {
+        let text = edit(&base);
+        assert_ne!(text, base, "case {name} did not change the file");
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let o = skein(&["check", file.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "case {name}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "case {name}: not one line: {err}");
+        assert!(err.contains(expect), "case {name}: expected {expect:?} in {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The README's main command: the paper's experiment, its timeline in summary.json, all the
+/// pictures, and byte-identical outputs for the same scenario and seed.
+#[test]
+fn paper_run_end_to_end_is_deterministic() {
+    let dir = tmp("paper");
+    let paper = repo().join("scenarios/paper.toml");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for out in [&a, &b] {
+        let o = skein(&["run", paper.to_str().unwrap(), "--out", out.to_str().unwrap(), "--reproducible", "--quiet"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    for f in ["trajectory.csv", "summary.json", "events.jsonl"] {
+        assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f} differs");
+    }
+    for f in ["topview", "side", "speeds", "modes", "separation", "formation_error"] {
+        for ext in ["png", "svg"] {
+            assert!(std::fs::metadata(a.join(format!("{f}.{ext}"))).unwrap().len() > 1000, "{f}.{ext}");
+        }
+    }
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    let names: Vec<&str> =
+        s["formation_timeline"].as_array().unwrap().iter().map(|e| e["formation"].as_str().unwrap()).collect();
+    assert_eq!(names, ["square", "line", "square"]);
+    assert_eq!(s["switches"].as_array().unwrap().len(), 2);
+    for k in ["collisions", "limit_violations", "decision_mismatches"] {
+        assert_eq!(s[k], 0, "{k}");
+    }
+    assert_eq!(s["targets_reached"], 4);
+    assert!(s["cycle_compute_ms"].is_null(), "compute times are left out of reproducible runs");
+    // Every events.jsonl line is an object with t and kind.
+    for line in std::fs::read_to_string(a.join("events.jsonl")).unwrap().lines() {
+        let e: Value = serde_json::from_str(line).unwrap();
+        assert!(e["t"].is_number() && e["kind"].is_string(), "{line}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn batch_writes_rows_reports_and_cases_reproducibly() {
+    let dir = tmp("batch");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for out in [&a, &b] {
+        let o = skein(&[
+            "batch",
+            "corridor",
+            "--runs",
+            "2",
+            "--seed",
+            "3",
+            "--methods",
+            "framework,consensus",
+            "--max-agents",
+            "4",
+            "--out",
+            out.to_str().unwrap(),
+            "--reproducible",
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    for f in ["runs.csv", "report.json", "report.md"] {
+        assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f} differs");
+    }
+    let csv = std::fs::read_to_string(a.join("runs.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4, "{csv}");
+    assert!(csv.lines().next().unwrap().starts_with("index,kind,parameter,method,agents"));
+    // Every case is a runnable scenario.
+    let case = a.join("case-0001-consensus.toml");
+    let o = skein(&["check", case.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for (args, expect) in [
+        (vec!["batch", "jungle"], "unknown family"),
+        (vec!["batch", "forest", "--methods", "framework,magic"], "unknown method"),
+        (vec!["batch", "forest", "--max-agents", "3"], "--max-agents must be in 4..=16"),
+    ] {
+        let o = skein(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(expect), "{args:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
