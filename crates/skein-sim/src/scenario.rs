@@ -867,11 +867,12 @@ impl Scenario {
                             ),
                         ));
                     }
-                    // The leader's plans start Δt1 into the epoch and span Δt3.
-                    if let RegionSpace::PositionTime { tau } = &mut rc.space {
-                        *tau = timing.dt1 + timing.dt3;
-                    }
                     let steps = pl.steps.unwrap_or(20);
+                    // The leader's plans start Δt1 into the epoch and span Δt3; switching plans
+                    // span `steps` half-cycles from the commit instant.
+                    if let RegionSpace::PositionTime { tau } = &mut rc.space {
+                        *tau = timing.dt1 + timing.dt3.max(steps as f64 * period / 2.0);
+                    }
                     if !(2..=200).contains(&steps) {
                         return Err(c.err("planner.steps", format!("must be in 2..=200, got {steps}")));
                     }

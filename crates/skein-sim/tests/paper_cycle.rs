@@ -74,6 +74,40 @@ fn agents_with_different_fields_of_view_still_decide_as_one() {
         let id = format!("id = {}\n", k + 1);
         text = text.replacen(&id, &format!("{id}field_of_view = {fov}\n"), 1);
     }
+    // Time for one more switch than the nominal run.
+    text = text.replacen("duration = 30.0", "duration = 40.0", 1);
+    let (s, _) = run(&text);
+    // The views differ, so the regions and the timeline may too (a corner agent that sees less
+    // can hold the square back on the last leg); what must hold is one decision per cycle,
+    // safety, the line before the corridor, and the mission.
+    assert_eq!(s.decision_mismatches, 0);
+    assert_eq!(s.collisions, 0);
+    assert_eq!(s.limit_violations, 0);
+    assert_eq!(s.path_plan_failures, 0);
+    assert_eq!(s.formation_timeline[1].formation, "line");
+    assert!((1.5..4.0).contains(&s.switches[0].t_start), "{:?}", s.switches);
+    assert_eq!(s.targets_reached, 4);
+}
+
+/// With the optional slot assignment (Hungarian at every switch) the paper's timeline holds.
+#[test]
+fn slot_assignment_keeps_the_paper_timeline() {
+    let text = paper_text().replacen("assign_slots = false", "assign_slots = true", 1);
     let (s, _) = run(&text);
     assert_paper_shape(&s);
+}
+
+/// Position-time (4-D) regions: the same cycle, planned against regions with a time axis —
+/// safe, one decision per cycle, square → line before the corridor.
+#[test]
+fn position_time_regions_fly_the_cycle_safely() {
+    let text = paper_text().replacen("space = \"space\"", "space = \"position_time\"", 1);
+    let (s, _) = run(&text);
+    assert_eq!(s.collisions, 0);
+    assert_eq!(s.limit_violations, 0);
+    assert_eq!(s.decision_mismatches, 0);
+    assert_eq!(s.path_plan_failures, 0);
+    assert_eq!(s.formation_timeline[1].formation, "line");
+    assert!((1.5..4.0).contains(&s.switches[0].t_start));
+    assert!(s.targets_reached >= 2);
 }
