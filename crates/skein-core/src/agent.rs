@@ -1303,7 +1303,21 @@ impl<P: LeaderPlanner> Agent<P> {
             (Some(p), _) => p,
             // Keep flying the previous plan: it ends at rest and keeps to its corridors.
             (None, Some(prev)) => prev,
-            (None, None) => braking(t, measured, &self.params.limits, &cs.p.switch.mpc).0,
+            // No plan yet: keep to the path every other agent predicted for this one (the
+            // leader's plan moved by the slot offset, whose corridors they planned against),
+            // flown from the measured state. Braking instead would leave that path and could
+            // meet a neighbour; it is the last resort.
+            (None, None) => match &cs.paths[me.index()] {
+                Some((_, false, predicted)) if predicted.end_time() > t => {
+                    // ...then brake at its end, so that it ends at rest like every plan.
+                    let mut follow = predicted.restarted(t, *measured);
+                    let tail =
+                        braking(follow.end_time(), &follow.final_state(), &self.params.limits, &cs.p.switch.mpc).0;
+                    follow.append(&tail);
+                    follow
+                }
+                _ => braking(t, measured, &self.params.limits, &cs.p.switch.mpc).0,
+            },
         };
         if let Some(msg) = cycle::path_message(epoch, me, &own) {
             out.outbox.push(Message::new(me, Payload::Paths(vec![msg])));

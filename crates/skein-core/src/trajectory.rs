@@ -115,6 +115,14 @@ impl Trajectory {
         }
     }
 
+    /// The jerk sequence of this trajectory from time `t` (s) on, flown from `state` instead:
+    /// what an agent does when it keeps to a path the others predicted for it.
+    pub fn restarted(&self, t: f64, state: State) -> Trajectory {
+        let pieces: Vec<(f64, Vec3)> =
+            self.segments.iter().filter(|s| s.t1() > t).map(|s| (s.t1() - s.t0.max(t), s.jerk)).collect();
+        Trajectory::from_jerks(t, state, &pieces)
+    }
+
     /// The same motion moved by `d` (m): a formation slot's path from the leader's.
     pub fn shifted(&self, d: &Vec3) -> Trajectory {
         let mut out = self.clone();
