@@ -22,3 +22,14 @@ fn fifty_seeded_random_runs_have_no_collision_and_no_limit_violation() {
     }
     assert!(r.success_rate > 0.3, "success rate {}", r.success_rate);
 }
+
+/// Regression: in case 88 of the mixed family at seed 2026, an agent whose first goal-seeking
+/// plan failed braked off the path its neighbours had planned their corridors against, and two
+/// agents touched (0.19994 m for 2r = 0.2 m). It now keeps to the predicted path.
+#[test]
+fn regression_failed_first_plan_braked_off_the_predicted_path() {
+    let case = skein_sim::batch::generate(Family::Mixed, 2026, 88, Method::Framework, 16);
+    let row = skein_sim::batch::run_case(&case, Method::Framework, true).unwrap();
+    assert_eq!(row.agent_collisions + row.obstacle_contacts, 0, "{row:?}");
+    assert_eq!(row.limit_violations, 0, "{row:?}");
+}
