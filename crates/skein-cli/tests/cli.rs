@@ -291,11 +291,12 @@ fn bad_region_cases() -> Vec<BadCase> {
     ]
 }
 
-#[test]
-fn bad_region_settings_give_one_line_errors_exit_2() {
-    let dir = tmp("badreg");
-    let base = std::fs::read_to_string(repo().join("scenarios/regions.toml")).unwrap();
-    for (name, edit, expect) in bad_region_cases() {
+/// Every case, an edit of `base_file`, fails `skein check` with one line containing its text
+/// and exit code 2.
+fn assert_one_line_errors(tag: &str, base_file: &str, cases: Vec<BadCase>) {
+    let dir = tmp(tag);
+    let base = std::fs::read_to_string(repo().join(base_file)).unwrap();
+    for (name, edit, expect) in cases {
         let text = edit(&base);
         assert_ne!(text, base, "case {name} did not change the file");
         let file = dir.join(format!("{name}.toml"));
@@ -307,6 +308,11 @@ fn bad_region_settings_give_one_line_errors_exit_2() {
         assert!(err.contains(expect), "case {name}: expected {expect:?} in {err}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_region_settings_give_one_line_errors_exit_2() {
+    assert_one_line_errors("badreg", "scenarios/regions.toml", bad_region_cases());
 }
 
 /// The regions scenario end to end: every epoch's common region is finished and holds the
@@ -534,20 +540,7 @@ fn bad_planner_cases() -> Vec<BadCase> {
 
 #[test]
 fn bad_planner_settings_give_one_line_errors_exit_2() {
-    let dir = tmp("badplan");
-    let base = std::fs::read_to_string(repo().join("scenarios/paper.toml")).unwrap();
-    for (name, edit, expect) in bad_planner_cases() {
-        let text = edit(&base);
-        assert_ne!(text, base, "case {name} did not change the file");
-        let file = dir.join(format!("{name}.toml"));
-        std::fs::write(&file, text).unwrap();
-        let o = skein(&["check", file.to_str().unwrap()]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "case {name}: {err}");
-        assert_eq!(err.trim_end().lines().count(), 1, "case {name}: not one line: {err}");
-        assert!(err.contains(expect), "case {name}: expected {expect:?} in {err}");
-    }
-    let _ = std::fs::remove_dir_all(&dir);
+    assert_one_line_errors("badplan", "scenarios/paper.toml", bad_planner_cases());
 }
 
 /// The README's main command: the paper's experiment, its timeline in summary.json, all the

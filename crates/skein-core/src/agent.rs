@@ -558,6 +558,23 @@ fn footprint(region: &HeldRegion, offsets: &[Vec3], margin: f64) -> HeldRegion {
 }
 
 impl HeldRegion {
+    /// The region as a planner takes it, for a plan starting `t_offset` s after the region's
+    /// time 0.
+    fn for_plan(&self, t_offset: f64) -> RegionRef<'_> {
+        match self {
+            HeldRegion::D3(p) => RegionRef::Space(p),
+            HeldRegion::D4(p) => RegionRef::PositionTime { region: p, t_offset },
+        }
+    }
+
+    /// The region as the verdict takes it, its time 0 at `t0` (s, absolute).
+    fn view(&self, t0: f64) -> cycle::RegionView<'_> {
+        match self {
+            HeldRegion::D3(p) => cycle::RegionView::Space(p),
+            HeldRegion::D4(p) => cycle::RegionView::PositionTime { region: p, t0 },
+        }
+    }
+
     /// Whether the point p (m) at the region's time 0 is inside.
     fn contains(&self, p: &Vec3, tol: f64) -> bool {
         match self {
@@ -953,11 +970,8 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         // One leader MPC inside a region (the common one, or a formation's footprint in it).
         let solve = |region: &HeldRegion, cache: &mut SolverCache| {
-            let rr = match region {
-                HeldRegion::D3(p) => RegionRef::Space(p),
-                HeldRegion::D4(p) => RegionRef::PositionTime { region: p, t_offset: t_commit - snap.t0 },
-            };
-            let problem = LeaderProblem { t0: t_commit, start: x0, target, limits, region: rr };
+            let problem =
+                LeaderProblem { t0: t_commit, start: x0, target, limits, region: region.for_plan(t_commit - snap.t0) };
             let plan = plan_leader_cached(&problem, &cs.p.leader_mpc, &mut cache.0);
             match (&plan.status, plan.trajectory) {
                 (PlanStatus::Solved, Some(tr)) => Ok((tr, plan.cost)),
@@ -1034,11 +1048,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 // braking path (checked in continuous time on the Bézier control points).
                 out.events.push(AgentEvent::LeaderBraking { epoch, reason });
                 let tr = braking(t_commit, &x0, &limits, &cs.p.leader_mpc).0;
-                let view = match &snap.region {
-                    HeldRegion::D3(p) => cycle::RegionView::Space(p),
-                    HeldRegion::D4(p) => cycle::RegionView::PositionTime { region: p, t0: snap.t0 },
-                };
-                let v = cycle::verdict(&tr, &view, formations, cs.p.fit_margin);
+                let v = cycle::verdict(&tr, &snap.region.view(snap.t0), formations, cs.p.fit_margin);
                 along |= v.along & (1 << cur.0);
                 (tr, f64::INFINITY)
             }
@@ -1269,10 +1279,7 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         let plan = match snap {
             Some(snap) => {
-                let region = match &snap.region {
-                    HeldRegion::D3(p) => RegionRef::Space(p),
-                    HeldRegion::D4(p) => RegionRef::PositionTime { region: p, t_offset: t - snap.t0 },
-                };
+                let region = snap.region.for_plan(t - snap.t0);
                 let pr = SwitchProblem {
                     me,
                     t0: t,
