@@ -151,6 +151,35 @@ where
     Ok(())
 }
 
+/// A titled chart with linear f64 axes, its mesh and axis descriptions drawn, as on every
+/// picture with plain axes.
+fn linear_chart<'a, DB: DrawingBackend + 'a>(
+    root: &'a DrawingArea<DB, Shift>,
+    caption: String,
+    y_label_area: u32,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    (x_desc, y_desc): (&str, &str),
+) -> Result<
+    Chart<'a, DB, plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    DrawingAreaErrorKind<DB::ErrorType>,
+> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(y_label_area)
+        .build_cartesian_2d(x, y)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    Ok(chart)
+}
+
 /// The legend box, upper right, as on every picture.
 fn legend<'a, DB, X, Y>(chart: &mut Chart<'a, DB, X, Y>) -> DrawResult<DB>
 where
@@ -176,19 +205,7 @@ fn draw_topview<DB: DrawingBackend>(
 ) -> DrawResult<DB> {
     let (x0, x1, y0, y1) = bounds;
     root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(root)
-        .caption(format!("{}: top view", sc.name), ("sans-serif", 26))
-        .margin(16)
-        .x_label_area_size(44)
-        .y_label_area_size(56)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc("x [m]")
-        .y_desc("y [m]")
-        .label_style(("sans-serif", 16))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut chart = linear_chart(root, format!("{}: top view", sc.name), 56, x0..x1, y0..y1, ("x [m]", "y [m]"))?;
 
     // Obstacles at t = 0 (xy outlines), point clouds as dots.
     let grey = RGBColor(120, 120, 120);
@@ -314,19 +331,8 @@ fn draw_speeds<DB: DrawingBackend>(
     let groups = by_agent(samples);
     let t_end = samples.iter().map(|s| s.t).fold(0.0, f64::max).max(1e-3);
     let v_top = sc.limits.v_max * 1.15;
-    let mut chart = ChartBuilder::on(root)
-        .caption(format!("{}: speed ‖v‖", sc.name), ("sans-serif", 26))
-        .margin(16)
-        .x_label_area_size(44)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0.0..t_end, 0.0..v_top)?;
-    chart
-        .configure_mesh()
-        .x_desc("t [s]")
-        .y_desc("‖v‖ [m/s]")
-        .label_style(("sans-serif", 16))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut chart =
+        linear_chart(root, format!("{}: speed ‖v‖", sc.name), 56, 0.0..t_end, 0.0..v_top, ("t [s]", "‖v‖ [m/s]"))?;
     for (lim, name, color) in [
         (sc.limits.v_max, "v_max (followers)", RED),
         (sc.leader_limits.v_max, "v0_max (leader)", RGBColor(230, 140, 0)),
@@ -458,19 +464,8 @@ fn draw_side<DB: DrawingBackend>(
         z1 = z1.max(w.max.z);
     }
     let (x0, x1, z0, z1) = (x0 - 0.3, x1 + 0.3, z0 - 0.1, z1.max(z0 + 1.0) + 0.3);
-    let mut chart = ChartBuilder::on(root)
-        .caption(format!("{}: side view (x–z)", sc.name), ("sans-serif", 26))
-        .margin(16)
-        .x_label_area_size(44)
-        .y_label_area_size(56)
-        .build_cartesian_2d(x0..x1, z0..z1)?;
-    chart
-        .configure_mesh()
-        .x_desc("x [m]")
-        .y_desc("z [m]")
-        .label_style(("sans-serif", 16))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut chart =
+        linear_chart(root, format!("{}: side view (x–z)", sc.name), 56, x0..x1, z0..z1, ("x [m]", "z [m]"))?;
     let (polys, _) = sc.sensing_obstacles();
     for o in &polys {
         let v = &o.shape.hull.vertices;
@@ -635,19 +630,14 @@ fn draw_separation<DB: DrawingBackend>(
     let t_end = samples.iter().map(|s| s.t).fold(0.0, f64::max).max(1e-3);
     let top = pair.iter().chain(&clear).map(|p| p.1).fold(2.0 * sc.vehicle_radius, f64::max).min(4.0) * 1.1;
     let bottom = clear.iter().map(|p| p.1).fold(0.0f64, f64::min).min(0.0);
-    let mut chart = ChartBuilder::on(root)
-        .caption(format!("{}: closest pair and obstacle clearance", sc.name), ("sans-serif", 26))
-        .margin(16)
-        .x_label_area_size(44)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0.0..t_end, bottom..top)?;
-    chart
-        .configure_mesh()
-        .x_desc("t [s]")
-        .y_desc("distance [m]")
-        .label_style(("sans-serif", 16))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut chart = linear_chart(
+        root,
+        format!("{}: closest pair and obstacle clearance", sc.name),
+        56,
+        0.0..t_end,
+        bottom..top,
+        ("t [s]", "distance [m]"),
+    )?;
     let two_r = 2.0 * sc.vehicle_radius;
     chart
         .draw_series(DashedLineSeries::new(vec![(0.0, two_r), (t_end, two_r)], 8, 5, RED.stroke_width(2)))?
