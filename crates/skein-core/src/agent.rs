@@ -23,7 +23,7 @@ use crate::dynamics::{Limits, State, Vec3};
 use crate::formation::FormationSelector;
 use crate::formation::{FormationId, FormationTemplate};
 use crate::geometry::HPolytope;
-use crate::graph::AgentId;
+use crate::graph::{AgentId, AgentSet};
 use crate::leader::{LeaderEvent, LeaderPlanner, StraightLinePlanner, VirtualLeader};
 use crate::message::{Candidate, Message, Payload, PlaneBatch, Proposal, StateReport, WIRE_VERSION};
 use crate::planner::leader::{braking, plan_leader_cached, LeaderProblem, MpcCache, PlanStatus, RegionRef};
@@ -199,7 +199,8 @@ pub enum AgentEvent {
         epoch: u64,
         /// Mode before the decision.
         mode: Mode,
-        /// What was decided: "keep", "switch", "goal_seek", "continue", "complete".
+        /// What was decided: "keep", "switch", "goal_seek", "continue", "complete", "hold"
+        /// (incomplete view), "rejoin", "wait" (a restarted agent not yet rejoined).
         decision: String,
         /// Formation flown (or formed) after the decision.
         formation: String,
@@ -209,6 +210,38 @@ pub enum AgentEvent {
         cost: f64,
         /// Templates fitting along the agreed plan (bit per template).
         along: u32,
+    },
+    /// At the commit the agent's view was not complete (lost or late messages, Sect. 3.2
+    /// under faults): some agent it believes alive is missing from the agreement, or some
+    /// region in it did not cover everyone. It makes no new decision: it keeps the leader plan
+    /// committed last (checked against an earlier complete common region), or brakes the
+    /// leader when that plan runs out.
+    ViewIncomplete {
+        /// Epoch.
+        epoch: u64,
+        /// Agents believed alive whose proposals did not arrive.
+        missing: Vec<u32>,
+        /// Whether every proposal heard came from a complete region.
+        regions_complete: bool,
+    },
+    /// The agent stopped counting on `agent` (nothing heard from it, directly or through
+    /// others, for `lost_after`): the required set of the agreement shrinks; a neighbour that
+    /// was lost is kept out of the regions as an obstacle around its last known position.
+    AgentLost {
+        /// The agent.
+        agent: u32,
+        /// Time since it was last heard of, s.
+        silent_for: f64,
+    },
+    /// An agent counted lost is heard of again.
+    AgentBack {
+        /// The agent.
+        agent: u32,
+    },
+    /// A restarted agent took the team's leader plan and formation and flies with it again.
+    Rejoined {
+        /// Formation joined.
+        formation: String,
     },
     /// The leader flies a braking trajectory: no agent found a feasible MPC plan.
     LeaderBraking {
@@ -373,6 +406,8 @@ pub struct CommonSnapshot {
     pub region: HeldRegion,
     /// Rounds run.
     pub rounds: u32,
+    /// The agents whose own regions this region is known to be inside.
+    pub coverage: AgentSet,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -388,10 +423,16 @@ impl Exchange {
             Exchange::D4(c) => c.epoch(),
         }
     }
-    fn receive(&mut self, b: &PlaneBatch) -> Result<(), BatchRejected> {
+    fn receive(&mut self, from: AgentId, b: &PlaneBatch) -> Result<(), BatchRejected> {
         match self {
-            Exchange::D3(c) => c.receive(b),
-            Exchange::D4(c) => c.receive(b),
+            Exchange::D3(c) => c.receive(from, b),
+            Exchange::D4(c) => c.receive(from, b),
+        }
+    }
+    fn coverage(&self) -> &AgentSet {
+        match self {
+            Exchange::D3(c) => c.coverage(),
+            Exchange::D4(c) => c.coverage(),
         }
     }
     fn outgoing(&mut self) -> Option<PlaneBatch> {
@@ -486,6 +527,12 @@ pub struct Agent<P = StraightLinePlanner> {
     leader_events: Vec<LeaderEvent>,
     region: RegionState,
     cycle: Option<CycleState>,
+    /// Per team member (by index): when it was last heard of, directly or through others, s.
+    heard_at: Vec<f64>,
+    /// Team members counted lost.
+    lost: Vec<bool>,
+    /// A restarted agent's hover plan until it has rejoined the team.
+    rejoin: Option<Trajectory>,
 }
 
 /// A solver kept between cycles. Cloning gives a fresh solver and equality ignores it: it
@@ -628,10 +675,106 @@ impl<P: LeaderPlanner> Agent<P> {
             leader_events: Vec::new(),
             region: RegionState { exchange: None, running: None, last_epoch: None, common: None },
             cycle,
+            heard_at: vec![t0; team],
+            lost: vec![false; team],
+            rejoin: None,
         };
         let mut events = Vec::new();
         agent.translate_leader_events(&lev, &mut events);
         (agent, events)
+    }
+
+    /// The agent after its computer restarted at `t` (s), knowing only its parameters: it
+    /// hovers (braking to rest within its limits from `measured`) until the team's next
+    /// complete agreement gives it the leader plan, then takes the formation its neighbours
+    /// report and flies with them. Its own proposals abstain meanwhile: its leader copy is not
+    /// the team's. Without the cycle the leader is a function of time alone and is replayed.
+    pub fn rejoining(params: AgentParams, planner: P, t: f64, measured: &State) -> (Self, Vec<AgentEvent>) {
+        if params.cycle.is_none() {
+            let period = params.planner_period;
+            let (mut agent, mut events) = Self::new(params, planner, 0.0);
+            let mut lev = Vec::new();
+            let ticks = (t / period + 1e-9).floor() as u64;
+            for k in 1..=ticks {
+                agent.leader.update(k as f64 * period, &mut lev);
+            }
+            agent.translate_leader_events(&lev, &mut events);
+            agent.heard_at.iter_mut().for_each(|h| *h = t);
+            return (agent, events);
+        }
+        let (mut agent, events) = Self::new(params, planner, t);
+        let mpc = agent.cycle.as_ref().map(|c| c.p.leader_mpc).unwrap_or_default();
+        agent.rejoin = Some(braking(t, measured, &agent.params.limits, &mpc).0);
+        (agent, events)
+    }
+
+    /// Whether the agent is a restarted one that has not rejoined yet.
+    pub fn is_rejoining(&self) -> bool {
+        self.rejoin.is_some()
+    }
+
+    /// Records evidence that team member `m` is alive at `t`.
+    fn hear(&mut self, m: AgentId, t: f64) {
+        if let Some(h) = self.heard_at.get_mut(m.index()) {
+            *h = h.max(t);
+        }
+    }
+
+    /// How long silence means an agent is gone: a few cycles (s).
+    fn lost_after(&self) -> f64 {
+        self.params.stale_after.max(3.0 * self.params.planner_period)
+    }
+
+    fn check_alive(&mut self, t: f64, out: &mut AgentOutput) {
+        let me = self.params.id.index();
+        let limit = self.lost_after();
+        for k in 0..self.heard_at.len() {
+            if k == me {
+                continue;
+            }
+            let silent_for = t - self.heard_at[k];
+            let lost = silent_for > limit;
+            if lost != self.lost[k] {
+                self.lost[k] = lost;
+                let agent = AgentId::from_index(k).0;
+                out.events.push(if lost { AgentEvent::AgentLost { agent, silent_for } } else { AgentEvent::AgentBack { agent } });
+            }
+        }
+    }
+
+    /// The agents this one counts on (itself and every member not lost).
+    fn required(&self) -> AgentSet {
+        let mut s = AgentSet::only(self.params.id);
+        for (k, &l) in self.lost.iter().enumerate() {
+            if !l {
+                s.insert(AgentId::from_index(k));
+            }
+        }
+        s
+    }
+
+    /// Obstacles standing for the neighbours counted lost (module docs of `region_step`).
+    fn lost_neighbours(&self, radius: f64) -> Vec<crate::region::sensing::SeenObstacle> {
+        let l = &self.params.limits;
+        self.params
+            .neighbours
+            .iter()
+            .zip(&self.reports)
+            .filter(|(n, _)| self.lost.get(n.index()).copied().unwrap_or(false))
+            .filter_map(|(n, r)| {
+                let r = r.as_ref()?;
+                let (v, a) = (r.state.v.norm(), r.state.a.norm());
+                // Time to stop from (v, a) within the limits, and a bound on the way flown.
+                let t_stop = v / l.a_max + (a + 2.0 * l.a_max) / l.j_max;
+                let reach = v * t_stop + 0.5 * a * t_stop * t_stop + radius;
+                let half = Vec3::from_element(reach);
+                Some(crate::region::sensing::SeenObstacle {
+                    source: usize::MAX - n.index(),
+                    shape: crate::region::Obstacle::from_box(&(r.state.p - half), &(r.state.p + half)),
+                    velocity: Vec3::zeros(),
+                })
+            })
+            .collect()
     }
 
     /// This agent's id.
@@ -718,7 +861,7 @@ impl<P: LeaderPlanner> Agent<P> {
         out.extend(lev.iter().map(AgentEvent::from));
     }
 
-    fn receive(&mut self, msg: &Message, events: &mut Vec<AgentEvent>) {
+    fn receive(&mut self, t: f64, msg: &Message, events: &mut Vec<AgentEvent>) {
         if msg.version != WIRE_VERSION {
             events.push(AgentEvent::MessageDropped {
                 from: msg.from,
@@ -730,6 +873,7 @@ impl<P: LeaderPlanner> Agent<P> {
             events.push(AgentEvent::MessageDropped { from: msg.from, reason: DropReason::NotNeighbour });
             return;
         };
+        self.hear(msg.from, t);
         match &msg.payload {
             Payload::State(r) => {
                 if !(r.stamp.is_finite()
@@ -748,6 +892,9 @@ impl<P: LeaderPlanner> Agent<P> {
                 self.reports[slot] = Some(*r);
             }
             Payload::Proposal(pr) => {
+                for m in pr.heard.members() {
+                    self.hear(m, t);
+                }
                 let templates = self.params.formations.len();
                 if let Some(cs) = &mut self.cycle {
                     let ok = cs.agreement.as_mut().is_some_and(|a| a.receive(pr, templates));
@@ -784,8 +931,11 @@ impl<P: LeaderPlanner> Agent<P> {
                 }
             }
             Payload::Planes(b) => {
+                for m in b.covers.members() {
+                    self.hear(m, t);
+                }
                 let res = match &mut self.region.exchange {
-                    Some(x) => x.receive(b),
+                    Some(x) => x.receive(msg.from, b),
                     None => Err(BatchRejected::WrongEpoch { got: b.epoch, expected: u64::MAX }),
                 };
                 match res {
@@ -808,8 +958,9 @@ impl<P: LeaderPlanner> Agent<P> {
         out.clear();
         let t = input.t;
         for msg in input.inbox {
-            self.receive(msg, &mut out.events);
+            self.receive(t, msg, &mut out.events);
         }
+        self.check_alive(t, out);
         self.leader_events.clear();
         let mut lev = std::mem::take(&mut self.leader_events);
         self.leader.update(t, &mut lev);
@@ -826,6 +977,15 @@ impl<P: LeaderPlanner> Agent<P> {
         self.region_step(input, out);
         self.cycle_step(input, out);
         out.jerk = match self.mode {
+            _ if self.rejoin.is_some() => {
+                let h = self.cycle.as_ref().map_or(0.0, |c| c.p.control_period);
+                let plan = self.rejoin.as_ref().expect("rejoining");
+                if t + 0.5 * h >= plan.end_time() {
+                    Vec3::zeros()
+                } else {
+                    plan.sample(t + 0.5 * h).1
+                }
+            }
             Mode::Consensus => self.consensus_jerk(t, &input.measured, out),
             // The plan's jerk over this control period, read at the period's middle: plan
             // pieces are whole periods long, and their end times carry rounding, so reading at
@@ -927,6 +1087,11 @@ impl<P: LeaderPlanner> Agent<P> {
         let cs = self.cycle.as_mut().expect("cycle");
         if let Some(a) = cs.agreement.as_mut().filter(|a| a.epoch() == epoch) {
             if s < commit_steps {
+                // Sent again every other step: a lost copy is not the last word (the flood
+                // must reach everyone by the commit; duplicates change nothing).
+                if s % 2 == 0 {
+                    a.refresh();
+                }
                 if let Some(p) = a.outgoing() {
                     out.outbox.push(Message::new(me, Payload::Proposal(p)));
                 }
@@ -940,11 +1105,18 @@ impl<P: LeaderPlanner> Agent<P> {
 
     fn own_proposal(&mut self, epoch: u64, t_commit: f64, measured: &State, out: &mut AgentOutput) -> Proposal {
         let me = self.params.id;
+        let heard = AgentSet::only(me);
+        // Switching and goal seeking plan in own regions: there is no common region to cover.
+        let complete = self.mode != Mode::Consensus
+            || self.region.common.as_ref().is_some_and(|c| c.epoch == epoch && c.coverage.contains_all(&self.required()));
+        let rejoining = self.rejoin.is_some();
         let formations = &self.params.formations;
         let cs = self.cycle.as_mut().expect("cycle");
         let snap = self.region.common.as_ref().expect("region of this epoch");
-        if self.mode != Mode::Consensus {
-            let ready = cs.p.target_set.contains(measured, &cs.goal);
+        if self.mode != Mode::Consensus || rejoining {
+            // Switching: no leader plan to offer. Rejoining: the leader copy is not the
+            // team's, so the agent abstains (an empty candidate never beats a real one).
+            let ready = cs.p.target_set.contains(measured, &cs.goal) && !rejoining;
             return Proposal {
                 candidate: Candidate {
                     epoch,
@@ -957,6 +1129,8 @@ impl<P: LeaderPlanner> Agent<P> {
                 },
                 verdict: crate::message::Verdict { along: 0, at: vec![None; formations.len()] },
                 ready,
+                heard,
+                complete,
             };
         }
         let (x0, _) = self.leader.sample(t_commit);
@@ -1064,7 +1238,7 @@ impl<P: LeaderPlanner> Agent<P> {
             jerks: Vec::new(),
         });
         candidate.cost = cost;
-        Proposal { candidate, verdict, ready: false }
+        Proposal { candidate, verdict, ready: false, heard, complete }
     }
 
     /// Applies the agreement at t_k + Δt1 (step 5).
@@ -1080,6 +1254,12 @@ impl<P: LeaderPlanner> Agent<P> {
             .and_then(|c| c.agreement.as_ref().filter(|a| a.epoch() == epoch))
             .map(|a| a.proposal().clone());
         let mode_before = self.mode;
+        let required = self.required();
+        let view_ok = agreed.as_ref().is_some_and(|p| p.complete && p.heard.contains_all(&required));
+        if self.rejoin.is_some() {
+            self.try_rejoin(epoch, t, agreed.as_ref().filter(|_| view_ok), out);
+            return;
+        }
         let (origin, cost, along) = agreed
             .as_ref()
             .map_or((self.params.id, f64::INFINITY, 0), |p| (p.candidate.origin, p.candidate.cost, p.verdict.along));
@@ -1095,6 +1275,23 @@ impl<P: LeaderPlanner> Agent<P> {
                     self.push_decision(epoch, mode_before, "keep", origin, cost, along, out);
                     return;
                 };
+                if !view_ok {
+                    // Lost or late messages: the agreement may rest on a region larger than the
+                    // true common region, or miss someone's plan. Make no new decision: keep the
+                    // plan committed last while it lasts, else brake the leader.
+                    let missing = required.members().filter(|m| !p.heard.contains(*m)).map(|m| m.0).collect();
+                    out.events.push(AgentEvent::ViewIncomplete { epoch, missing, regions_complete: p.complete });
+                    let period = self.params.planner_period;
+                    if self.leader.plan().end_time() < t + 2.0 * period {
+                        let x0 = self.leader.sample(t).0;
+                        let mpc = self.cycle.as_ref().expect("cycle").p.leader_mpc;
+                        let (tr, _) = braking(t, &x0, &self.params.leader_limits, &mpc);
+                        self.leader.adopt(&tr);
+                        out.events.push(AgentEvent::LeaderBraking { epoch, reason: "incomplete view".into() });
+                    }
+                    self.push_decision(epoch, mode_before, "hold", origin, cost, along, out);
+                    return;
+                }
                 let cs = self.cycle.as_mut().expect("cycle");
                 let d = match cs.p.baseline {
                     Baseline::Framework => {
@@ -1131,7 +1328,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 }
             }
             Mode::Switching | Mode::GoalSeeking => {
-                if agreed.is_some_and(|p| p.ready) {
+                if view_ok && agreed.is_some_and(|p| p.ready) {
                     self.finish_switch(t, measured, out);
                     "complete"
                 } else {
@@ -1147,6 +1344,32 @@ impl<P: LeaderPlanner> Agent<P> {
             }
             self.plan_own(epoch, t, measured, out);
         }
+    }
+
+    /// A restarted agent at a commit: with a complete agreement on a real leader plan (the team
+    /// in formation flight), it adopts the plan, takes the formation its neighbours report, and
+    /// flies the consensus law again; otherwise it keeps hovering.
+    fn try_rejoin(&mut self, epoch: u64, t: f64, agreed: Option<&Proposal>, out: &mut AgentOutput) {
+        let me = self.params.id;
+        let plan = agreed.filter(|p| !p.candidate.jerks.is_empty());
+        let formation = self.reports.iter().flatten().map(|r| r.formation).max_by_key(|f| {
+            self.reports.iter().flatten().filter(|r| r.formation == *f).count()
+        });
+        let (Some(p), Some(f)) = (plan, formation) else {
+            self.push_decision(epoch, self.mode, "wait", me, f64::INFINITY, 0, out);
+            return;
+        };
+        let tr = cycle::candidate_trajectory(&p.candidate);
+        self.leader.adopt(&tr);
+        let cs = self.cycle.as_mut().expect("cycle");
+        cs.formation = f;
+        cs.slots = (0..cs.slots.len()).collect();
+        self.offset = self.params.formations[f.0 as usize].offset(me.index());
+        self.mode = Mode::Consensus;
+        self.rejoin = None;
+        out.events.push(AgentEvent::Rejoined { formation: self.params.formations[f.0 as usize].name.clone() });
+        self.push_decision(epoch, Mode::Consensus, "rejoin", p.candidate.origin, p.candidate.cost, p.verdict.along, out);
+        let _ = t;
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -1245,7 +1468,7 @@ impl<P: LeaderPlanner> Agent<P> {
                     LocalRegion::D3(r) => HeldRegion::D3(r.polytope.shrunk_by(rr)),
                     LocalRegion::D4(r) => HeldRegion::D4(r.polytope.shrunk_by(rr)),
                 };
-                self.region.common = Some(CommonSnapshot { epoch, t0: t, seed: measured.p, region, rounds: 0 });
+                self.region.common = Some(CommonSnapshot { epoch, t0: t, seed: measured.p, region, rounds: 0, coverage: AgentSet::only(self.params.id) });
             }
             Err(e) => out.events.push(AgentEvent::RegionFailed { epoch, reason: e.to_string() }),
         }
@@ -1409,6 +1632,21 @@ impl<P: LeaderPlanner> Agent<P> {
             }
             _ => Vec::new(),
         };
+        // Neighbours counted lost are kept out of the region (the graph loses them, the map
+        // does not): a box around where they were last heard of, grown by how far their
+        // flight controller can still carry them while braking and by their radius.
+        let lost = self.lost_neighbours(rp.vehicle_radius);
+        let with_lost;
+        let view = if lost.is_empty() {
+            view
+        } else {
+            with_lost = {
+                let mut v = view.clone();
+                v.obstacles.extend(lost);
+                v
+            };
+            &with_lost
+        };
         let own = match grow(&rp.spec, view, &x0.p, ahead.as_ref(), &slots) {
             Ok((region, seed_ahead)) => {
                 let (faces, volume, iterations) = match &region {
@@ -1447,8 +1685,8 @@ impl<P: LeaderPlanner> Agent<P> {
             }
         };
         self.region.exchange = Some(match own {
-            LocalRegion::D3(r) => Exchange::D3(CommonRegion::new(epoch, &r.polytope, rounds)),
-            LocalRegion::D4(r) => Exchange::D4(CommonRegion::new(epoch, &r.polytope, rounds)),
+            LocalRegion::D3(r) => Exchange::D3(CommonRegion::new(epoch, self.params.id, &r.polytope, rounds)),
+            LocalRegion::D4(r) => Exchange::D4(CommonRegion::new(epoch, self.params.id, &r.polytope, rounds)),
         });
         self.region.running = Some((epoch, input.t, x0.p));
         if rounds == 0 {
@@ -1477,6 +1715,7 @@ impl<P: LeaderPlanner> Agent<P> {
         };
         let rounds = x.rounds_done();
         out.events.push(AgentEvent::RegionCommon { epoch, faces, rounds, seed_inside });
-        self.region.common = Some(CommonSnapshot { epoch, t0, seed, region, rounds });
+        let coverage = x.coverage().clone();
+        self.region.common = Some(CommonSnapshot { epoch, t0, seed, region, rounds, coverage });
     }
 }

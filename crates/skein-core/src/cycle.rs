@@ -250,8 +250,19 @@ impl Agreement {
         if c.epoch != self.epoch() || !finite || p.verdict.at.len() != templates {
             return false;
         }
+        if self.proposal.heard.union_with(&p.heard) {
+            self.dirty = true;
+        }
+        if self.proposal.complete && !p.complete {
+            self.proposal.complete = false;
+            self.dirty = true;
+        }
         let mine = &self.proposal.candidate;
-        if c.cost < mine.cost || (c.cost == mine.cost && c.origin < mine.origin) {
+        // An empty candidate (a switching or rejoining agent's) never beats a real plan.
+        let real = |x: &Candidate| !x.jerks.is_empty();
+        let better = (real(c) && !real(mine))
+            || (real(c) == real(mine) && (c.cost < mine.cost || (c.cost == mine.cost && c.origin < mine.origin)));
+        if better {
             self.proposal.candidate = c.clone();
             self.proposal.verdict = p.verdict.clone();
             self.dirty = true;
@@ -261,6 +272,11 @@ impl Agreement {
             self.dirty = true;
         }
         true
+    }
+
+    /// Marks the proposal to be sent again (a refresh: a lost copy is not the last word).
+    pub fn refresh(&mut self) {
+        self.dirty = true;
     }
 
     /// The proposal to broadcast, if it changed since the last one.
@@ -379,6 +395,8 @@ mod tests {
             },
             verdict: Verdict { along, at: vec![None, None] },
             ready,
+            heard: crate::graph::AgentSet::only(crate::graph::AgentId(origin.max(1))),
+            complete: true,
         }
     }
 
@@ -397,6 +415,25 @@ mod tests {
         assert!(!a.receive(&proposal(4, 0, 0.0, true, 0), 2), "other epoch");
         assert!(!a.receive(&proposal(3, 0, f64::NAN, true, 0), 2), "NaN cost");
         assert!(!a.receive(&Proposal { verdict: Verdict { along: 0, at: vec![] }, ..proposal(3, 0, 0.0, true, 0) }, 2));
+        let heard: Vec<u32> = a.proposal().heard.members().map(|m| m.0).collect();
+        assert_eq!(heard, vec![1, 2, 4], "who was heard is the union");
+        assert!(a.proposal().complete);
+        a.outgoing();
+        assert!(a.receive(&Proposal { complete: false, ..proposal(3, 3, 9.0, true, 0) }, 2));
+        assert!(!a.proposal().complete, "one incomplete region makes the agreement incomplete");
+        assert!(a.outgoing().is_some());
+    }
+
+    #[test]
+    fn an_empty_candidate_never_beats_a_real_plan() {
+        let mut a = Agreement::new(proposal(3, 2, 5.0, true, 0));
+        let mut empty = proposal(3, 1, 0.0, true, 0);
+        empty.candidate.jerks.clear();
+        assert!(a.receive(&empty, 2));
+        assert_eq!(a.proposal().candidate.origin.0, 2);
+        let mut b = Agreement::new(empty);
+        assert!(b.receive(&proposal(3, 4, 7.0, true, 0), 2));
+        assert_eq!(b.proposal().candidate.origin.0, 4);
     }
 
     #[test]

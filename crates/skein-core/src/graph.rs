@@ -32,6 +32,63 @@ impl AgentId {
     }
 }
 
+/// A set of followers (a bit per follower, 64 per word), compact on the wire. Used for who a
+/// common region covers and whose proposals an agreement has heard (Sect. 3.2 under faults).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct AgentSet(pub Vec<u64>);
+
+impl AgentSet {
+    /// The set {id}.
+    pub fn only(id: AgentId) -> Self {
+        let mut s = Self::default();
+        s.insert(id);
+        s
+    }
+    /// Adds a follower.
+    pub fn insert(&mut self, id: AgentId) {
+        let i = id.index();
+        if self.0.len() <= i / 64 {
+            self.0.resize(i / 64 + 1, 0);
+        }
+        self.0[i / 64] |= 1 << (i % 64);
+    }
+    /// Whether a follower is in the set.
+    pub fn contains(&self, id: AgentId) -> bool {
+        let i = id.index();
+        self.0.get(i / 64).is_some_and(|w| w & (1 << (i % 64)) != 0)
+    }
+    /// Adds every member of `other`; returns whether the set grew.
+    pub fn union_with(&mut self, other: &AgentSet) -> bool {
+        if self.0.len() < other.0.len() {
+            self.0.resize(other.0.len(), 0);
+        }
+        let mut grew = false;
+        for (w, o) in self.0.iter_mut().zip(&other.0) {
+            grew |= *o & !*w != 0;
+            *w |= o;
+        }
+        grew
+    }
+    /// Whether every member of `other` is in this set.
+    pub fn contains_all(&self, other: &AgentSet) -> bool {
+        other.0.iter().enumerate().all(|(k, o)| o & !self.0.get(k).copied().unwrap_or(0) == 0)
+    }
+    /// The members, in order.
+    pub fn members(&self) -> impl Iterator<Item = AgentId> + '_ {
+        self.0.iter().enumerate().flat_map(|(k, w)| {
+            (0..64).filter(move |b| w & (1u64 << b) != 0).map(move |b| AgentId::from_index(64 * k + b))
+        })
+    }
+    /// Number of members.
+    pub fn len(&self) -> usize {
+        self.0.iter().map(|w| w.count_ones() as usize).sum()
+    }
+    /// Whether the set is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 impl std::fmt::Display for AgentId {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{}", self.0)

@@ -11,10 +11,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::dynamics::{State, Vec3};
 use crate::formation::FormationId;
-use crate::graph::AgentId;
+use crate::graph::{AgentId, AgentSet};
 
 /// Version of the message schema; receivers drop messages of another version.
-pub const WIRE_VERSION: u16 = 2;
+pub const WIRE_VERSION: u16 = 3;
 
 /// One agent's state broadcast.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -65,6 +65,11 @@ pub struct PlaneBatch {
     pub round: u32,
     /// The new faces.
     pub planes: Vec<Halfspace>,
+    /// The agents whose own regions the sender's region contains now (itself, and everyone
+    /// covered by batches it received without a gap). A receiver that gets every batch of a
+    /// sender covers what the sender covers: this is how an agent knows its region is the
+    /// true common region and not a larger one left by a lost batch.
+    pub covers: AgentSet,
 }
 
 /// What a message carries.
@@ -105,6 +110,11 @@ pub struct Proposal {
     pub verdict: Verdict,
     /// Whether the sender and everyone it has heard from are inside their sets T_i.
     pub ready: bool,
+    /// The agents whose proposals this one has merged (itself included).
+    pub heard: AgentSet,
+    /// Whether every merged proposal's author held the complete common region (its region
+    /// covered every agent it believed alive).
+    pub complete: bool,
 }
 
 /// A leader-trajectory candidate: who computed it, its cost, and the plan itself (start and

@@ -83,6 +83,7 @@ struct RawScenario {
     world: Option<RawWorld>,
     regions: Option<RawRegions>,
     planner: Option<RawPlanner>,
+    faults: Option<crate::faults::Faults>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -358,6 +359,8 @@ pub struct Scenario {
     pub regions: Option<RegionsConfig>,
     /// The receding-horizon cycle with the MPC planners (`[planner]` with leader = "mpc").
     pub cycle: Option<CycleParams>,
+    /// Network and agent faults (`[faults]`; none by default).
+    pub faults: crate::faults::Faults,
 }
 
 struct Ctx<'a> {
@@ -944,6 +947,8 @@ impl Scenario {
                 }
             },
         };
+        let faults = raw.faults.unwrap_or_default();
+        faults.validate(agents.len()).map_err(|(field, message)| c.err(field, message))?;
 
         Ok(Self {
             name: raw.name,
@@ -973,6 +978,7 @@ impl Scenario {
             world,
             regions,
             cycle,
+            faults,
         })
     }
 

@@ -77,6 +77,15 @@ pub enum SimEvent {
         /// Obstacles at t0 sliced at z, polygons, m.
         obstacles: Vec<Vec<[f64; 2]>>,
     },
+    /// An agent fault of the scenario started or ended: "crash", "silent", "restart",
+    /// "heard_again".
+    AgentFault {
+        /// What happened.
+        fault: String,
+    },
+    /// The vehicle's computer is down: its flight controller brakes it to hover within its
+    /// limits (the world's stand-in for an autopilot failsafe).
+    FailsafeBraking,
     /// A run ended.
     RunFinished {
         /// Simulated time, s.

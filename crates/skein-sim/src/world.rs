@@ -3,46 +3,33 @@
 //!
 //! One control period of length h = 1/control_rate:
 //! 1. each follower's plant state is measured (perfect sensing for now);
-//! 2. each agent steps on (time, own measurement, inbox) and returns (jerk, outbox, events);
-//! 3. the network routes every outbox message along the graph's edges into the neighbours'
-//!    inboxes for the next period (a [`LinkModel`] hook decides delivery; the default delivers
-//!    everything);
+//! 2. the [`Fleet`] steps every agent on (time, own measurement, sensor view when asked) and
+//!    returns (jerk, events); the fleet carries the agents' messages (in this process through
+//!    a [`LinkModel`] hook and the scenario's faults, or over Zenoh in `skein-net`); a vehicle
+//!    whose computer is down is flown by its flight controller's failsafe (braking to hover);
+//! 3. the world collects the agents' events for the record and the summary;
 //! 4. the plants integrate the held jerks exactly over the period (in `dt` sub-steps), and the
 //!    metrics check each sub-step in continuous time.
 //!
 //! The world reads no clock and does no I/O: results leave through a [`Sink`].
 
 use serde::Serialize;
-use skein_core::agent::HeldRegion;
-use skein_core::agent::{Agent, AgentInput, AgentOutput};
+use skein_core::agent::{Agent, HeldRegion};
 use skein_core::dynamics::{State, Vec3};
 use skein_core::graph::AgentId;
 use skein_core::leader::{LeaderEvent, StraightLinePlanner, VirtualLeader};
-use skein_core::message::Message;
 use skein_core::poly;
 use skein_core::region::local::RegionSpace;
-use skein_core::region::sensing::{sense, MovingObstacle};
+use skein_core::region::sensing::{sense, MovingObstacle, SensorView};
 use skein_core::{AgentEvent, Mode};
+
+use crate::fleet::{Failsafe, Fleet, FleetNote, LocalFleet, StepResult};
 
 use crate::metrics::{AgentMetrics, Metrics};
 use crate::scenario::Scenario;
 use crate::sink::{EventKind, EventRecord, SampleRow, SimEvent, Sink};
 
-/// What the simulated network does with a message sent at time `t` (s) from `from` to `to`.
-/// The default delivers it unchanged for the receiver's next step (a perfect network); fault
-/// models push nothing (loss), a changed copy (corruption) or extra messages (injection).
-pub trait LinkModel {
-    /// Pushes whatever arrives at `to` into `inbox` (the receiver's next inbox).
-    fn transmit(&mut self, _t: f64, _from: AgentId, _to: AgentId, msg: &Message, inbox: &mut Vec<Message>) {
-        inbox.push(msg.clone());
-    }
-}
-
-/// Delivers every message.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct PerfectLinks;
-
-impl LinkModel for PerfectLinks {}
+pub use crate::fleet::{LinkModel, PerfectLinks};
 
 /// One target in the summary.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -110,6 +97,8 @@ pub struct RunSummary {
     pub events: u64,
     /// Received messages the agents dropped (wrong version, unknown sender, non-finite, out of order).
     pub messages_dropped: u64,
+    /// Messages the network lost (the scenario's `[faults]`: loss, bursts, silent agents).
+    pub messages_lost: u64,
     /// BᵀP per axis (eq. 13).
     pub consensus_gain: [f64; 3],
     /// ε.
@@ -164,17 +153,18 @@ pub struct RunSummary {
 }
 
 /// A running simulation.
-pub struct Simulation<L: LinkModel = PerfectLinks> {
+pub struct Simulation<F: Fleet = LocalFleet<PerfectLinks>> {
     scenario: Scenario,
-    agents: Vec<Agent>,
+    fleet: F,
     plants: Vec<State>,
     leader: VirtualLeader,
-    inboxes: Vec<Vec<Message>>,
-    next_inboxes: Vec<Vec<Message>>,
-    outputs: Vec<AgentOutput>,
+    results: Vec<StepResult>,
+    views: Vec<Option<SensorView>>,
+    notes: Vec<FleetNote>,
+    /// Vehicles whose computer is down, flown by their flight controller's failsafe.
+    failsafe: Vec<Option<Failsafe>>,
     jerks: Vec<Vec3>,
     substates: Vec<State>,
-    links: L,
     metrics: Metrics,
     guard_uses: Vec<u64>,
     dropped: u64,
@@ -284,20 +274,35 @@ pub struct RegionSummary {
     pub max_bytes_per_message: usize,
 }
 
-impl Simulation<PerfectLinks> {
-    /// Sets up the world and the agents for `scenario` with a perfect network.
+impl Simulation<LocalFleet<PerfectLinks>> {
+    /// Sets up the world and the agents for `scenario` with the in-process network (perfect
+    /// links, plus the scenario's `[faults]`).
     pub fn new(scenario: &Scenario, sink: &mut dyn Sink) -> Self {
         Self::with_links(scenario, PerfectLinks, sink)
     }
 }
 
-impl<L: LinkModel> Simulation<L> {
-    /// Sets up the world and the agents with a given link model.
+impl<L: LinkModel> Simulation<LocalFleet<L>> {
+    /// Sets up the world and the agents in this process with a given link model.
     pub fn with_links(scenario: &Scenario, links: L, sink: &mut dyn Sink) -> Self {
+        let (fleet, events) = LocalFleet::new(scenario, links);
+        Self::with_fleet(scenario, fleet, events, sink)
+    }
+
+    /// The agents (for inspection by tests and the world's measurements; agents never see this).
+    pub fn agents(&self) -> &[Agent] {
+        self.fleet.agents()
+    }
+}
+
+impl<F: Fleet> Simulation<F> {
+    /// Sets up the world around a fleet of agents (`events`: what the agents reported when
+    /// they were made, as (agent id, event)).
+    pub fn with_fleet(scenario: &Scenario, fleet: F, events: Vec<(u32, AgentEvent)>, sink: &mut dyn Sink) -> Self {
         let n = scenario.n();
         let mut sim = Self {
             scenario: scenario.clone(),
-            agents: Vec::with_capacity(n),
+            fleet,
             plants: scenario.agents.iter().map(|a| a.initial).collect(),
             leader: VirtualLeader::new(
                 StraightLinePlanner,
@@ -309,12 +314,12 @@ impl<L: LinkModel> Simulation<L> {
                 1.0 / scenario.timing.planner_rate,
             )
             .0,
-            inboxes: vec![Vec::new(); n],
-            next_inboxes: vec![Vec::new(); n],
-            outputs: vec![AgentOutput::default(); n],
+            results: vec![StepResult::default(); n],
+            views: vec![None; n],
+            notes: Vec::new(),
+            failsafe: vec![None; n],
             jerks: vec![Vec3::zeros(); n],
             substates: vec![State::at_rest(Vec3::zeros()); n],
-            links,
             metrics: {
                 let (o, p) = scenario.sensing_obstacles();
                 Metrics::new(n, scenario.limits, scenario.vehicle_radius).with_obstacles(o, p)
@@ -361,31 +366,20 @@ impl<L: LinkModel> Simulation<L> {
             0,
             EventKind::Sim(SimEvent::RunStarted { scenario: scenario.name.clone(), seed: scenario.seed, agents: n }),
         );
-        for spec in &scenario.agents {
-            let (agent, events) = Agent::new(scenario.agent_params(spec.id), StraightLinePlanner, 0.0);
-            for e in events {
-                sim.emit(sink, 0.0, spec.id.0, EventKind::Agent(e));
-            }
-            sim.agents.push(agent);
+        for (id, e) in events {
+            sim.emit(sink, 0.0, id, EventKind::Agent(e));
         }
-        // Start-up round: every agent announces its state so neighbours start with one.
-        for i in 0..n {
-            let msg = sim.agents[i].announce(0.0, &sim.plants[i]);
-            sim.route(0.0, AgentId::from_index(i), &msg);
-        }
-        std::mem::swap(&mut sim.inboxes, &mut sim.next_inboxes);
         sim
+    }
+
+    /// The fleet of agents.
+    pub fn fleet(&self) -> &F {
+        &self.fleet
     }
 
     fn emit(&mut self, sink: &mut dyn Sink, t: f64, agent: u32, event: EventKind) {
         self.events += 1;
         sink.event(&EventRecord { t, agent, event });
-    }
-
-    fn route(&mut self, t: f64, from: AgentId, msg: &Message) {
-        for &to in self.scenario.graph.neighbours(from) {
-            self.links.transmit(t, from, to, msg, &mut self.next_inboxes[to.index()]);
-        }
     }
 
     /// The scenario being run.
@@ -413,16 +407,11 @@ impl<L: LinkModel> Simulation<L> {
         &self.plants
     }
 
-    /// The agents (for inspection by tests and the world's measurements; agents never see this).
-    pub fn agents(&self) -> &[Agent] {
-        &self.agents
-    }
-
     /// The virtual leader as the team flies it: agent 1's copy when the cycle plans it (all
     /// copies agree), else the world's own straight-line leader.
     pub fn leader(&self) -> &VirtualLeader {
-        match self.agents.first() {
-            Some(a) if self.scenario.cycle.is_some() => a.leader(),
+        match self.fleet.leader() {
+            Some(l) if self.scenario.cycle.is_some() => l,
             _ => &self.leader,
         }
     }
@@ -441,11 +430,11 @@ impl<L: LinkModel> Simulation<L> {
     fn record(&self, sink: &mut dyn Sink, t: f64) {
         let (x0, j0) = self.leader().sample(t);
         sink.sample(&SampleRow { t, agent: 0, mode: "leader", state: x0, jerk: j0 });
-        for (i, a) in self.agents.iter().enumerate() {
+        for i in 0..self.fleet.len() {
             sink.sample(&SampleRow {
                 t,
                 agent: i as u32 + 1,
-                mode: a.mode().as_str(),
+                mode: self.fleet.mode(i).as_str(),
                 state: self.plants[i],
                 jerk: self.jerks[i],
             });
@@ -454,7 +443,7 @@ impl<L: LinkModel> Simulation<L> {
 
     /// Advances one control period.
     pub fn step(&mut self, sink: &mut dyn Sink) {
-        let n = self.agents.len();
+        let n = self.fleet.len();
         let h = self.scenario.control_period();
         let t = self.k as f64 * h;
         // Reference leader (the same computation every agent does on its own).
@@ -472,7 +461,7 @@ impl<L: LinkModel> Simulation<L> {
             Some(RegionSpace::PositionTime { tau }) => tau,
             _ => 0.0,
         };
-        if self.agents.first().is_some_and(|a| a.needs_view(t)) {
+        if !self.fleet.is_empty() && self.fleet.needs_view(0, t) {
             self.epoch_positions = self.plants.iter().map(|x| [x.p.x, x.p.y, x.p.z]).collect();
             if t > 0.0 {
                 for (i, e) in self.epoch_time.iter_mut().enumerate() {
@@ -480,16 +469,16 @@ impl<L: LinkModel> Simulation<L> {
                 }
             }
         }
-        match self.agents.first().map(|a| a.mode()) {
+        match (!self.fleet.is_empty()).then(|| self.fleet.mode(0)) {
             Some(Mode::Switching) => self.mode_times.switching += h,
             Some(Mode::GoalSeeking) => self.mode_times.goal_seeking += h,
             _ => self.mode_times.consensus += h,
         }
         let x0 = self.leader().sample(t).0.p;
         let mut all_consensus = true;
-        for (a, x) in self.agents.iter().zip(&self.plants) {
-            if a.mode() == Mode::Consensus {
-                self.formation_sq.0 += (x.p - x0 - a.offset()).norm_squared();
+        for (i, x) in self.plants.iter().enumerate() {
+            if self.fleet.mode(i) == Mode::Consensus {
+                self.formation_sq.0 += (x.p - x0 - self.fleet.offset(i)).norm_squared();
                 self.formation_sq.1 += 1;
             } else {
                 all_consensus = false;
@@ -499,23 +488,36 @@ impl<L: LinkModel> Simulation<L> {
         self.complete_since = if done { self.complete_since.or(Some(t)) } else { None };
         for i in 0..n {
             // The sensor: what agent i sees now, only when its state machine asks for it.
-            let view = self.agents[i].needs_view(t).then(|| {
+            self.views[i] = self.fleet.needs_view(i, t).then(|| {
                 let fov = self.scenario.fov_of(AgentId::from_index(i));
                 sense(&self.sensing.0, &self.sensing.1, t, &self.plants[i].p, fov, horizon)
             });
-            let input = AgentInput { t, measured: self.plants[i], inbox: &self.inboxes[i], view: view.as_ref() };
-            // Compute time is measured here, outside the pure agent; it never enters the
-            // outputs of a reproducible run.
-            let clock = std::time::Instant::now();
-            self.agents[i].step(&input, &mut self.outputs[i]);
-            self.epoch_time[i] += clock.elapsed().as_secs_f64();
-            sink.agent_step(AgentId::from_index(i), &input, &self.outputs[i]);
-            self.jerks[i] = self.outputs[i].jerk;
         }
-        // Events and 3: routing.
+        self.notes.clear();
+        self.fleet.step(t, &self.plants, &self.views, &mut self.results, &mut self.notes, sink);
+        for note in std::mem::take(&mut self.notes) {
+            let FleetNote::AgentFault { agent, kind } = note;
+            self.emit(sink, t, agent, EventKind::Sim(SimEvent::AgentFault { fault: kind.to_string() }));
+        }
+        for i in 0..n {
+            let r = &self.results[i];
+            self.epoch_time[i] += r.compute;
+            self.bytes_sent += r.bytes_sent;
+            if r.alive {
+                self.failsafe[i] = None;
+                self.jerks[i] = r.output.jerk;
+            } else {
+                if self.failsafe[i].is_none() {
+                    self.failsafe[i] = Some(Failsafe::new(t, &self.plants[i], &self.scenario));
+                    self.emit(sink, t, i as u32 + 1, EventKind::Sim(SimEvent::FailsafeBraking));
+                }
+                self.jerks[i] = self.failsafe[i].as_ref().map_or(Vec3::zeros(), |f| f.jerk(t, h));
+            }
+        }
+        // Events (the fleet has routed the messages).
         for i in 0..n {
             let id = AgentId::from_index(i);
-            let out = std::mem::take(&mut self.outputs[i]);
+            let out = std::mem::take(&mut self.results[i].output);
             for e in &out.events {
                 let r = &mut self.region_stats;
                 match e {
@@ -572,17 +574,9 @@ impl<L: LinkModel> Simulation<L> {
                 }
                 self.emit(sink, t, id.0, EventKind::Agent(e.clone()));
             }
-            for msg in &out.outbox {
-                self.bytes_sent += msg.wire_len() as u64;
-                self.route(t, id, msg);
-            }
-            self.outputs[i] = out;
+            self.results[i].output = out;
         }
         self.snapshot(sink, t);
-        for inbox in &mut self.inboxes {
-            inbox.clear();
-        }
-        std::mem::swap(&mut self.inboxes, &mut self.next_inboxes);
         if self.k.is_multiple_of(self.scenario.record_every()) {
             self.record(sink, t);
         }
@@ -605,7 +599,7 @@ impl<L: LinkModel> Simulation<L> {
     /// covers a `plot_at` instant.
     fn snapshot(&mut self, sink: &mut dyn Sink, t: f64) {
         let Some(&want) = self.snapshot_epochs.first() else { return };
-        let Some(c) = self.agents.first().and_then(|a| a.common_region()) else { return };
+        let Some(c) = self.fleet.common_region() else { return };
         if c.epoch < want {
             return;
         }
@@ -654,7 +648,7 @@ impl<L: LinkModel> Simulation<L> {
         let (x0, _) = self.leader().sample(t);
         // The offset each agent flies at the end (its slot in the formation it committed to).
         let errors: Vec<f64> =
-            (0..sc.n()).map(|i| (self.plants[i].p - x0.p - self.agents[i].offset()).norm()).collect();
+            (0..sc.n()).map(|i| (self.plants[i].p - x0.p - self.fleet.offset(i)).norm()).collect();
         // The leader's own limits, exactly per plan segment.
         let mut lr = [0.0f64; 3];
         for seg in self.leader().plan().segments() {
@@ -710,6 +704,7 @@ impl<L: LinkModel> Simulation<L> {
             },
             events: self.events,
             messages_dropped: self.dropped,
+            messages_lost: self.fleet.messages_lost(),
             consensus_gain: sc.gain.k,
             epsilon: sc.epsilon,
             mu: sc.mu,

@@ -10,13 +10,23 @@
 //! Sending only the new faces is exact: H_i only shrinks, every face of every earlier H_i was
 //! sent, so the intersection of everything sent equals the current H_i.
 //!
+//! **Coverage.** With lost or late batches H_i is larger than C (never smaller: every face is a
+//! face of some C_j). Each batch says which agents' regions its sender's region contains; a
+//! receiver that got rounds 1..r of a sender without a gap contains what that sender's region
+//! contained at round r (the faces sent through round r intersect to the sender's region then).
+//! [`CommonRegion::coverage`] is the union of what is known this way, so an agent knows when
+//! its region is the true common region of a set of agents.
+//!
 //! The exchange is a pure state machine: [`CommonRegion::outgoing`] gives the batch to send,
 //! [`CommonRegion::receive`] takes a neighbour's batch, [`CommonRegion::end_round`] closes a
 //! round. The agent carries the batches as ordinary [`crate::message::Message`]s.
 
 use serde::{Deserialize, Serialize};
 
+use std::collections::BTreeMap;
+
 use crate::geometry::{HPolytope, Point};
+use crate::graph::{AgentId, AgentSet};
 use crate::message::{Halfspace, PlaneBatch};
 
 /// Why a received batch was not used.
@@ -64,11 +74,14 @@ pub struct CommonRegion<const D: usize> {
     sent: Vec<(Point<D>, f64)>,
     stats: Vec<RoundStats>,
     pending: RoundStats,
+    covers: AgentSet,
+    /// Per sender: rounds received without a gap, and the coverage of rounds received past a gap.
+    heard: BTreeMap<AgentId, (u32, BTreeMap<u32, AgentSet>)>,
 }
 
 impl<const D: usize> CommonRegion<D> {
-    /// Starts epoch `epoch` with the agent's own region `own`, for `rounds` rounds.
-    pub fn new(epoch: u64, own: &HPolytope<D>, rounds: u32) -> Self {
+    /// Starts epoch `epoch` for agent `me` with its own region `own`, for `rounds` rounds.
+    pub fn new(epoch: u64, me: AgentId, own: &HPolytope<D>, rounds: u32) -> Self {
         let held = own.without_redundant();
         Self {
             epoch,
@@ -86,7 +99,14 @@ impl<const D: usize> CommonRegion<D> {
                 planes_received: 0,
                 faces_held: 0,
             },
+            covers: AgentSet::only(me),
+            heard: BTreeMap::new(),
         }
+    }
+
+    /// The agents whose own regions the held region is known to be inside.
+    pub fn coverage(&self) -> &AgentSet {
+        &self.covers
     }
 
     /// The epoch.
@@ -130,7 +150,7 @@ impl<const D: usize> CommonRegion<D> {
         self.sent_rounds += 1;
         self.pending.round = self.sent_rounds;
         self.pending.planes_sent = planes.len();
-        Some(PlaneBatch { epoch: self.epoch, round: self.sent_rounds, planes })
+        Some(PlaneBatch { epoch: self.epoch, round: self.sent_rounds, planes, covers: self.covers.clone() })
     }
 
     /// Records the encoded size of the batch just sent (bytes).
@@ -138,8 +158,8 @@ impl<const D: usize> CommonRegion<D> {
         self.pending.bytes_sent = bytes;
     }
 
-    /// Intersects a neighbour's batch into the held region (any round of this epoch).
-    pub fn receive(&mut self, batch: &PlaneBatch) -> Result<(), BatchRejected> {
+    /// Intersects the batch of neighbour `from` into the held region (any round of this epoch).
+    pub fn receive(&mut self, from: AgentId, batch: &PlaneBatch) -> Result<(), BatchRejected> {
         if batch.epoch != self.epoch {
             return Err(BatchRejected::WrongEpoch { got: batch.epoch, expected: self.epoch });
         }
@@ -151,6 +171,12 @@ impl<const D: usize> CommonRegion<D> {
         }
         self.pending.batches_received += 1;
         self.pending.planes_received += batch.planes.len();
+        let (next, later) = self.heard.entry(from).or_default();
+        later.insert(batch.round, batch.covers.clone());
+        while let Some(c) = later.remove(&(*next + 1)) {
+            *next += 1;
+            self.covers.union_with(&c);
+        }
         Ok(())
     }
 
@@ -189,7 +215,8 @@ pub fn run_synchronous<const D: usize>(
 ) -> Vec<CommonRegion<D>> {
     use crate::graph::AgentId;
     use crate::message::{Message, Payload};
-    let mut agents: Vec<CommonRegion<D>> = regions.iter().map(|r| CommonRegion::new(0, r, rounds)).collect();
+    let mut agents: Vec<CommonRegion<D>> =
+        regions.iter().enumerate().map(|(i, r)| CommonRegion::new(0, AgentId::from_index(i), r, rounds)).collect();
     for _ in 0..rounds {
         let batches: Vec<Option<PlaneBatch>> = agents.iter_mut().map(|a| a.outgoing()).collect();
         for (i, b) in batches.iter().enumerate() {
@@ -201,7 +228,7 @@ pub fn run_synchronous<const D: usize>(
         for (i, nb) in neighbours.iter().enumerate() {
             for &j in nb {
                 if let Some(b) = &batches[j] {
-                    agents[i].receive(b).expect("same epoch, well-formed");
+                    agents[i].receive(AgentId::from_index(j), b).expect("same epoch, well-formed");
                 }
             }
         }
@@ -291,12 +318,19 @@ mod tests {
                 );
                 assert_eq!(a.stats().len(), d as usize);
                 assert!(a.stats().iter().all(|st| st.bytes_sent > 0));
+                assert_eq!(a.coverage().len(), n, "case {case} agent {i}: full coverage after diameter rounds");
             }
             // One round: own ∩ direct neighbours.
             let one = run_synchronous(&regions, &nb, 1);
             for i in 0..n {
                 let local = nb[i].iter().fold(regions[i].clone(), |acc, &j| acc.intersect(&regions[j]));
                 assert!(is_subset(one[i].held(), &local, 1e-9) && is_subset(&local, one[i].held(), 1e-9));
+                let want: Vec<AgentId> = {
+                    let mut v: Vec<usize> = nb[i].iter().copied().chain([i]).collect();
+                    v.sort_unstable();
+                    v.into_iter().map(AgentId::from_index).collect()
+                };
+                assert_eq!(one[i].coverage().members().collect::<Vec<_>>(), want);
             }
         }
     }
@@ -304,21 +338,60 @@ mod tests {
     #[test]
     fn batches_of_other_epochs_and_malformed_faces_are_rejected() {
         let own = HPolytope::<3>::from_box(&Vector3::from_element(-1.0), &Vector3::from_element(1.0));
-        let mut c = CommonRegion::new(5, &own, 2);
+        let mut c = CommonRegion::new(5, AgentId(1), &own, 2);
         let b = c.outgoing().unwrap();
         assert_eq!(b.planes.len(), 6);
         assert!(c.outgoing().is_none(), "round 2 is sent only after round 1 closes");
         let mut late = b.clone();
         late.epoch = 4;
-        assert_eq!(c.receive(&late), Err(BatchRejected::WrongEpoch { got: 4, expected: 5 }));
+        assert_eq!(c.receive(AgentId(2), &late), Err(BatchRejected::WrongEpoch { got: 4, expected: 5 }));
         let mut bad = b.clone();
         bad.planes[0].a.pop();
-        assert_eq!(c.receive(&bad), Err(BatchRejected::Malformed));
+        assert_eq!(c.receive(AgentId(2), &bad), Err(BatchRejected::Malformed));
         let mut nan = b.clone();
         nan.planes[1].b = f64::NAN;
-        assert_eq!(c.receive(&nan), Err(BatchRejected::Malformed));
+        assert_eq!(c.receive(AgentId(2), &nan), Err(BatchRejected::Malformed));
         c.end_round();
         // Nothing new to send in round 2: an empty batch.
         assert_eq!(c.outgoing().unwrap().planes.len(), 0);
+    }
+
+    /// A path 1 – 2 – 3, two rounds. Agent 1 loses agent 2's first batch: its region is then
+    /// larger than C (it never gets agent 2's own faces) and its coverage says so; the late
+    /// round-1 batch arriving afterwards restores it.
+    #[test]
+    fn a_lost_batch_shows_in_the_coverage_and_a_late_one_restores_it() {
+        let boxed = |lo: f64, hi: f64| HPolytope::<3>::from_box(&Vector3::from_element(lo), &Vector3::from_element(hi));
+        let mut a: Vec<CommonRegion<3>> = [boxed(-1.0, 1.0), boxed(-0.5, 1.0), boxed(-1.0, 0.5)]
+            .iter()
+            .enumerate()
+            .map(|(i, r)| CommonRegion::new(0, AgentId::from_index(i), r, 2))
+            .collect();
+        let nb = [vec![1usize], vec![0, 2], vec![1]];
+        let mut lost = None;
+        for round in 0..2 {
+            let out: Vec<PlaneBatch> = a.iter_mut().map(|c| c.outgoing().unwrap()).collect();
+            for (i, list) in nb.iter().enumerate() {
+                for &j in list {
+                    if round == 0 && i == 0 && j == 1 {
+                        lost = Some(out[j].clone());
+                        continue;
+                    }
+                    a[i].receive(AgentId::from_index(j), &out[j]).unwrap();
+                }
+            }
+            a.iter_mut().for_each(|c| {
+                c.end_round();
+            });
+        }
+        let all: Vec<AgentId> = (1..=3).map(AgentId).collect();
+        assert_eq!(a[1].coverage().members().collect::<Vec<_>>(), all);
+        assert_eq!(a[2].coverage().members().collect::<Vec<_>>(), all);
+        assert_eq!(a[0].coverage().members().collect::<Vec<_>>(), vec![AgentId(1)], "round 2 came after a gap");
+        a[0].receive(AgentId(2), &lost.unwrap()).unwrap();
+        assert_eq!(a[0].coverage().members().collect::<Vec<_>>(), all);
+        a[0].end_round();
+        let central = boxed(-0.5, 0.5);
+        assert!(is_subset(a[0].held(), &central, 1e-9) && is_subset(&central, a[0].held(), 1e-9));
     }
 }
