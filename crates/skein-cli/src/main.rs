@@ -8,10 +8,12 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use skein_sim::output::{check_out_path, write_run_folder, OutputError};
+use skein_sim::output::{check_out_path, OutputError};
 use skein_sim::{MemorySink, Scenario};
 
 mod check;
+#[cfg(feature = "zenoh")]
+mod net;
 mod region;
 
 #[derive(Parser)]
@@ -36,6 +38,52 @@ enum Command {
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
+        /// How the agents talk: "inproc" (every agent in this process) or "zenoh" (the world
+        /// here, one agent process each, over Zenoh on loopback).
+        #[arg(long, default_value = "inproc")]
+        transport: String,
+        #[command(flatten)]
+        faults: FaultFlags,
+        #[command(flatten)]
+        net: NetFlags,
+    },
+    /// Run one agent as its own process over Zenoh (one per drone computer).
+    #[cfg(feature = "zenoh")]
+    Agent {
+        /// Scenario file (TOML), the same for every process.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// This agent's id (1..=N).
+        #[arg(long)]
+        id: u32,
+        #[command(flatten)]
+        faults: FaultFlags,
+        #[command(flatten)]
+        net: NetFlags,
+        /// A restarted process: join at the first world step at or after this time (s).
+        #[arg(long)]
+        rejoin_at: Option<f64>,
+    },
+    /// Run the simulated plant and sensors for agent processes over Zenoh (software in the
+    /// loop) and write the run folder.
+    #[cfg(feature = "zenoh")]
+    World {
+        /// Scenario file (TOML).
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Run folder to write (default: runs/<scenario name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Null the wall-clock fields of summary.json.
+        #[arg(long)]
+        reproducible: bool,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+        #[command(flatten)]
+        faults: FaultFlags,
+        #[command(flatten)]
+        net: NetFlags,
     },
     /// Grow one obstacle-free convex region (IRIS) per seed of a region scene (convex-region-boxes/v1 JSON).
     Region {
@@ -88,17 +136,108 @@ enum Command {
     },
 }
 
+/// Faults injected on top of the scenario's `[faults]` (both transports).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct FaultFlags {
+    /// Message loss probability per message and link (i.i.d.), 0–1.
+    #[arg(long)]
+    pub loss: Option<f64>,
+    /// Extra delay of every message, s.
+    #[arg(long)]
+    pub delay: Option<f64>,
+    /// Extra uniform delay in [0, jitter], s.
+    #[arg(long)]
+    pub jitter: Option<f64>,
+    /// An agent crash: ID@T (crash at T s) or ID@T+D (restart D s later). Repeatable.
+    #[arg(long)]
+    pub crash: Vec<String>,
+    /// An agent that stops publishing: ID@T or ID@T+D. Repeatable.
+    #[arg(long)]
+    pub silent: Vec<String>,
+}
+
+/// Where the Zenoh processes meet.
+#[derive(clap::Args, Debug, Clone)]
+pub struct NetFlags {
+    /// Run name: the key prefix skein/<run>/ (default: the scenario's name).
+    #[arg(long)]
+    pub run_name: Option<String>,
+    /// Loopback mesh: the world listens on 127.0.0.1:<port-base>, agent i on <port-base>+i.
+    #[arg(long, default_value_t = 7600)]
+    pub port_base: u16,
+    /// Listen on these endpoints instead of the loopback mesh (e.g. tcp/0.0.0.0:7447). Repeatable.
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// Dial these endpoints instead of the loopback mesh (e.g. tcp/192.168.1.10:7447). Repeatable.
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// A Zenoh configuration file (JSON5) to start from.
+    #[arg(long)]
+    pub zenoh_config: Option<PathBuf>,
+    /// How long opening a session waits for its peers, ms.
+    #[arg(long, default_value_t = 15000)]
+    pub connect_timeout_ms: u64,
+    /// World: simulated seconds per wall-clock second (1 = real time, 0 = unpaced).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// World: how long a step waits for an agent's command before the failsafe flies it, ms.
+    #[arg(long, default_value_t = 2000)]
+    pub command_timeout_ms: u64,
+    /// Agent: how long a step waits for the neighbours' messages of the step before, ms.
+    #[arg(long, default_value_t = 100)]
+    pub message_deadline_ms: u64,
+}
+
+impl FaultFlags {
+    /// Applies the flags to the scenario's faults (validated like the file).
+    pub fn apply(&self, sc: &mut Scenario) -> Result<(), Failure> {
+        use skein_sim::faults::{AgentFault, AgentFaultKind};
+        let f = &mut sc.faults;
+        if let Some(v) = self.loss {
+            f.loss = v;
+        }
+        if let Some(v) = self.delay {
+            f.delay = v;
+        }
+        if let Some(v) = self.jitter {
+            f.jitter = v;
+        }
+        for (list, kind, flag) in
+            [(&self.crash, AgentFaultKind::Crash, "--crash"), (&self.silent, AgentFaultKind::Silent, "--silent")]
+        {
+            for spec in list {
+                let bad = || bad_input(format!("{flag} {spec}: expected ID@T or ID@T+D (e.g. 3@8.0+4.0)"));
+                let (id, rest) = spec.split_once('@').ok_or_else(bad)?;
+                let (at, restart) = match rest.split_once('+') {
+                    Some((a, d)) => (a, Some(d.trim().parse::<f64>().map_err(|_| bad())?)),
+                    None => (rest, None),
+                };
+                f.agents.push(AgentFault {
+                    id: id.trim().parse().map_err(|_| bad())?,
+                    at: at.trim().parse().map_err(|_| bad())?,
+                    kind,
+                    restart_after: restart,
+                });
+            }
+        }
+        let n = sc.n();
+        sc.faults.validate(n).map_err(|(field, message)| bad_input(format!("{field}: {message}")))
+    }
+}
+
 /// A failure with its exit code.
-struct Failure {
+pub struct Failure {
     code: u8,
     message: String,
 }
 
-fn bad_input(e: impl std::fmt::Display) -> Failure {
+/// A bad-input failure (exit code 2).
+pub fn bad_input(e: impl std::fmt::Display) -> Failure {
     Failure { code: 2, message: e.to_string() }
 }
 
-fn failure(e: impl std::fmt::Display) -> Failure {
+/// Any other failure (exit code 1).
+pub fn failure(e: impl std::fmt::Display) -> Failure {
     Failure { code: 1, message: e.to_string() }
 }
 
@@ -108,10 +247,8 @@ fn load(path: &Path) -> Result<(Scenario, String), Failure> {
     Ok((sc, text))
 }
 
-fn run(scenario: &Path, out: Option<PathBuf>, reproducible: bool, quiet: bool) -> Result<(), Failure> {
-    let (sc, text) = load(scenario)?;
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sc.name));
-    check_out_path(&out).map_err(bad_input)?;
+/// A progress bar over the simulated steps of `sc` (hidden when `quiet`).
+pub fn progress_bar(sc: &Scenario, quiet: bool) -> Result<ProgressBar, Failure> {
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(sc.steps() as u64) };
     bar.set_style(
         ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent:>3}% sim {prefix} eta {eta}")
@@ -119,21 +256,67 @@ fn run(scenario: &Path, out: Option<PathBuf>, reproducible: bool, quiet: bool) -
             .progress_chars("=> "),
     );
     bar.set_message(sc.name.clone());
+    Ok(bar)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run(
+    scenario: &Path,
+    out: Option<PathBuf>,
+    reproducible: bool,
+    quiet: bool,
+    transport: &str,
+    faults: &FaultFlags,
+    net: &NetFlags,
+) -> Result<(), Failure> {
+    let (mut sc, text) = load(scenario)?;
+    faults.apply(&mut sc)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sc.name));
+    check_out_path(&out).map_err(bad_input)?;
+    match transport {
+        "inproc" => {}
+        #[cfg(feature = "zenoh")]
+        "zenoh" => return net::run_zenoh(scenario, &sc, &text, &out, reproducible, quiet, faults, net),
+        other => {
+            return Err(bad_input(format!(
+                "--transport must be \"inproc\"{}, got \"{other}\"",
+                if cfg!(feature = "zenoh") { " or \"zenoh\"" } else { " (this build has no zenoh feature)" }
+            )))
+        }
+    }
+    let _ = net;
+    let bar = progress_bar(&sc, quiet)?;
     let period = sc.control_period();
     let mut sink = MemorySink::default();
     let start = Instant::now();
-    let mut summary = skein_sim::run(&sc, &mut sink, |done, _total| {
+    let summary = skein_sim::run(&sc, &mut sink, |done, _total| {
         bar.set_position(done as u64);
         bar.set_prefix(format!("{:.1} s", done as f64 * period));
     });
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
+    report_run(&sc, &text, &out, &sink, summary, wall, reproducible, quiet, &[])
+}
+
+/// Writes the run folder (plus `extra` files) and prints the run's numbers.
+#[allow(clippy::too_many_arguments)]
+pub fn report_run(
+    sc: &Scenario,
+    text: &str,
+    out: &Path,
+    sink: &MemorySink,
+    mut summary: skein_sim::RunSummary,
+    wall: f64,
+    reproducible: bool,
+    quiet: bool,
+    extra: &[(String, String)],
+) -> Result<(), Failure> {
     summary.wall_time = if reproducible { None } else { Some(wall) };
     if reproducible {
         summary.cycle_compute_ms = None;
         summary.cycle_compute_mean_ms = None;
     }
-    write_run_folder(&out, &text, &sc, &sink, &summary).map_err(|e| match e {
+    skein_sim::output::write_run_folder_with(out, text, sc, sink, &summary, extra).map_err(|e| match e {
         OutputError::NotARunFolder(_) | OutputError::BadPath(_) => bad_input(e),
         _ => failure(e),
     })?;
@@ -292,7 +475,23 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Command::Run { scenario, out, reproducible, quiet } => run(&scenario, out, reproducible, quiet),
+        Command::Run { scenario, out, reproducible, quiet, transport, faults, net } => {
+            run(&scenario, out, reproducible, quiet, &transport, &faults, &net)
+        }
+        #[cfg(feature = "zenoh")]
+        Command::Agent { scenario, id, faults, net, rejoin_at } => load(&scenario).and_then(|(mut sc, _)| {
+            faults.apply(&mut sc)?;
+            net::agent(&sc, id, &net, rejoin_at)
+        }),
+        #[cfg(feature = "zenoh")]
+        Command::World { scenario, out, reproducible, quiet, faults, net } => {
+            load(&scenario).and_then(|(mut sc, text)| {
+                faults.apply(&mut sc)?;
+                let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sc.name));
+                check_out_path(&out).map_err(bad_input)?;
+                net::world(&sc, &text, &out, reproducible, quiet, &net, None)
+            })
+        }
         Command::Region { scene, json, repeats } => {
             region::region(&scene, json.as_deref(), repeats).map_err(|(code, message)| Failure { code, message })
         }

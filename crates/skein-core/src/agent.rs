@@ -79,6 +79,9 @@ pub enum DropReason {
     },
     /// A region batch with a face of the wrong dimension or non-finite entries.
     MalformedPlanes,
+    /// Bytes that did not decode as a message, or a message whose sender is not the
+    /// publisher it came from (found by the transport, before the agent).
+    Undecodable,
 }
 
 /// Something an agent reports (goes to events.jsonl with the time and agent id).
@@ -385,7 +388,7 @@ pub struct AgentRegionParams {
 }
 
 /// A common region for the vehicle's centre, in the space of the scenario.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum HeldRegion {
     /// 3-D.
     D3(HPolytope<3>),
@@ -394,7 +397,7 @@ pub enum HeldRegion {
 }
 
 /// The latest finished common region of an agent.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CommonSnapshot {
     /// Its epoch.
     pub epoch: u64,
@@ -737,7 +740,11 @@ impl<P: LeaderPlanner> Agent<P> {
             if lost != self.lost[k] {
                 self.lost[k] = lost;
                 let agent = AgentId::from_index(k).0;
-                out.events.push(if lost { AgentEvent::AgentLost { agent, silent_for } } else { AgentEvent::AgentBack { agent } });
+                out.events.push(if lost {
+                    AgentEvent::AgentLost { agent, silent_for }
+                } else {
+                    AgentEvent::AgentBack { agent }
+                });
             }
         }
     }
@@ -1108,7 +1115,11 @@ impl<P: LeaderPlanner> Agent<P> {
         let heard = AgentSet::only(me);
         // Switching and goal seeking plan in own regions: there is no common region to cover.
         let complete = self.mode != Mode::Consensus
-            || self.region.common.as_ref().is_some_and(|c| c.epoch == epoch && c.coverage.contains_all(&self.required()));
+            || self
+                .region
+                .common
+                .as_ref()
+                .is_some_and(|c| c.epoch == epoch && c.coverage.contains_all(&self.required()));
         let rejoining = self.rejoin.is_some();
         let formations = &self.params.formations;
         let cs = self.cycle.as_mut().expect("cycle");
@@ -1352,9 +1363,12 @@ impl<P: LeaderPlanner> Agent<P> {
     fn try_rejoin(&mut self, epoch: u64, t: f64, agreed: Option<&Proposal>, out: &mut AgentOutput) {
         let me = self.params.id;
         let plan = agreed.filter(|p| !p.candidate.jerks.is_empty());
-        let formation = self.reports.iter().flatten().map(|r| r.formation).max_by_key(|f| {
-            self.reports.iter().flatten().filter(|r| r.formation == *f).count()
-        });
+        let formation = self
+            .reports
+            .iter()
+            .flatten()
+            .map(|r| r.formation)
+            .max_by_key(|f| self.reports.iter().flatten().filter(|r| r.formation == *f).count());
         let (Some(p), Some(f)) = (plan, formation) else {
             self.push_decision(epoch, self.mode, "wait", me, f64::INFINITY, 0, out);
             return;
@@ -1368,7 +1382,15 @@ impl<P: LeaderPlanner> Agent<P> {
         self.mode = Mode::Consensus;
         self.rejoin = None;
         out.events.push(AgentEvent::Rejoined { formation: self.params.formations[f.0 as usize].name.clone() });
-        self.push_decision(epoch, Mode::Consensus, "rejoin", p.candidate.origin, p.candidate.cost, p.verdict.along, out);
+        self.push_decision(
+            epoch,
+            Mode::Consensus,
+            "rejoin",
+            p.candidate.origin,
+            p.candidate.cost,
+            p.verdict.along,
+            out,
+        );
         let _ = t;
     }
 
@@ -1468,7 +1490,14 @@ impl<P: LeaderPlanner> Agent<P> {
                     LocalRegion::D3(r) => HeldRegion::D3(r.polytope.shrunk_by(rr)),
                     LocalRegion::D4(r) => HeldRegion::D4(r.polytope.shrunk_by(rr)),
                 };
-                self.region.common = Some(CommonSnapshot { epoch, t0: t, seed: measured.p, region, rounds: 0, coverage: AgentSet::only(self.params.id) });
+                self.region.common = Some(CommonSnapshot {
+                    epoch,
+                    t0: t,
+                    seed: measured.p,
+                    region,
+                    rounds: 0,
+                    coverage: AgentSet::only(self.params.id),
+                });
             }
             Err(e) => out.events.push(AgentEvent::RegionFailed { epoch, reason: e.to_string() }),
         }

@@ -204,6 +204,12 @@ impl<P: LeaderPlanner> VirtualLeader<P> {
         self.plan.append(plan);
     }
 
+    /// Mirrors another copy of this leader whose plan changed from piece `idx` on (see
+    /// [`Trajectory::replace_from`]); used by observers that are sent the changes.
+    pub fn mirror_plan(&mut self, idx: usize, tail: &[crate::trajectory::Segment]) {
+        self.plan.replace_from(idx, tail);
+    }
+
     /// Puts the leader at rest at `c` (m) from time `t` (s): the reference point of a formation
     /// switch, from which the consensus law starts again (Sect. 4.3). The leader is virtual, so
     /// this may be a jump; it is recorded as one.

@@ -115,6 +115,18 @@ impl Trajectory {
         }
     }
 
+    /// Replaces the pieces from index `idx` on with `tail` (a mirror of a trajectory that is
+    /// sent as its changed suffix, e.g. over the network).
+    pub fn replace_from(&mut self, idx: usize, tail: &[Segment]) {
+        self.segments.truncate(idx);
+        self.segments.extend_from_slice(tail);
+    }
+
+    /// Index of the first piece where this trajectory and `other` differ (their common prefix).
+    pub fn common_prefix(&self, other: &Trajectory) -> usize {
+        self.segments.iter().zip(&other.segments).take_while(|(a, b)| a == b).count()
+    }
+
     /// The jerk sequence of this trajectory from time `t` (s) on, flown from `state` instead:
     /// what an agent does when it keeps to a path the others predicted for it.
     pub fn restarted(&self, t: f64, state: State) -> Trajectory {

@@ -104,7 +104,10 @@ impl Faults {
             if ok {
                 Ok(())
             } else {
-                Err((f.to_string(), format!("must be a probability in {}0, 1], got {v}", if open0 { "(" } else { "[" })))
+                Err((
+                    f.to_string(),
+                    format!("must be a probability in {}0, 1], got {v}", if open0 { "(" } else { "[" }),
+                ))
             }
         };
         prob("faults.loss", self.loss, false)?;

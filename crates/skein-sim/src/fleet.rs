@@ -237,7 +237,8 @@ impl<L: LinkModel> Fleet for LocalFleet<L> {
                 notes.push(FleetNote::AgentFault { agent: id.0, kind: "crash" });
             } else if !crashed && self.down[i] {
                 // The computer restarts from scratch: a new state machine that rejoins.
-                let (agent, _events) = Agent::rejoining(self.scenario.agent_params(id), StraightLinePlanner, t, &measured[i]);
+                let (agent, _events) =
+                    Agent::rejoining(self.scenario.agent_params(id), StraightLinePlanner, t, &measured[i]);
                 self.agents[i] = agent;
                 self.down[i] = false;
                 notes.push(FleetNote::AgentFault { agent: id.0, kind: "restart" });

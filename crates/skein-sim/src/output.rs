@@ -126,7 +126,23 @@ pub fn write_run_folder(
     rec: &MemorySink,
     summary: &RunSummary,
 ) -> Result<(), OutputError> {
+    write_run_folder_with(out, scenario_text, sc, rec, summary, &[])
+}
+
+/// [`write_run_folder`] with further files (name, text), e.g. a networked run's network.json.
+pub fn write_run_folder_with(
+    out: &Path,
+    scenario_text: &str,
+    sc: &Scenario,
+    rec: &MemorySink,
+    summary: &RunSummary,
+    extra: &[(String, String)],
+) -> Result<(), OutputError> {
     replace_folder(out, |tmp| {
+        for (name, text) in extra {
+            let p = tmp.join(name);
+            fs::write(&p, text).map_err(io(&p))?;
+        }
         let w = |file: &str, text: &str| {
             let p = tmp.join(file);
             fs::write(&p, text).map_err(io(&p))

@@ -639,7 +639,12 @@ impl<F: Fleet> Simulation<F> {
     }
 
     /// Ends the run: records the final sample and returns the summary.
-    pub fn finish(mut self, sink: &mut dyn Sink) -> RunSummary {
+    pub fn finish(self, sink: &mut dyn Sink) -> RunSummary {
+        self.finish_with_fleet(sink).0
+    }
+
+    /// Ends the run and hands back the fleet too (a remote fleet has connections to close).
+    pub fn finish_with_fleet(mut self, sink: &mut dyn Sink) -> (RunSummary, F) {
         let t = self.time();
         self.jerks.iter_mut().for_each(|j| *j = Vec3::zeros());
         self.record(sink, t);
@@ -647,8 +652,7 @@ impl<F: Fleet> Simulation<F> {
         let sc = &self.scenario;
         let (x0, _) = self.leader().sample(t);
         // The offset each agent flies at the end (its slot in the formation it committed to).
-        let errors: Vec<f64> =
-            (0..sc.n()).map(|i| (self.plants[i].p - x0.p - self.fleet.offset(i)).norm()).collect();
+        let errors: Vec<f64> = (0..sc.n()).map(|i| (self.plants[i].p - x0.p - self.fleet.offset(i)).norm()).collect();
         // The leader's own limits, exactly per plan segment.
         let mut lr = [0.0f64; 3];
         for seg in self.leader().plan().segments() {
@@ -660,7 +664,7 @@ impl<F: Fleet> Simulation<F> {
         let (rv, ra, rj) = self.metrics.max_ratios();
         let reached = self.leader().reached_at().to_vec();
         let cycles = (t * sc.timing.planner_rate).max(1.0) * sc.n() as f64;
-        RunSummary {
+        let summary = RunSummary {
             scenario: sc.name.clone(),
             seed: sc.seed,
             agents: sc.n(),
@@ -752,7 +756,8 @@ impl<F: Fleet> Simulation<F> {
                     jerk_guard_uses: self.guard_uses[i],
                 })
                 .collect(),
-        }
+        };
+        (summary, self.fleet)
     }
 }
 
