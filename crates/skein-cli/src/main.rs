@@ -126,6 +126,33 @@ enum Command {
         #[arg(long)]
         require_safe: bool,
     },
+    /// Safety under network faults: seeded runs of one scenario over a grid of message loss ×
+    /// delay (in-process); writes runs.csv, report.json and report.md.
+    Faults {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Runs per cell.
+        #[arg(long, default_value_t = 100)]
+        runs: usize,
+        /// Loss probabilities, comma-separated.
+        #[arg(long, default_value = "0.1,0.2,0.3")]
+        loss: String,
+        /// Delays (s), comma-separated.
+        #[arg(long, default_value = "0,0.1,0.3")]
+        delay: String,
+        /// Base seed of the fault draws.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output folder (default: runs/faults-<scenario name>); replaced atomically.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+        /// Exit with status 1 if any run had a contact or a limit violation.
+        #[arg(long)]
+        require_safe: bool,
+    },
     /// Validate a scenario and print what the controller will use.
     Check {
         /// Scenario file (TOML).
@@ -465,6 +492,75 @@ fn batch(
     Ok(())
 }
 
+fn list(flag: &str, text: &str, lo: f64, hi: f64) -> Result<Vec<f64>, Failure> {
+    text.split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && (lo..=hi).contains(x))
+                .ok_or_else(|| bad_input(format!("{flag}: {v:?} is not a number in [{lo}, {hi}]")))
+        })
+        .collect()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn faults_study(
+    scenario: &Path,
+    runs: usize,
+    loss: &str,
+    delay: &str,
+    seed: u64,
+    out: Option<PathBuf>,
+    quiet: bool,
+    require_safe: bool,
+) -> Result<(), Failure> {
+    use skein_sim::fault_study;
+    let (sc, _) = load(scenario)?;
+    let losses = list("--loss", loss, 0.0, 1.0)?;
+    let delays = list("--delay", delay, 0.0, 60.0)?;
+    if runs == 0 {
+        return Err(bad_input("--runs must be at least 1"));
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("faults-{}", sc.name)));
+    check_out_path(&out).map_err(bad_input)?;
+    let total = (runs * losses.len() * delays.len()) as u64;
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} faults {msg} [{bar:40}] {pos}/{len} runs, eta {eta}")
+            .map_err(failure)?
+            .progress_chars("=> "),
+    );
+    bar.set_message(sc.name.clone());
+    let start = Instant::now();
+    let rows = fault_study::run_fault_study(&sc, &losses, &delays, runs, seed, || bar.inc(1));
+    bar.finish_and_clear();
+    let cells = fault_study::cells(&rows, &losses, &delays);
+    let mut csv = String::from(fault_study::CSV_HEADER);
+    csv.push('\n');
+    for r in &rows {
+        csv.push_str(&r.csv());
+        csv.push('\n');
+    }
+    let md = fault_study::report_markdown(&sc.name, runs, seed, &cells);
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "scenario": sc.name, "runs": runs, "seed": seed, "cells": cells,
+        "wall_time": start.elapsed().as_secs_f64(),
+    }))
+    .map_err(failure)?;
+    let files = vec![("runs.csv".into(), csv), ("report.json".into(), json + "\n"), ("report.md".into(), md.clone())];
+    skein_sim::output::write_files(&out, &files).map_err(failure)?;
+    if !quiet {
+        println!("{md}");
+        println!("{} runs in {:.1} s; wrote {}", rows.len(), start.elapsed().as_secs_f64(), out.display());
+    }
+    let unsafe_runs = rows.iter().filter(|r| r.agent_collisions + r.obstacle_contacts + r.limit_violations > 0).count();
+    if require_safe && unsafe_runs > 0 {
+        return Err(failure(format!("{unsafe_runs} runs had a contact or a limit violation")));
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -497,6 +593,9 @@ fn main() -> ExitCode {
         }
         Command::Batch { family, runs, seed, methods, out, reproducible, quiet, max_agents, require_safe } => {
             batch(&family, runs, seed, &methods, out, reproducible, quiet, max_agents, require_safe)
+        }
+        Command::Faults { scenario, runs, loss, delay, seed, out, quiet, require_safe } => {
+            faults_study(&scenario, runs, &loss, &delay, seed, out, quiet, require_safe)
         }
         Command::Check { scenario, json } => {
             load(&scenario).and_then(|(sc, _)| check::check(&sc, json).map_err(failure))

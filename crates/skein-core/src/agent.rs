@@ -760,8 +760,12 @@ impl<P: LeaderPlanner> Agent<P> {
         s
     }
 
-    /// Obstacles standing for the neighbours counted lost (module docs of `region_step`).
-    fn lost_neighbours(&self, radius: f64) -> Vec<crate::region::sensing::SeenObstacle> {
+    /// Obstacles standing for the neighbours counted lost: the box around the way each could
+    /// still fly from its last report while its flight controller brakes (a straight stop
+    /// along its velocity within its limits, bounded generously), grown by its radius. A box
+    /// that holds this agent's own position is left out: a region cannot exclude where the
+    /// agent already is (the separation of the two is the planners' and the metrics' concern).
+    fn lost_neighbours(&self, radius: f64, own: &Vec3) -> Vec<crate::region::sensing::SeenObstacle> {
         let l = &self.params.limits;
         self.params
             .neighbours
@@ -771,13 +775,18 @@ impl<P: LeaderPlanner> Agent<P> {
             .filter_map(|(n, r)| {
                 let r = r.as_ref()?;
                 let (v, a) = (r.state.v.norm(), r.state.a.norm());
-                // Time to stop from (v, a) within the limits, and a bound on the way flown.
-                let t_stop = v / l.a_max + (a + 2.0 * l.a_max) / l.j_max;
-                let reach = v * t_stop + 0.5 * a * t_stop * t_stop + radius;
-                let half = Vec3::from_element(reach);
-                Some(crate::region::sensing::SeenObstacle {
+                // Ramp the acceleration round (≤ (a + a_max)/j_max), then brake at a_max.
+                let ramp = (a + l.a_max) / l.j_max;
+                let reach = (v + a * ramp) * ramp + 0.5 * (v + a * ramp).powi(2) / l.a_max;
+                let dir = if v > 1e-9 { r.state.v / v } else { Vec3::zeros() };
+                let end = r.state.p + dir * reach;
+                let pad = Vec3::from_element(radius + 0.25 * reach);
+                let lo = r.state.p.inf(&end) - pad;
+                let hi = r.state.p.sup(&end) + pad;
+                let inside = (0..3).all(|k| own[k] >= lo[k] - radius && own[k] <= hi[k] + radius);
+                (!inside).then(|| crate::region::sensing::SeenObstacle {
                     source: usize::MAX - n.index(),
-                    shape: crate::region::Obstacle::from_box(&(r.state.p - half), &(r.state.p + half)),
+                    shape: crate::region::Obstacle::from_box(&lo, &hi),
                     velocity: Vec3::zeros(),
                 })
             })
@@ -1127,7 +1136,8 @@ impl<P: LeaderPlanner> Agent<P> {
         if self.mode != Mode::Consensus || rejoining {
             // Switching: no leader plan to offer. Rejoining: the leader copy is not the
             // team's, so the agent abstains (an empty candidate never beats a real one).
-            let ready = cs.p.target_set.contains(measured, &cs.goal) && !rejoining;
+            // A rejoining agent takes no part in a switch: it does not hold the others back.
+            let ready = rejoining || cs.p.target_set.contains(measured, &cs.goal);
             return Proposal {
                 candidate: Candidate {
                     epoch,
@@ -1664,7 +1674,7 @@ impl<P: LeaderPlanner> Agent<P> {
         // Neighbours counted lost are kept out of the region (the graph loses them, the map
         // does not): a box around where they were last heard of, grown by how far their
         // flight controller can still carry them while braking and by their radius.
-        let lost = self.lost_neighbours(rp.vehicle_radius);
+        let lost = self.lost_neighbours(rp.vehicle_radius, &input.measured.p);
         let with_lost;
         let view = if lost.is_empty() {
             view

@@ -123,6 +123,18 @@ fn centred(mut o: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
 /// The scenario of case `index` of `family` for base `seed` (deterministic), with at most
 /// `max_agents` followers (4–16 are drawn).
 pub fn generate(family: Family, seed: u64, index: usize, method: Method, max_agents: usize) -> Case {
+    generate_sized(family, seed, index, method, max_agents, None)
+}
+
+/// [`generate`] with the team size fixed to `agents` (4–16) instead of drawn.
+pub fn generate_sized(
+    family: Family,
+    seed: u64,
+    index: usize,
+    method: Method,
+    max_agents: usize,
+    agents: Option<usize>,
+) -> Case {
     let mut rng = rng_for(seed, index);
     let kind = match family {
         Family::Forest => "forest",
@@ -135,7 +147,8 @@ pub fn generate(family: Family, seed: u64, index: usize, method: Method, max_age
             }
         }
     };
-    let n = [4usize, 4, 6, 8, 9, 12, 16][rng.random_range(0..7)].min(max_agents.max(4));
+    let drawn = [4usize, 4, 6, 8, 9, 12, 16][rng.random_range(0..7)].min(max_agents.max(4));
+    let n = agents.map_or(drawn, |a| a.clamp(4, 16));
     let (wx, wy) = (12.0, 8.0);
     let leader = [1.8, 4.0, 1.0];
     let cols = (n as f64).sqrt().ceil() as usize;

@@ -8,6 +8,7 @@
 #![warn(missing_docs)]
 
 pub mod batch;
+pub mod fault_study;
 pub mod faults;
 pub mod fleet;
 pub mod metrics;

@@ -1,19 +1,19 @@
 //! The common obstacle-free convex region, distributively (Sect. 4.1, Algorithm 1).
 //!
 //! Every agent starts an epoch with its own region C_i and holds H_i ← C_i. In each round it
-//! sends its neighbours the faces of H_i that it has not sent before in this epoch, and
-//! intersects H_i with every face it receives; redundant faces are removed after each round.
+//! sends its neighbours the faces of H_i, and intersects H_i with every face it receives
+//! (exact duplicates of held faces are dropped); redundant faces are removed after each round.
 //! After r rounds H_i = ∩ { C_j : j within r hops of i } — the paper's line 5 says "convhull",
 //! but what the algorithm computes is this intersection. With r = the graph's diameter every
 //! agent holds the same common region C = ∩_j C_j.
 //!
-//! Sending only the new faces is exact: H_i only shrinks, every face of every earlier H_i was
-//! sent, so the intersection of everything sent equals the current H_i.
+//! Sending all of H_i every round (not only the faces new since the last round) costs a few
+//! hundred bytes per round and makes every batch stand alone: a receiver of any one batch
+//! holds a region inside the sender's H_i at that round, whatever batches were lost before.
 //!
 //! **Coverage.** With lost or late batches H_i is larger than C (never smaller: every face is a
-//! face of some C_j). Each batch says which agents' regions its sender's region contains; a
-//! receiver that got rounds 1..r of a sender without a gap contains what that sender's region
-//! contained at round r (the faces sent through round r intersect to the sender's region then).
+//! face of some C_j). Each batch says which agents' regions its sender's H_i is inside; since
+//! the batch carries all of that H_i, its receiver is then inside them too.
 //! [`CommonRegion::coverage`] is the union of what is known this way, so an agent knows when
 //! its region is the true common region of a set of agents.
 //!
@@ -22,8 +22,6 @@
 //! round. The agent carries the batches as ordinary [`crate::message::Message`]s.
 
 use serde::{Deserialize, Serialize};
-
-use std::collections::BTreeMap;
 
 use crate::geometry::{HPolytope, Point};
 use crate::graph::{AgentId, AgentSet};
@@ -51,13 +49,13 @@ pub enum BatchRejected {
 pub struct RoundStats {
     /// 1-based round.
     pub round: u32,
-    /// Faces sent (0 if nothing was new; the batch is still sent so neighbours can count it).
+    /// Faces sent (all held faces).
     pub planes_sent: usize,
     /// Encoded size of the sent message, bytes (filled by the agent, which owns the envelope).
     pub bytes_sent: usize,
     /// Batches received in this round.
     pub batches_received: usize,
-    /// Faces received in this round.
+    /// Faces received in this round that were not held already.
     pub planes_received: usize,
     /// Faces held after the round's redundancy removal.
     pub faces_held: usize,
@@ -71,12 +69,9 @@ pub struct CommonRegion<const D: usize> {
     sent_rounds: u32,
     closed_rounds: u32,
     held: HPolytope<D>,
-    sent: Vec<(Point<D>, f64)>,
     stats: Vec<RoundStats>,
     pending: RoundStats,
     covers: AgentSet,
-    /// Per sender: rounds received without a gap, and the coverage of rounds received past a gap.
-    heard: BTreeMap<AgentId, (u32, BTreeMap<u32, AgentSet>)>,
 }
 
 impl<const D: usize> CommonRegion<D> {
@@ -89,7 +84,6 @@ impl<const D: usize> CommonRegion<D> {
             sent_rounds: 0,
             closed_rounds: 0,
             held,
-            sent: Vec::new(),
             stats: Vec::new(),
             pending: RoundStats {
                 round: 1,
@@ -100,7 +94,6 @@ impl<const D: usize> CommonRegion<D> {
                 faces_held: 0,
             },
             covers: AgentSet::only(me),
-            heard: BTreeMap::new(),
         }
     }
 
@@ -134,19 +127,19 @@ impl<const D: usize> CommonRegion<D> {
         &self.stats
     }
 
-    /// The batch to send for the next round: the held faces not sent before. None once every
-    /// round has been sent.
+    /// The batch to send for the next round: every held face. None once every round has been
+    /// sent.
     pub fn outgoing(&mut self) -> Option<PlaneBatch> {
         if self.sent_rounds >= self.rounds || self.sent_rounds > self.closed_rounds {
             return None;
         }
-        let mut planes = Vec::new();
-        for (a, b) in self.held.a.iter().zip(&self.held.b) {
-            if !self.sent.iter().any(|(sa, sb)| sa == a && sb == b) {
-                self.sent.push((*a, *b));
-                planes.push(Halfspace { a: a.iter().copied().collect(), b: *b });
-            }
-        }
+        let planes: Vec<Halfspace> = self
+            .held
+            .a
+            .iter()
+            .zip(&self.held.b)
+            .map(|(a, b)| Halfspace { a: a.iter().copied().collect(), b: *b })
+            .collect();
         self.sent_rounds += 1;
         self.pending.round = self.sent_rounds;
         self.pending.planes_sent = planes.len();
@@ -166,17 +159,18 @@ impl<const D: usize> CommonRegion<D> {
         if batch.planes.iter().any(|h| h.a.len() != D || !h.b.is_finite() || h.a.iter().any(|v| !v.is_finite())) {
             return Err(BatchRejected::Malformed);
         }
+        let mut new = 0;
         for h in &batch.planes {
-            self.held.push(Point::<D>::from_iterator(h.a.iter().copied()), h.b);
+            let a = Point::<D>::from_iterator(h.a.iter().copied());
+            if !self.held.a.iter().zip(&self.held.b).any(|(ha, hb)| *ha == a && *hb == h.b) {
+                self.held.push(a, h.b);
+                new += 1;
+            }
         }
         self.pending.batches_received += 1;
-        self.pending.planes_received += batch.planes.len();
-        let (next, later) = self.heard.entry(from).or_default();
-        later.insert(batch.round, batch.covers.clone());
-        while let Some(c) = later.remove(&(*next + 1)) {
-            *next += 1;
-            self.covers.union_with(&c);
-        }
+        self.pending.planes_received += new;
+        let _ = from;
+        self.covers.union_with(&batch.covers);
         Ok(())
     }
 
@@ -352,46 +346,48 @@ mod tests {
         nan.planes[1].b = f64::NAN;
         assert_eq!(c.receive(AgentId(2), &nan), Err(BatchRejected::Malformed));
         c.end_round();
-        // Nothing new to send in round 2: an empty batch.
-        assert_eq!(c.outgoing().unwrap().planes.len(), 0);
+        // Round 2 sends the whole held region again (each batch stands alone).
+        assert_eq!(c.outgoing().unwrap().planes.len(), 6);
     }
 
-    /// A path 1 – 2 – 3, two rounds. Agent 1 loses agent 2's first batch: its region is then
-    /// larger than C (it never gets agent 2's own faces) and its coverage says so; the late
-    /// round-1 batch arriving afterwards restores it.
+    /// A path 1 – 2 – 3, two rounds. Agent 1 loses agent 2's round-2 batch (the one that
+    /// carried agent 3's faces): its region is then larger than C and its coverage says so. A
+    /// lost round-1 batch costs nothing: round 2 carries all of agent 2's region.
     #[test]
-    fn a_lost_batch_shows_in_the_coverage_and_a_late_one_restores_it() {
+    fn a_lost_batch_shows_in_the_coverage_and_later_batches_stand_alone() {
         let boxed = |lo: f64, hi: f64| HPolytope::<3>::from_box(&Vector3::from_element(lo), &Vector3::from_element(hi));
-        let mut a: Vec<CommonRegion<3>> = [boxed(-1.0, 1.0), boxed(-0.5, 1.0), boxed(-1.0, 0.5)]
-            .iter()
-            .enumerate()
-            .map(|(i, r)| CommonRegion::new(0, AgentId::from_index(i), r, 2))
-            .collect();
-        let nb = [vec![1usize], vec![0, 2], vec![1]];
-        let mut lost = None;
-        for round in 0..2 {
-            let out: Vec<PlaneBatch> = a.iter_mut().map(|c| c.outgoing().unwrap()).collect();
-            for (i, list) in nb.iter().enumerate() {
-                for &j in list {
-                    if round == 0 && i == 0 && j == 1 {
-                        lost = Some(out[j].clone());
-                        continue;
-                    }
-                    a[i].receive(AgentId::from_index(j), &out[j]).unwrap();
-                }
-            }
-            a.iter_mut().for_each(|c| {
-                c.end_round();
-            });
-        }
         let all: Vec<AgentId> = (1..=3).map(AgentId).collect();
-        assert_eq!(a[1].coverage().members().collect::<Vec<_>>(), all);
-        assert_eq!(a[2].coverage().members().collect::<Vec<_>>(), all);
-        assert_eq!(a[0].coverage().members().collect::<Vec<_>>(), vec![AgentId(1)], "round 2 came after a gap");
-        a[0].receive(AgentId(2), &lost.unwrap()).unwrap();
-        assert_eq!(a[0].coverage().members().collect::<Vec<_>>(), all);
-        a[0].end_round();
         let central = boxed(-0.5, 0.5);
-        assert!(is_subset(a[0].held(), &central, 1e-9) && is_subset(&central, a[0].held(), 1e-9));
+        for lost_round in [0, 1] {
+            let mut a: Vec<CommonRegion<3>> = [boxed(-1.0, 1.0), boxed(-0.5, 1.0), boxed(-1.0, 0.5)]
+                .iter()
+                .enumerate()
+                .map(|(i, r)| CommonRegion::new(0, AgentId::from_index(i), r, 2))
+                .collect();
+            let nb = [vec![1usize], vec![0, 2], vec![1]];
+            for round in 0..2 {
+                let out: Vec<PlaneBatch> = a.iter_mut().map(|c| c.outgoing().unwrap()).collect();
+                for (i, list) in nb.iter().enumerate() {
+                    for &j in list {
+                        if !(round == lost_round && i == 0 && j == 1) {
+                            a[i].receive(AgentId::from_index(j), &out[j]).unwrap();
+                        }
+                    }
+                }
+                a.iter_mut().for_each(|c| {
+                    c.end_round();
+                });
+            }
+            assert_eq!(a[1].coverage().members().collect::<Vec<_>>(), all);
+            assert_eq!(a[2].coverage().members().collect::<Vec<_>>(), all);
+            let exact = is_subset(a[0].held(), &central, 1e-9) && is_subset(&central, a[0].held(), 1e-9);
+            if lost_round == 1 {
+                assert_eq!(a[0].coverage().members().collect::<Vec<_>>(), vec![AgentId(1), AgentId(2)]);
+                assert!(!exact, "agent 3's faces never reached agent 1");
+            } else {
+                assert_eq!(a[0].coverage().members().collect::<Vec<_>>(), all);
+                assert!(exact);
+            }
+        }
     }
 }
