@@ -65,6 +65,8 @@ fn bench(c: &mut Criterion) {
                 jerk: Vec3::zeros(),
                 formation: FormationId(0),
                 offset: square.offsets[id as usize - 1],
+                hovering: false,
+                alarm: None,
             }),
         )
     };

@@ -536,7 +536,17 @@ pub struct Agent<P = StraightLinePlanner> {
     lost: Vec<bool>,
     /// A restarted agent's hover plan until it has rejoined the team.
     rejoin: Option<Trajectory>,
+    /// Per neighbour: when its latest message arrived (this agent's time), s.
+    arrived: Vec<f64>,
+    /// The latest silence alarm handled (s).
+    alarm: Option<f64>,
+    /// An alarm heard in this step's inbox, to handle.
+    pending_alarm: Option<f64>,
 }
+
+/// Silence from a neighbour in formation flight after which the agent raises an alarm, s:
+/// 100 ms, twenty reports at 200 Hz (loss alone does not get there; a dead computer does).
+pub const SILENCE_ALARM: f64 = 0.1;
 
 /// A solver kept between cycles. Cloning gives a fresh solver and equality ignores it: it
 /// holds no state that changes a solution beyond rounding.
@@ -681,6 +691,9 @@ impl<P: LeaderPlanner> Agent<P> {
             heard_at: vec![t0; team],
             lost: vec![false; team],
             rejoin: None,
+            arrived: vec![t0; n],
+            alarm: None,
+            pending_alarm: None,
         };
         let mut events = Vec::new();
         agent.translate_leader_events(&lev, &mut events);
@@ -693,22 +706,21 @@ impl<P: LeaderPlanner> Agent<P> {
     /// report and flies with them. Its own proposals abstain meanwhile: its leader copy is not
     /// the team's. Without the cycle the leader is a function of time alone and is replayed.
     pub fn rejoining(params: AgentParams, planner: P, t: f64, measured: &State) -> (Self, Vec<AgentEvent>) {
-        if params.cycle.is_none() {
-            let period = params.planner_period;
-            let (mut agent, mut events) = Self::new(params, planner, 0.0);
-            let mut lev = Vec::new();
-            let ticks = (t / period + 1e-9).floor() as u64;
-            for k in 1..=ticks {
-                agent.leader.update(k as f64 * period, &mut lev);
-            }
-            agent.translate_leader_events(&lev, &mut events);
-            agent.heard_at.iter_mut().for_each(|h| *h = t);
-            return (agent, events);
-        }
+        let mpc = params
+            .cycle
+            .map(|c| c.leader_mpc)
+            .unwrap_or(crate::planner::leader::MpcSettings { horizon: 2.0, ..Default::default() });
         let (mut agent, events) = Self::new(params, planner, t);
-        let mpc = agent.cycle.as_ref().map(|c| c.p.leader_mpc).unwrap_or_default();
         agent.rejoin = Some(braking(t, measured, &agent.params.limits, &mpc).0);
         (agent, events)
+    }
+
+    /// The hover command of a restarted agent over the control period from `t` (s).
+    fn hover_jerk(&self, t: f64, h: f64) -> Vec3 {
+        match &self.rejoin {
+            Some(plan) if t + 0.5 * h < plan.end_time() => plan.sample(t + 0.5 * h).1,
+            _ => Vec3::zeros(),
+        }
     }
 
     /// Whether the agent is a restarted one that has not rejoined yet.
@@ -726,6 +738,76 @@ impl<P: LeaderPlanner> Agent<P> {
     /// How long silence means an agent is gone: a few cycles (s).
     fn lost_after(&self) -> f64 {
         self.params.stale_after.max(3.0 * self.params.planner_period)
+    }
+
+    /// Formation flight with a neighbour that went silent (nothing arrived from it for
+    /// [`SILENCE_ALARM`] s, typically a crashed computer whose vehicle is now braking where it
+    /// was): the team must not fly on into it while the slower machinery (a lost agent, an
+    /// obstacle box in the regions) takes over. The agent brakes the leader from now and
+    /// raises an alarm with this time in its state reports; every agent that hears of an
+    /// alarm newer than its last brakes its leader copy from the alarm's time, so all copies
+    /// stay the same. A commit in an epoch with an alarm holds (the plans in flight were made
+    /// before it).
+    fn silence_alarm(&mut self, t: f64, out: &mut AgentOutput) {
+        let in_formation = self.cycle.is_some() && self.mode == Mode::Consensus && self.rejoin.is_none();
+        let mut raise = None;
+        if in_formation {
+            for k in 0..self.params.neighbours.len() {
+                let silent = t - self.arrived[k];
+                let n = self.params.neighbours[k];
+                let known_lost = self.lost.get(n.index()).copied().unwrap_or(false);
+                // Once, when the silence passes the threshold.
+                if !known_lost && silent > SILENCE_ALARM && silent - SILENCE_ALARM <= self.step_hint() {
+                    raise = Some(t);
+                }
+            }
+        }
+        let heard = self.pending_alarm.take();
+        let newest = [raise, heard].into_iter().flatten().reduce(f64::max);
+        let Some(a) = newest.filter(|a| self.alarm.is_none_or(|old| *a > old)) else { return };
+        self.alarm = Some(a);
+        if !in_formation {
+            return;
+        }
+        let x0 = self.leader.sample(a).0;
+        let mpc = self.cycle.as_ref().expect("cycle").p.leader_mpc;
+        let (tr, _) = braking(a, &x0, &self.params.leader_limits, &mpc);
+        self.leader.adopt(&tr);
+        let epoch = self.region.last_epoch.unwrap_or(0);
+        out.events.push(AgentEvent::LeaderBraking { epoch, reason: format!("silence alarm at {a:.3} s") });
+    }
+
+    /// Paths for neighbours that fly no plan of their own: a restarted agent hovering, or one
+    /// counted lost (its vehicle braked to hover where it was last heard of). Both stay put
+    /// at their last reported position (brought to rest), for the corridors of the planners.
+    fn fixed_paths(&self, t: f64) -> Vec<(usize, Trajectory)> {
+        let l = &self.params.limits;
+        self.params
+            .neighbours
+            .iter()
+            .zip(&self.reports)
+            .filter_map(|(n, r)| {
+                let r = r.as_ref()?;
+                let lost = self.lost.get(n.index()).copied().unwrap_or(false);
+                if !(r.hovering || lost) {
+                    return None;
+                }
+                // Where a straight stop from the report ends (the failsafe brakes within the limits).
+                let v = r.state.v.norm();
+                let stop = if v > 1e-9 {
+                    r.state.v * (0.5 * v / l.a_max + (r.state.a.norm() + l.a_max) / l.j_max)
+                } else {
+                    Vec3::zeros()
+                };
+                let at = if r.hovering { r.state_at(t).p } else { r.state.p + stop };
+                Some((n.index(), Trajectory::hold(t, State::at_rest(at))))
+            })
+            .collect()
+    }
+
+    /// The control period if the cycle knows it, else a small time, s.
+    fn step_hint(&self) -> f64 {
+        self.cycle.as_ref().map_or(1e-3, |c| c.p.control_period)
     }
 
     fn check_alive(&mut self, t: f64, out: &mut AgentOutput) {
@@ -771,9 +853,11 @@ impl<P: LeaderPlanner> Agent<P> {
             .neighbours
             .iter()
             .zip(&self.reports)
-            .filter(|(n, _)| self.lost.get(n.index()).copied().unwrap_or(false))
             .filter_map(|(n, r)| {
                 let r = r.as_ref()?;
+                if !(self.lost.get(n.index()).copied().unwrap_or(false) || r.hovering) {
+                    return None;
+                }
                 let (v, a) = (r.state.v.norm(), r.state.a.norm());
                 // Ramp the acceleration round (≤ (a + a_max)/j_max), then brake at a_max.
                 let ramp = (a + l.a_max) / l.j_max;
@@ -869,6 +953,8 @@ impl<P: LeaderPlanner> Agent<P> {
                 jerk,
                 formation: self.formation(),
                 offset: self.offset,
+                hovering: self.rejoin.is_some(),
+                alarm: self.alarm,
             }),
         )
     }
@@ -890,6 +976,7 @@ impl<P: LeaderPlanner> Agent<P> {
             return;
         };
         self.hear(msg.from, t);
+        self.arrived[slot] = t;
         match &msg.payload {
             Payload::State(r) => {
                 if !(r.stamp.is_finite()
@@ -906,6 +993,9 @@ impl<P: LeaderPlanner> Agent<P> {
                     }
                 }
                 self.reports[slot] = Some(*r);
+                if let Some(a) = r.alarm.filter(|a| a.is_finite() && *a <= t) {
+                    self.pending_alarm = Some(self.pending_alarm.map_or(a, |p: f64| p.max(a)));
+                }
             }
             Payload::Proposal(pr) => {
                 for m in pr.heard.members() {
@@ -977,6 +1067,7 @@ impl<P: LeaderPlanner> Agent<P> {
             self.receive(t, msg, &mut out.events);
         }
         self.check_alive(t, out);
+        self.silence_alarm(t, out);
         self.leader_events.clear();
         let mut lev = std::mem::take(&mut self.leader_events);
         self.leader.update(t, &mut lev);
@@ -985,7 +1076,13 @@ impl<P: LeaderPlanner> Agent<P> {
         if self.cycle.is_none() {
             // Free-space flight: the consensus law, then Algorithm 1 (regions are only
             // measured, they do not steer).
-            out.jerk = self.consensus_jerk(t, &input.measured, out);
+            out.jerk = if self.rejoin.is_some() {
+                // No planner to bring it back: a restarted agent hovers (module docs).
+                // (No control period without the cycle: read just after t, past any boundary.)
+                self.hover_jerk(t, 2e-6)
+            } else {
+                self.consensus_jerk(t, &input.measured, out)
+            };
             out.outbox.push(self.report(t, &input.measured, out.jerk));
             self.region_step(input, out);
             return;
@@ -995,12 +1092,7 @@ impl<P: LeaderPlanner> Agent<P> {
         out.jerk = match self.mode {
             _ if self.rejoin.is_some() => {
                 let h = self.cycle.as_ref().map_or(0.0, |c| c.p.control_period);
-                let plan = self.rejoin.as_ref().expect("rejoining");
-                if t + 0.5 * h >= plan.end_time() {
-                    Vec3::zeros()
-                } else {
-                    plan.sample(t + 0.5 * h).1
-                }
+                self.hover_jerk(t, h)
             }
             Mode::Consensus => self.consensus_jerk(t, &input.measured, out),
             // The plan's jerk over this control period, read at the period's middle: plan
@@ -1050,7 +1142,7 @@ impl<P: LeaderPlanner> Agent<P> {
                     // A stale report is left out of ζ_i rather than extrapolated for long: its
                     // held jerk would make the prediction grow cubically. The law then runs on the
                     // remaining links (the graph minus that edge).
-                    if !stale {
+                    if !stale && !r.hovering {
                         zeta.add_difference(&own, &r.relative_state_at(t));
                     }
                 }
@@ -1278,7 +1370,12 @@ impl<P: LeaderPlanner> Agent<P> {
         let required = self.required();
         let view_ok = agreed.as_ref().is_some_and(|p| p.complete && p.heard.contains_all(&required));
         if self.rejoin.is_some() {
-            self.try_rejoin(epoch, t, agreed.as_ref().filter(|_| view_ok), out);
+            if self.try_rejoin(epoch, t, agreed.as_ref().filter(|_| view_ok), out) {
+                if let Some(view) = view {
+                    self.own_region_now(epoch, t, measured, view, out);
+                }
+                self.plan_own(epoch, t, measured, out);
+            }
             return;
         }
         let (origin, cost, along) = agreed
@@ -1296,7 +1393,8 @@ impl<P: LeaderPlanner> Agent<P> {
                     self.push_decision(epoch, mode_before, "keep", origin, cost, along, out);
                     return;
                 };
-                if !view_ok {
+                let alarmed = self.alarm.is_some_and(|a| a >= t - self.params.planner_period);
+                if !view_ok || alarmed {
                     // Lost or late messages: the agreement may rest on a region larger than the
                     // true common region, or miss someone's plan. Make no new decision: keep the
                     // plan committed last while it lasts, else brake the leader.
@@ -1367,10 +1465,12 @@ impl<P: LeaderPlanner> Agent<P> {
         }
     }
 
-    /// A restarted agent at a commit: with a complete agreement on a real leader plan (the team
-    /// in formation flight), it adopts the plan, takes the formation its neighbours report, and
-    /// flies the consensus law again; otherwise it keeps hovering.
-    fn try_rejoin(&mut self, epoch: u64, t: f64, agreed: Option<&Proposal>, out: &mut AgentOutput) {
+    /// A restarted agent at a commit. It cannot fly back into its slot with the consensus law
+    /// (that law does not avoid the others), so it hovers, kept out of the others' way, until
+    /// the team next switches formation or goes goal seeking on a complete agreement: then it
+    /// takes the formation its neighbours report and joins the switch, whose planner brings
+    /// every agent, itself included, to its slot without collisions.
+    fn try_rejoin(&mut self, epoch: u64, t: f64, agreed: Option<&Proposal>, out: &mut AgentOutput) -> bool {
         let me = self.params.id;
         let plan = agreed.filter(|p| !p.candidate.jerks.is_empty());
         let formation = self
@@ -1381,17 +1481,39 @@ impl<P: LeaderPlanner> Agent<P> {
             .max_by_key(|f| self.reports.iter().flatten().filter(|r| r.formation == *f).count());
         let (Some(p), Some(f)) = (plan, formation) else {
             self.push_decision(epoch, self.mode, "wait", me, f64::INFINITY, 0, out);
-            return;
+            return false;
         };
-        let tr = cycle::candidate_trajectory(&p.candidate);
-        self.leader.adopt(&tr);
+        let prediction = epoch.is_multiple_of(self.cycle.as_ref().map_or(1, |c| c.p.prediction_every.max(1)));
         let cs = self.cycle.as_mut().expect("cycle");
         cs.formation = f;
         cs.slots = (0..cs.slots.len()).collect();
+        let d = match cs.p.baseline {
+            Baseline::Framework => cycle::decide(&self.params.formations, f, &p.verdict, prediction, &mut cs.selector),
+            Baseline::ConsensusOnly => Decision::Keep,
+            Baseline::MpcOnly => Decision::GoalSeek,
+        };
+        let (to, c, goal_seek) = match d {
+            Decision::Keep => {
+                self.push_decision(epoch, self.mode, "wait", me, f64::INFINITY, 0, out);
+                return false;
+            }
+            Decision::Switch { to, c } => (to, c, false),
+            Decision::GoalSeek => {
+                let targets = self.leader.targets();
+                let c = targets
+                    .get(self.leader.current_target())
+                    .or(targets.last())
+                    .copied()
+                    .unwrap_or(p.candidate.start.p);
+                (cycle::best_template(&self.params.formations), c, true)
+            }
+        };
+        // The team's leader, then the switch as every other agent starts it.
+        self.leader.adopt(&cycle::candidate_trajectory(&p.candidate));
         self.offset = self.params.formations[f.0 as usize].offset(me.index());
-        self.mode = Mode::Consensus;
         self.rejoin = None;
-        out.events.push(AgentEvent::Rejoined { formation: self.params.formations[f.0 as usize].name.clone() });
+        out.events.push(AgentEvent::Rejoined { formation: self.params.formations[to.0 as usize].name.clone() });
+        self.start_switch(epoch, t, to, c, goal_seek, out);
         self.push_decision(
             epoch,
             Mode::Consensus,
@@ -1401,7 +1523,7 @@ impl<P: LeaderPlanner> Agent<P> {
             p.verdict.along,
             out,
         );
-        let _ = t;
+        true
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -1433,15 +1555,17 @@ impl<P: LeaderPlanner> Agent<P> {
         let leader_plan = self.leader.plan().clone();
         let x0 = self.leader.sample(t).0;
         let formations = &self.params.formations;
+        let hovering = self.fixed_paths(t);
         let cs = self.cycle.as_mut().expect("cycle");
         let from = cs.formation;
         let old = &formations[from.0 as usize];
         let new = &formations[to.0 as usize];
         // Everyone's path so far, as every agent predicts it from shared data: the leader's
         // plan moved by the slot offset (identical at every agent, so the first corridors are
-        // the same planes on both sides).
+        // the same planes on both sides) — except a hovering agent, which is where it is.
         for (j, path) in cs.paths.iter_mut().enumerate() {
-            *path = Some((epoch, false, leader_plan.shifted(&old.offset(cs.slots[j]))));
+            let hold = hovering.iter().find(|(k, _)| *k == j).map(|(_, tr)| tr.clone());
+            *path = Some((epoch, false, hold.unwrap_or_else(|| leader_plan.shifted(&old.offset(cs.slots[j])))));
         }
         cs.own_plan = None;
         let slots = if cs.p.assign_slots {
@@ -1516,6 +1640,13 @@ impl<P: LeaderPlanner> Agent<P> {
     /// Plans this agent's own path (switching or goal seeking) from its measured state.
     fn plan_own(&mut self, epoch: u64, t: f64, measured: &State, out: &mut AgentOutput) {
         let me = self.params.id;
+        let fixed = self.fixed_paths(t);
+        let someone_down = !fixed.is_empty();
+        for (j, tr) in fixed {
+            if let Some(cs) = self.cycle.as_mut() {
+                cs.paths[j] = Some((epoch, true, tr));
+            }
+        }
         let snap = self.region.common.as_ref().filter(|c| c.epoch == epoch);
         let cs = self.cycle.as_mut().expect("cycle");
         let (goal, detour) = cs.monitor.goal(t, &measured.p, &cs.goal, &cs.p.target_set);
@@ -1576,8 +1707,9 @@ impl<P: LeaderPlanner> Agent<P> {
             // leader's plan moved by the slot offset, whose corridors they planned against),
             // flown from the measured state. Braking instead would leave that path and could
             // meet a neighbour; it is the last resort.
+            // (Not when a neighbour is down: the formation's path may run into its vehicle.)
             (None, None) => match &cs.paths[me.index()] {
-                Some((_, false, predicted)) if predicted.end_time() > t => {
+                Some((_, false, predicted)) if predicted.end_time() > t && !someone_down => {
                     // ...then brake at its end, so that it ends at rest like every plan.
                     let mut follow = predicted.restarted(t, *measured);
                     let tail =

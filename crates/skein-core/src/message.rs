@@ -29,6 +29,15 @@ pub struct StateReport {
     pub formation: FormationId,
     /// The sender's slot offset Δp_j in that formation, m.
     pub offset: Vec3,
+    /// The sender is a restarted agent hovering until it rejoins: it is not in its slot, so
+    /// receivers leave it out of the consensus law and keep out of its way.
+    #[serde(default)]
+    pub hovering: bool,
+    /// The latest silence alarm the sender knows of (s): at that time some agent stopped
+    /// hearing a neighbour in formation flight, and every agent brakes the leader from that
+    /// instant (module docs of `agent`).
+    #[serde(default)]
+    pub alarm: Option<f64>,
 }
 
 impl StateReport {

@@ -211,6 +211,8 @@ mod tests {
                     jerk: Vec3::zeros(),
                     formation: skein_core::FormationId(0),
                     offset: Vec3::zeros(),
+                    hovering: false,
+                    alarm: None,
                 }),
             )],
         };

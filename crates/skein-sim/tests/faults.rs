@@ -1,0 +1,169 @@
+//! Faults of the network and of the agents' computers, in-process (docs/network.md, "Faults"):
+//! lossy links keep the team safe and on its way, delays beyond the communication part Δt1 make
+//! it hold and brake safely, a crashed agent is flown by its failsafe and kept out of the
+//! others' regions, and runs with faults are as reproducible as runs without.
+
+use std::path::Path;
+
+use skein_core::agent::AgentEvent;
+use skein_sim::faults::{AgentFault, AgentFaultKind, Faults};
+use skein_sim::sink::{EventKind, MemorySink, SimEvent};
+use skein_sim::{RunSummary, Scenario};
+
+fn scenario(file: &str) -> Scenario {
+    Scenario::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join(file)).unwrap()
+}
+
+fn run(sc: &Scenario) -> (RunSummary, MemorySink) {
+    let mut sink = MemorySink::default();
+    let s = skein_sim::run(sc, &mut sink, |_, _| {});
+    (s, sink)
+}
+
+fn assert_safe(s: &RunSummary) {
+    assert_eq!(s.agent_collisions, 0, "min pair {}", s.min_pair_distance);
+    assert_eq!(s.obstacle_contacts, 0, "min clearance {:?}", s.min_obstacle_clearance);
+    assert_eq!(s.limit_violations, 0);
+    assert!(s.max_speed_ratio <= 1.0 && s.max_accel_ratio <= 1.0 && s.max_jerk_ratio <= 1.0 + 1e-12);
+}
+
+fn count(sink: &MemorySink, f: impl Fn(&EventKind) -> bool) -> usize {
+    sink.events.iter().filter(|e| f(&e.event)).count()
+}
+
+#[test]
+fn the_paper_under_20_percent_loss_is_safe_reaches_every_target_and_is_reproducible() {
+    let mut sc = scenario("paper.toml");
+    sc.faults = Faults { loss: 0.2, seed: Some(11), ..Faults::default() };
+    let (mut a, sink) = run(&sc);
+    assert_safe(&a);
+    assert!(a.messages_lost > 1000, "lost {}", a.messages_lost);
+    assert_eq!(a.targets_reached, 4, "{:?}", a.formation_timeline);
+    let held = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::ViewIncomplete { .. })));
+    assert!(held > 0, "some commits must have been held");
+    let (mut b, _) = run(&sc);
+    // Compute times are wall clock; everything else must repeat.
+    for s in [&mut a, &mut b] {
+        s.cycle_compute_ms = None;
+        s.cycle_compute_mean_ms = None;
+    }
+    assert_eq!(format!("{a:?}"), format!("{b:?}"), "same faults, same seed: same run");
+    sc.faults.seed = Some(12);
+    let (c, _) = run(&sc);
+    assert_ne!(a.messages_lost, c.messages_lost, "another seed, other losses");
+}
+
+#[test]
+fn a_delay_beyond_the_communication_part_holds_the_team_and_brakes_it_safely() {
+    let mut sc = scenario("paper.toml");
+    // 100 ms > Δt1 = 50 ms: no agreement can be complete by its commit.
+    sc.faults = Faults { delay: 0.1, jitter: 0.02, ..Faults::default() };
+    sc.duration = 8.0;
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    assert!(s.leader_braking > 0);
+    let decisions: Vec<String> = sink
+        .events
+        .iter()
+        .filter_map(|e| match &e.event {
+            EventKind::Agent(AgentEvent::CycleDecision { decision, .. }) => Some(decision.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(!decisions.is_empty() && decisions.iter().all(|d| d == "hold"), "{decisions:?}");
+}
+
+#[test]
+fn a_crashed_agent_is_flown_by_its_failsafe_and_the_others_fly_on_safely() {
+    let mut sc = scenario("paper.toml");
+    sc.faults.agents.push(AgentFault { id: 3, at: 8.0, kind: AgentFaultKind::Crash, restart_after: None });
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    assert_eq!(count(&sink, |e| matches!(e, EventKind::Sim(SimEvent::FailsafeBraking))), 1);
+    // Every other agent stops counting on agent 3, and says so once.
+    let lost: Vec<u32> = sink
+        .events
+        .iter()
+        .filter(|e| matches!(e.event, EventKind::Agent(AgentEvent::AgentLost { agent: 3, .. })))
+        .map(|e| e.agent)
+        .collect();
+    assert_eq!(lost, vec![1, 2, 4], "{lost:?}");
+    assert_eq!(s.targets_reached, 4, "the three others finish the mission: {:?}", s.formation_timeline);
+    // The crashed vehicle stopped and stayed (its failsafe brakes within its limits).
+    let last = sink.samples.iter().rev().find(|r| r.agent == 3).unwrap();
+    assert!(last.state.v.norm() < 1e-3, "{:?}", last.state.v);
+}
+
+#[test]
+fn a_silent_agent_keeps_flying_and_nobody_collides() {
+    let mut sc = scenario("paper.toml");
+    sc.faults.agents.push(AgentFault { id: 2, at: 6.0, kind: AgentFaultKind::Silent, restart_after: Some(3.0) });
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    assert!(s.messages_lost > 0);
+    let faults: Vec<String> = sink
+        .events
+        .iter()
+        .filter_map(|e| match &e.event {
+            EventKind::Sim(SimEvent::AgentFault { fault }) => Some(fault.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(faults, ["silent", "heard_again"]);
+}
+
+#[test]
+fn a_restarted_agent_without_the_cycle_hovers_out_of_the_way() {
+    // Free flight has no planner to bring a restarted agent back into its slot safely (the
+    // consensus law does not avoid the others): it hovers, and the others leave it out of ζ.
+    let mut sc = scenario("free-space.toml");
+    sc.faults.agents.push(AgentFault { id: 2, at: 5.0, kind: AgentFaultKind::Crash, restart_after: Some(2.0) });
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    let faults: Vec<String> = sink
+        .events
+        .iter()
+        .filter_map(|e| match &e.event {
+            EventKind::Sim(SimEvent::AgentFault { fault }) => Some(fault.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(faults, ["crash", "restart"]);
+    assert_eq!(s.targets_reached, s.targets_total);
+    let last = sink.samples.iter().rev().find(|r| r.agent == 2).unwrap();
+    assert!(last.state.v.norm() < 1e-3, "it hovers: {:?}", last.state.v);
+    // The three others keep their formation.
+    for a in [1usize, 3, 4] {
+        assert!(
+            s.per_agent[a - 1].final_formation_error < 0.05,
+            "agent {a}: {}",
+            s.per_agent[a - 1].final_formation_error
+        );
+    }
+}
+
+#[test]
+fn a_restarted_agent_in_the_paper_rejoins_at_the_next_switch() {
+    let mut sc = scenario("paper.toml");
+    sc.faults.agents.push(AgentFault { id: 3, at: 1.0, kind: AgentFaultKind::Crash, restart_after: Some(0.5) });
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    let rejoined = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::Rejoined { .. })));
+    assert_eq!(rejoined, 1, "{:?}", s.formation_timeline);
+}
+
+#[test]
+fn bad_fault_values_are_typed_errors_naming_the_field() {
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper.toml")).unwrap();
+    for (extra, field) in [
+        ("[faults]\nloss = 1.5\n", "faults.loss"),
+        ("[faults]\ndelay = -1.0\n", "faults.delay"),
+        ("[faults]\n[[faults.agents]]\nid = 7\nat = 1.0\nkind = \"crash\"\n", "faults.agents[0].id"),
+    ] {
+        let e = Scenario::from_toml_str(&format!("{text}\n{extra}"), Path::new("x.toml")).unwrap_err();
+        assert!(e.to_string().contains(field), "{e}");
+    }
+    let e = Scenario::from_toml_str(&format!("{text}\n[faults]\nlos = 0.1\n"), Path::new("x.toml")).unwrap_err();
+    assert!(e.to_string().contains("los"), "{e}");
+}
