@@ -410,10 +410,10 @@ impl Fleet for RemoteFleet {
                 }
             }
         }
-        for i in 0..n {
-            if !got[i] {
+        for (nv, g) in self.needs_view.iter_mut().zip(&got) {
+            if !g {
                 // No command this step: the vehicle's failsafe flies it. It asks for no view.
-                self.needs_view[i] = false;
+                *nv = false;
             }
         }
     }

@@ -216,6 +216,7 @@ impl<L: LinkModel> Fleet for LocalFleet<L> {
         self.agents.first().and_then(|a| a.common_region())
     }
 
+    #[allow(clippy::needless_range_loop)] // agents, inputs and results share the index
     fn step(
         &mut self,
         t: f64,
