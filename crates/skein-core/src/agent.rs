@@ -542,6 +542,8 @@ pub struct Agent<P = StraightLinePlanner> {
     alarm: Option<f64>,
     /// An alarm heard in this step's inbox, to handle.
     pending_alarm: Option<f64>,
+    /// Per neighbour: an alarm was raised for its current silence.
+    silenced: Vec<bool>,
 }
 
 /// Silence from a neighbour in formation flight after which the agent raises an alarm, s:
@@ -694,6 +696,7 @@ impl<P: LeaderPlanner> Agent<P> {
             arrived: vec![t0; n],
             alarm: None,
             pending_alarm: None,
+            silenced: vec![false; n],
         };
         let mut events = Vec::new();
         agent.translate_leader_events(&lev, &mut events);
@@ -756,8 +759,9 @@ impl<P: LeaderPlanner> Agent<P> {
                 let silent = t - self.arrived[k];
                 let n = self.params.neighbours[k];
                 let known_lost = self.lost.get(n.index()).copied().unwrap_or(false);
-                // Once, when the silence passes the threshold.
-                if !known_lost && silent > SILENCE_ALARM && silent - SILENCE_ALARM <= self.step_hint() {
+                // Once per silence (a message from it clears the flag).
+                if !known_lost && silent > SILENCE_ALARM && !self.silenced[k] {
+                    self.silenced[k] = true;
                     raise = Some(t);
                 }
             }
@@ -803,11 +807,6 @@ impl<P: LeaderPlanner> Agent<P> {
                 Some((n.index(), Trajectory::hold(t, State::at_rest(at))))
             })
             .collect()
-    }
-
-    /// The control period if the cycle knows it, else a small time, s.
-    fn step_hint(&self) -> f64 {
-        self.cycle.as_ref().map_or(1e-3, |c| c.p.control_period)
     }
 
     fn check_alive(&mut self, t: f64, out: &mut AgentOutput) {
@@ -977,6 +976,7 @@ impl<P: LeaderPlanner> Agent<P> {
         };
         self.hear(msg.from, t);
         self.arrived[slot] = t;
+        self.silenced[slot] = false;
         match &msg.payload {
             Payload::State(r) => {
                 if !(r.stamp.is_finite()
@@ -1142,7 +1142,11 @@ impl<P: LeaderPlanner> Agent<P> {
                     // A stale report is left out of ζ_i rather than extrapolated for long: its
                     // held jerk would make the prediction grow cubically. The law then runs on the
                     // remaining links (the graph minus that edge).
-                    if !stale && !r.hovering {
+                    // Nothing has arrived from it for a while (a dead computer, more likely than
+                    // loss): its held jerk extrapolated on would pull this agent after a
+                    // vehicle that is braking, so the edge is left out until it is heard again.
+                    let silent = t - self.arrived[k] > SILENCE_ALARM;
+                    if !stale && !r.hovering && !silent {
                         zeta.add_difference(&own, &r.relative_state_at(t));
                     }
                 }
@@ -1644,6 +1648,18 @@ impl<P: LeaderPlanner> Agent<P> {
         let someone_down = !fixed.is_empty();
         for (j, tr) in fixed {
             if let Some(cs) = self.cycle.as_mut() {
+                // Relayed too: agents that are not its neighbours plan around it as well.
+                let horizon = cs.p.switch.mpc.horizon.max(cs.p.control_period);
+                let at = tr.final_state();
+                cs.relay.push(Candidate {
+                    epoch,
+                    cost: 0.0,
+                    origin: AgentId::from_index(j),
+                    t0: t,
+                    start: at,
+                    step: horizon,
+                    jerks: vec![Vec3::zeros()],
+                });
                 cs.paths[j] = Some((epoch, true, tr));
             }
         }

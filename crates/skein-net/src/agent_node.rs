@@ -423,7 +423,9 @@ impl Node {
         let bytes_sent = self.out.outbox.iter().map(|m| m.wire_len() as u64).sum();
         self.outbox = std::mem::take(&mut self.out.outbox);
         self.out.events.clear();
-        let first = self.id == AgentId(1);
+        // Every agent reports its leader copy and common region (the world records the
+        // lowest-numbered live agent's: all copies agree).
+        let first = true;
         let leader = if first {
             let plan = agent.leader().plan();
             let change = match &self.last_plan {

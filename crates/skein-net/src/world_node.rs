@@ -111,8 +111,9 @@ pub struct RemoteFleet {
     modes: Vec<Mode>,
     offsets: Vec<Vec3>,
     needs_view: Vec<bool>,
-    leader: Option<VirtualLeader>,
-    common: Option<CommonSnapshot>,
+    /// Each agent's leader copy and latest common region, mirrored from its commands.
+    leaders: Vec<VirtualLeader>,
+    commons: Vec<Option<CommonSnapshot>>,
     /// Liveliness per agent, and whether it was announced lost.
     alive: Vec<bool>,
     speed: f64,
@@ -200,16 +201,14 @@ impl RemoteFleet {
         let mut modes = Vec::new();
         let mut offsets = Vec::new();
         let mut needs_view = Vec::new();
-        let mut leader = None;
+        let mut leaders = Vec::new();
         for spec in &sc.agents {
             let (a, ev) = Agent::new(sc.agent_params(spec.id), StraightLinePlanner, 0.0);
             events.extend(ev.into_iter().map(|e| (spec.id.0, e)));
             modes.push(a.mode());
             offsets.push(a.offset());
             needs_view.push(a.needs_view(0.0));
-            if spec.id == AgentId(1) {
-                leader = Some(a.leader().clone());
-            }
+            leaders.push(a.leader().clone());
         }
         let mut ready = vec![false; n];
         let mut alive = vec![false; n];
@@ -238,8 +237,8 @@ impl RemoteFleet {
             modes,
             offsets,
             needs_view,
-            leader,
-            common: None,
+            leaders,
+            commons: vec![None; n],
             alive: vec![true; n],
             speed: opts.speed,
             started: Instant::now(),
@@ -319,11 +318,14 @@ impl Fleet for RemoteFleet {
     }
 
     fn leader(&self) -> Option<&VirtualLeader> {
-        self.leader.as_ref()
+        // The lowest-numbered agent whose process is up (all copies agree).
+        let i = (0..self.alive.len()).find(|&i| self.alive[i]).unwrap_or(0);
+        self.leaders.get(i)
     }
 
     fn common_region(&self) -> Option<&CommonSnapshot> {
-        self.common.as_ref()
+        let i = (0..self.alive.len()).find(|&i| self.alive[i]).unwrap_or(0);
+        self.commons.get(i).and_then(|c| c.as_ref())
     }
 
     fn step(
@@ -344,9 +346,9 @@ impl Fleet for RemoteFleet {
                 std::thread::sleep(due - now);
             }
         }
-        // The mirror of agent 1's leader takes this step's time first, as the agent does.
-        if let Some(l) = &mut self.leader {
-            let mut ignore = Vec::new();
+        // The mirrors of the leader copies take this step's time first, as the agents do.
+        let mut ignore = Vec::new();
+        for l in &mut self.leaders {
             l.update(t, &mut ignore);
         }
         let sent = Instant::now();
@@ -401,11 +403,11 @@ impl Fleet for RemoteFleet {
                     self.counters[i] = (c.late, c.garbage, c.lost);
                     self.lat_state.extend(&c.latency_state);
                     self.lat_planes.extend(&c.latency_planes);
-                    if let (Some(l), Some(ch)) = (&mut self.leader, &c.leader) {
-                        l.mirror_plan(ch.from, &ch.tail);
+                    if let Some(ch) = &c.leader {
+                        self.leaders[i].mirror_plan(ch.from, &ch.tail);
                     }
                     if let Some(cm) = c.common {
-                        self.common = Some(cm);
+                        self.commons[i] = Some(cm);
                     }
                 }
             }

@@ -209,11 +209,14 @@ impl<L: LinkModel> Fleet for LocalFleet<L> {
     }
 
     fn leader(&self) -> Option<&VirtualLeader> {
-        self.agents.first().map(|a| a.leader())
+        // The lowest-numbered agent whose computer is up (all copies agree).
+        let i = (0..self.agents.len()).find(|&i| !self.down[i]).unwrap_or(0);
+        self.agents.get(i).map(|a| a.leader())
     }
 
     fn common_region(&self) -> Option<&CommonSnapshot> {
-        self.agents.first().and_then(|a| a.common_region())
+        let i = (0..self.agents.len()).find(|&i| !self.down[i]).unwrap_or(0);
+        self.agents.get(i).and_then(|a| a.common_region())
     }
 
     #[allow(clippy::needless_range_loop)] // agents, inputs and results share the index
@@ -304,7 +307,8 @@ impl<L: LinkModel> Fleet for LocalFleet<L> {
 }
 
 /// A stand-in for a vehicle whose computer is down: its flight controller brakes to hover
-/// within the vehicle's limits (a braking trajectory from the state at the failure), then holds.
+/// within the team's (virtual leader's) limits, which are inside the vehicle's (a braking
+/// trajectory from the state at the failure), then holds.
 #[derive(Debug, Clone)]
 pub struct Failsafe {
     plan: skein_core::trajectory::Trajectory,
@@ -317,7 +321,9 @@ impl Failsafe {
             .cycle
             .map(|c| c.leader_mpc)
             .unwrap_or(skein_core::planner::leader::MpcSettings { horizon: 2.0, ..Default::default() });
-        let (plan, _) = skein_core::planner::leader::braking(t, state, &scenario.limits, &settings);
+        // At the leader's limits: the team behind it, braked by the silence alarm with the
+        // leader's limits a moment later, then stops the same way instead of running into it.
+        let (plan, _) = skein_core::planner::leader::braking(t, state, &scenario.leader_limits, &settings);
         Self { plan }
     }
 
