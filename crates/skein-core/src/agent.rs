@@ -1142,11 +1142,7 @@ impl<P: LeaderPlanner> Agent<P> {
                     // A stale report is left out of ζ_i rather than extrapolated for long: its
                     // held jerk would make the prediction grow cubically. The law then runs on the
                     // remaining links (the graph minus that edge).
-                    // Nothing has arrived from it for a while (a dead computer, more likely than
-                    // loss): its held jerk extrapolated on would pull this agent after a
-                    // vehicle that is braking, so the edge is left out until it is heard again.
-                    let silent = t - self.arrived[k] > SILENCE_ALARM;
-                    if !stale && !r.hovering && !silent {
+                    if !stale && !r.hovering {
                         zeta.add_difference(&own, &r.relative_state_at(t));
                     }
                 }
