@@ -134,11 +134,11 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
         .wait()
         .map_err(|e| NetError::Zenoh(format!("publisher: {e}")))?;
     // Subscribers first, then the token: whoever sees the token can reach the subscribers.
-    let token = session
-        .liveliness()
-        .declare_token(keys.alive(id))
-        .wait()
-        .map_err(|e| NetError::Zenoh(format!("token: {e}")))?;
+    // A restarted process declares it only when it joins (the world then waits for it again).
+    let declare = |key: String| {
+        session.liveliness().declare_token(key).wait().map_err(|e| NetError::Zenoh(format!("token: {e}")))
+    };
+    let mut token = if opts.rejoin_at.is_none() { Some(declare(keys.alive(id))?) } else { None };
 
     let mut node = Node::new(&opts, neighbours.clone());
     // Wait until every neighbour is up (its subscribers exist), then announce and say ready.
@@ -168,11 +168,7 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
         let b = Bundle { version: NET_VERSION, from: id, k: -1, sent_at: wall_seconds(), messages: vec![hello] };
         out_pub.put(encode(&b)).wait().map_err(|e| NetError::Zenoh(format!("put: {e}")))?;
     }
-    let ready = session
-        .liveliness()
-        .declare_token(keys.ready(id))
-        .wait()
-        .map_err(|e| NetError::Zenoh(format!("token: {e}")))?;
+    let mut ready = if opts.rejoin_at.is_none() { Some(declare(keys.ready(id))?) } else { None };
 
     let mut last_tick = Instant::now();
     loop {
@@ -221,6 +217,8 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
             let (agent, events) = Agent::rejoining(sc.agent_params(id), StraightLinePlanner, tick.t, &tick.measured);
             node.start_events = events;
             node.agent = Some(agent);
+            token = Some(declare(keys.alive(id))?);
+            ready = Some(declare(keys.ready(id))?);
         }
         if let Some(f) = sc.faults.agent_at(id, tick.t) {
             if f.kind == AgentFaultKind::Crash {
