@@ -773,12 +773,18 @@ impl<P: LeaderPlanner> Agent<P> {
         if !in_formation {
             return;
         }
-        let x0 = self.leader.sample(a).0;
-        let mpc = self.cycle.as_ref().expect("cycle").p.leader_mpc;
-        let (tr, _) = braking(a, &x0, &self.params.leader_limits, &mpc);
-        self.leader.adopt(&tr);
         let epoch = self.region.last_epoch.unwrap_or(0);
-        out.events.push(AgentEvent::LeaderBraking { epoch, reason: format!("silence alarm at {a:.3} s") });
+        self.brake_leader(a, epoch, format!("silence alarm at {a:.3} s"), out);
+    }
+
+    /// The leader copy brakes from time `from` (s) within the leader's limits (a braking
+    /// trajectory from its state then), reported as a `leader_braking` event.
+    fn brake_leader(&mut self, from: f64, epoch: u64, reason: String, out: &mut AgentOutput) {
+        let x0 = self.leader.sample(from).0;
+        let mpc = self.cycle.as_ref().expect("cycle").p.leader_mpc;
+        let (tr, _) = braking(from, &x0, &self.params.leader_limits, &mpc);
+        self.leader.adopt(&tr);
+        out.events.push(AgentEvent::LeaderBraking { epoch, reason });
     }
 
     /// Paths for neighbours that fly no plan of their own: a restarted agent hovering, or one
@@ -1385,11 +1391,7 @@ impl<P: LeaderPlanner> Agent<P> {
             Mode::Consensus => {
                 let Some(p) = agreed else {
                     // No agreement this epoch (no region): brake the leader, keep the formation.
-                    let x0 = self.leader.sample(t).0;
-                    let mpc = self.cycle.as_ref().expect("cycle").p.leader_mpc;
-                    let (tr, _) = braking(t, &x0, &self.params.leader_limits, &mpc);
-                    self.leader.adopt(&tr);
-                    out.events.push(AgentEvent::LeaderBraking { epoch, reason: "no agreement this epoch".into() });
+                    self.brake_leader(t, epoch, "no agreement this epoch".into(), out);
                     self.push_decision(epoch, mode_before, "keep", origin, cost, along, out);
                     return;
                 };
@@ -1402,11 +1404,7 @@ impl<P: LeaderPlanner> Agent<P> {
                     out.events.push(AgentEvent::ViewIncomplete { epoch, missing, regions_complete: p.complete });
                     let period = self.params.planner_period;
                     if self.leader.plan().end_time() < t + 2.0 * period {
-                        let x0 = self.leader.sample(t).0;
-                        let mpc = self.cycle.as_ref().expect("cycle").p.leader_mpc;
-                        let (tr, _) = braking(t, &x0, &self.params.leader_limits, &mpc);
-                        self.leader.adopt(&tr);
-                        out.events.push(AgentEvent::LeaderBraking { epoch, reason: "incomplete view".into() });
+                        self.brake_leader(t, epoch, "incomplete view".into(), out);
                     }
                     self.push_decision(epoch, mode_before, "hold", origin, cost, along, out);
                     return;

@@ -27,6 +27,17 @@ fn assert_safe(s: &RunSummary) {
     assert!(s.max_speed_ratio <= 1.0 && s.max_accel_ratio <= 1.0 && s.max_jerk_ratio <= 1.0 + 1e-12);
 }
 
+/// The world's agent-fault events, in order.
+fn agent_faults(sink: &MemorySink) -> Vec<String> {
+    sink.events
+        .iter()
+        .filter_map(|e| match &e.event {
+            EventKind::Sim(SimEvent::AgentFault { fault }) => Some(fault.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
 fn count(sink: &MemorySink, f: impl Fn(&EventKind) -> bool) -> usize {
     sink.events.iter().filter(|e| f(&e.event)).count()
 }
@@ -101,14 +112,7 @@ fn a_silent_agent_keeps_flying_and_nobody_collides() {
     let (s, sink) = run(&sc);
     assert_safe(&s);
     assert!(s.messages_lost > 0);
-    let faults: Vec<String> = sink
-        .events
-        .iter()
-        .filter_map(|e| match &e.event {
-            EventKind::Sim(SimEvent::AgentFault { fault }) => Some(fault.clone()),
-            _ => None,
-        })
-        .collect();
+    let faults = agent_faults(&sink);
     assert_eq!(faults, ["silent", "heard_again"]);
 }
 
@@ -120,14 +124,7 @@ fn a_restarted_agent_without_the_cycle_hovers_out_of_the_way() {
     sc.faults.agents.push(AgentFault { id: 2, at: 5.0, kind: AgentFaultKind::Crash, restart_after: Some(2.0) });
     let (s, sink) = run(&sc);
     assert_safe(&s);
-    let faults: Vec<String> = sink
-        .events
-        .iter()
-        .filter_map(|e| match &e.event {
-            EventKind::Sim(SimEvent::AgentFault { fault }) => Some(fault.clone()),
-            _ => None,
-        })
-        .collect();
+    let faults = agent_faults(&sink);
     assert_eq!(faults, ["crash", "restart"]);
     assert_eq!(s.targets_reached, s.targets_total);
     let last = sink.samples.iter().rev().find(|r| r.agent == 2).unwrap();
