@@ -114,9 +114,14 @@ fn the_paper_over_zenoh_with_four_agent_processes_is_the_in_process_run() {
 }
 
 /// An agent process killed mid-flight (SIGKILL, no goodbye): the world's failsafe flies its
-/// vehicle, the others lose it and fly on; nobody collides and no limit is broken.
+/// vehicle, the others lose it and fly on; nobody collides and no limit is broken. The test
+/// joins the mesh as an observer and kills agent 4 when the world's tick to it reaches 7.0 s
+/// of simulated time (the line has just formed and sets off: the vehicle behind it has the
+/// least room), so the instant does not depend on how fast the machine is.
 #[test]
 fn killing_one_agent_process_leaves_the_rest_of_the_team_safe() {
+    use skein_net::protocol::{decode, Tick};
+    const KILL_AT: f64 = 7.0;
     let dir = tmp("kill");
     let paper = repo().join("scenarios/paper.toml");
     let out = dir.join("run");
@@ -126,15 +131,30 @@ fn killing_one_agent_process_leaves_the_rest_of_the_team_safe() {
         procs.0.push(agent(&paper, id, base, &[]));
     }
     let w = world(&paper, &out, base, &["--speed", "3"]);
-    // Let the team fly for a while (≈ 6 s of simulated time at 3x), then kill agent 3.
-    std::thread::sleep(Duration::from_secs(4));
-    let victim = &mut procs.0[2];
-    assert!(victim.try_wait().unwrap().is_none(), "agent 3 ended early");
+    let mut cfg = skein_net::NetConfig::loopback(base, 9, 4, true);
+    cfg.connect.truncate(5);
+    cfg.listen = vec![format!("tcp/127.0.0.1:{}", base + 9)];
+    let session = zenoh::open(cfg.zenoh().unwrap()).wait().unwrap();
+    let ticks = session.declare_subscriber("skein/paper/agent/4/tick").wait().unwrap();
+    let start = Instant::now();
+    let killed_at = loop {
+        assert!(start.elapsed() < Duration::from_secs(120), "no tick reached {KILL_AT} s");
+        let Ok(Some(sample)) = ticks.recv_timeout(Duration::from_millis(200)) else { continue };
+        let bytes = sample.payload().to_bytes();
+        let Some(tick) = decode::<Tick>(&bytes) else { continue };
+        if tick.t >= KILL_AT {
+            break tick.t;
+        }
+    };
+    let victim = &mut procs.0[3];
+    assert!(victim.try_wait().unwrap().is_none(), "agent 4 ended early");
     victim.kill().unwrap();
     victim.wait().unwrap();
+    drop(ticks);
+    session.close().wait().unwrap();
     wait_ok(w, "world");
     for (i, c) in procs.0.iter_mut().enumerate() {
-        if i != 2 {
+        if i != 3 {
             let st = c.wait().unwrap();
             assert!(st.success(), "agent {} exited with {st}", i + 1);
         }
@@ -144,8 +164,9 @@ fn killing_one_agent_process_leaves_the_rest_of_the_team_safe() {
     let net = json(&out.join("network.json"));
     assert_eq!(net["agents_lost"], 1, "{net}");
     let events = std::fs::read_to_string(out.join("events.jsonl")).unwrap();
-    assert!(events.contains("\"kind\":\"failsafe_braking\""), "the failsafe must take over");
+    assert!(events.contains("\"kind\":\"failsafe_braking\""), "the failsafe must take over (killed at {killed_at} s)");
     assert!(events.contains("\"kind\":\"agent_lost\""), "the others must notice");
+    assert!(events.contains("\"kind\":\"emergency_stop\""), "the formation must stop");
 }
 
 /// Garbage on an agent's key (bytes that do not decode, a bundle claiming another sender, a

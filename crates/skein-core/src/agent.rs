@@ -253,6 +253,15 @@ pub enum AgentEvent {
         /// Why (the agent's own planner status).
         reason: String,
     },
+    /// Formation flight stopped at once: the agent heard of a silence alarm (a neighbour, or
+    /// one further away, went silent) and flies a braking trajectory at its own limits from its
+    /// measured state instead of the consensus law, until the team's next decided commit.
+    EmergencyStop {
+        /// The alarm's time, s.
+        alarm: f64,
+        /// The agent's speed when it started braking, m/s.
+        speed: f64,
+    },
     /// The team starts switching formation around the reference point `c`.
     SwitchStarted {
         /// Formation left.
@@ -544,11 +553,18 @@ pub struct Agent<P = StraightLinePlanner> {
     pending_alarm: Option<f64>,
     /// Per neighbour: an alarm was raised for its current silence.
     silenced: Vec<bool>,
+    /// The own braking plan flown instead of the consensus law after a silence alarm, until
+    /// the next decided commit.
+    stop: Option<Trajectory>,
 }
 
 /// Silence from a neighbour in formation flight after which the agent raises an alarm, s:
 /// 100 ms, twenty reports at 200 Hz (loss alone does not get there; a dead computer does).
 pub const SILENCE_ALARM: f64 = 0.1;
+
+/// Margin of the box that stands for a down neighbour's stop in the regions, beyond its
+/// radius, m: its braking is predicted from a report up to a control period old.
+const STOP_BOX_MARGIN: f64 = 0.03;
 
 /// A solver kept between cycles. Cloning gives a fresh solver and equality ignores it: it
 /// holds no state that changes a solution beyond rounding.
@@ -697,6 +713,7 @@ impl<P: LeaderPlanner> Agent<P> {
             alarm: None,
             pending_alarm: None,
             silenced: vec![false; n],
+            stop: None,
         };
         let mut events = Vec::new();
         agent.translate_leader_events(&lev, &mut events);
@@ -749,9 +766,15 @@ impl<P: LeaderPlanner> Agent<P> {
     /// obstacle box in the regions) takes over. The agent brakes the leader from now and
     /// raises an alarm with this time in its state reports; every agent that hears of an
     /// alarm newer than its last brakes its leader copy from the alarm's time, so all copies
-    /// stay the same. A commit in an epoch with an alarm holds (the plans in flight were made
-    /// before it).
-    fn silence_alarm(&mut self, t: f64, out: &mut AgentOutput) {
+    /// stay the same, and stops its own vehicle at once: it flies a braking trajectory at its
+    /// own limits from its measured state instead of the consensus law (the law would track
+    /// the braking leader only with a lag, and does not avoid a vehicle that stopped in the
+    /// formation). The vehicles of a formation have nearly the same state up to their
+    /// offsets, so their braking trajectories are nearly translates of each other and the
+    /// gaps hold; a crashed vehicle's failsafe brakes the same way (at the vehicle's limits),
+    /// only the alarm's delay earlier. A commit in an epoch with an alarm holds (the plans in
+    /// flight were made before it); the next decided commit ends the stop.
+    fn silence_alarm(&mut self, t: f64, measured: &State, out: &mut AgentOutput) {
         let in_formation = self.cycle.is_some() && self.mode == Mode::Consensus && self.rejoin.is_none();
         let mut raise = None;
         if in_formation {
@@ -775,6 +798,16 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         let epoch = self.region.last_epoch.unwrap_or(0);
         self.brake_leader(a, epoch, format!("silence alarm at {a:.3} s"), out);
+        let mpc = self.cycle.as_ref().expect("cycle").p.leader_mpc;
+        self.stop = Some(braking(t, measured, &self.params.limits, &mpc).0);
+        out.events.push(AgentEvent::EmergencyStop { alarm: a, speed: measured.v.norm() });
+    }
+
+    /// The emergency stop's jerk over the control period from `t` (s) of length `h` (s), if
+    /// the agent is stopping (zero once the plan has ended: the vehicle is at rest).
+    fn stop_jerk(&self, t: f64, h: f64) -> Option<Vec3> {
+        let plan = self.stop.as_ref()?;
+        Some(if t + 0.5 * h < plan.end_time() { plan.sample(t + 0.5 * h).1 } else { Vec3::zeros() })
     }
 
     /// The leader copy brakes from time `from` (s) within the leader's limits (a braking
@@ -787,37 +820,73 @@ impl<P: LeaderPlanner> Agent<P> {
         out.events.push(AgentEvent::LeaderBraking { epoch, reason });
     }
 
-    /// Paths for neighbours that fly no plan of their own: a restarted agent hovering, or one
-    /// counted lost (its vehicle braked to hover where it was last heard of). Both stay put
-    /// at their last reported position (brought to rest), for the corridors of the planners.
-    fn fixed_paths(&self, t: f64) -> Vec<(usize, Trajectory)> {
-        let l = &self.params.limits;
+    /// The neighbours that fly no plan of their own: a restarted agent hovering, or one
+    /// counted lost (its computer is down and its flight controller brakes it). Per such
+    /// neighbour: its index, its report, and its motion from the report on — the braking the
+    /// failsafe flies (`braking` at the vehicle's limits, the same function) from the state
+    /// one control period after the report (a crash right after its last message).
+    /// With `silent_too` (at time `t`, s), a neighbour silent for over [`SILENCE_ALARM`] counts
+    /// too: for the regions, which must keep out of where a crashed vehicle stops from the
+    /// first epoch on (one whose messages are only lost is boxed for as long, a conservative
+    /// error); the planners keep flying around its last plan until it is counted lost.
+    fn down_neighbours(&self, t: f64, silent_too: bool) -> Vec<(usize, &StateReport, Trajectory)> {
+        let l = self.params.limits;
+        let (mpc, h) = self
+            .cycle
+            .as_ref()
+            .map_or((crate::planner::leader::MpcSettings { horizon: 2.0, ..Default::default() }, 0.0), |c| {
+                (c.p.leader_mpc, c.p.control_period)
+            });
         self.params
             .neighbours
             .iter()
             .zip(&self.reports)
-            .filter_map(|(n, r)| {
+            .zip(&self.arrived)
+            .filter_map(|((n, r), arrived)| {
                 let r = r.as_ref()?;
                 let lost = self.lost.get(n.index()).copied().unwrap_or(false);
-                if !(r.hovering || lost) {
-                    return None;
-                }
-                // Where a straight stop from the report ends (the failsafe brakes within the limits).
-                let v = r.state.v.norm();
-                let stop = if v > 1e-9 {
-                    r.state.v * (0.5 * v / l.a_max + (r.state.a.norm() + l.a_max) / l.j_max)
-                } else {
-                    Vec3::zeros()
-                };
-                let at = if r.hovering { r.state_at(t).p } else { r.state.p + stop };
-                Some((n.index(), Trajectory::hold(t, State::at_rest(at))))
+                let silent = silent_too && t - arrived > SILENCE_ALARM;
+                (r.hovering || lost || silent).then(|| {
+                    let t0 = r.stamp + h;
+                    (n.index(), r, braking(t0, &r.state_at(t0), &l, &mpc).0)
+                })
             })
             .collect()
+    }
+
+    /// Paths for the down neighbours ([`Self::down_neighbours`]), for the planners.
+    fn fixed_paths(&self) -> Vec<(usize, Trajectory)> {
+        self.down_neighbours(0.0, false).into_iter().map(|(k, _, stop)| (k, stop)).collect()
+    }
+
+    /// Takes the down neighbours' paths ([`Self::fixed_paths`]) as theirs and relays them as
+    /// at rest where they stop, so that agents that are not their neighbours plan around them
+    /// as well. Returns whether any neighbour is down.
+    fn relay_down(&mut self, epoch: u64, t: f64) -> bool {
+        let fixed = self.fixed_paths();
+        let any = !fixed.is_empty();
+        if let Some(cs) = self.cycle.as_mut() {
+            let horizon = cs.p.switch.mpc.horizon.max(cs.p.control_period);
+            for (j, tr) in fixed {
+                cs.relay.push(Candidate {
+                    epoch,
+                    cost: 0.0,
+                    origin: AgentId::from_index(j),
+                    t0: t,
+                    start: State::at_rest(tr.final_state().p),
+                    step: horizon,
+                    jerks: vec![Vec3::zeros()],
+                });
+                cs.paths[j] = Some((epoch, true, tr));
+            }
+        }
+        any
     }
 
     fn check_alive(&mut self, t: f64, out: &mut AgentOutput) {
         let me = self.params.id.index();
         let limit = self.lost_after();
+        let mut newly_lost = false;
         for k in 0..self.heard_at.len() {
             if k == me {
                 continue;
@@ -832,7 +901,14 @@ impl<P: LeaderPlanner> Agent<P> {
                 } else {
                     AgentEvent::AgentBack { agent }
                 });
+                newly_lost |= lost;
             }
+        }
+        // Tell the team at once where a lost neighbour stops (not only at the next plan): a
+        // switch or goal seeking that starts before would take it for where the formation is.
+        if newly_lost && self.cycle.is_some() {
+            let epoch = self.region.last_epoch.unwrap_or(0);
+            self.relay_down(epoch, t);
         }
     }
 
@@ -847,34 +923,30 @@ impl<P: LeaderPlanner> Agent<P> {
         s
     }
 
-    /// Obstacles standing for the neighbours counted lost: the box around the way each could
-    /// still fly from its last report while its flight controller brakes (a straight stop
-    /// along its velocity within its limits, bounded generously), grown by its radius. A box
+    /// Obstacles standing for the down neighbours ([`Self::down_neighbours`], silent ones
+    /// included): the box around the way each flies from its last report while its flight
+    /// controller brakes it, grown by its radius and [`STOP_BOX_MARGIN`]. A box
     /// that holds this agent's own position is left out: a region cannot exclude where the
     /// agent already is (the separation of the two is the planners' and the metrics' concern).
-    fn lost_neighbours(&self, radius: f64, own: &Vec3) -> Vec<crate::region::sensing::SeenObstacle> {
-        let l = &self.params.limits;
-        self.params
-            .neighbours
-            .iter()
-            .zip(&self.reports)
-            .filter_map(|(n, r)| {
-                let r = r.as_ref()?;
-                if !(self.lost.get(n.index()).copied().unwrap_or(false) || r.hovering) {
-                    return None;
+    fn lost_neighbours(&self, t: f64, radius: f64, own: &Vec3) -> Vec<crate::region::sensing::SeenObstacle> {
+        self.down_neighbours(t, true)
+            .into_iter()
+            .filter_map(|(k, r, stop)| {
+                // The box around its stop (sampled every 20 ms; between samples it moves less
+                // than v_max·10 ms, inside the pad), grown by its radius and a margin.
+                let (t0, t1) = (stop.start_time(), stop.end_time().max(stop.start_time()));
+                let n = ((t1 - t0) / 0.02).ceil().max(1.0) as usize;
+                let (mut lo, mut hi) = (r.state.p, r.state.p);
+                for i in 0..=n {
+                    let p = stop.state_at(t0 + (t1 - t0) * i as f64 / n as f64).p;
+                    lo = lo.inf(&p);
+                    hi = hi.sup(&p);
                 }
-                let (v, a) = (r.state.v.norm(), r.state.a.norm());
-                // Ramp the acceleration round (≤ (a + a_max)/j_max), then brake at a_max.
-                let ramp = (a + l.a_max) / l.j_max;
-                let reach = (v + a * ramp) * ramp + 0.5 * (v + a * ramp).powi(2) / l.a_max;
-                let dir = if v > 1e-9 { r.state.v / v } else { Vec3::zeros() };
-                let end = r.state.p + dir * reach;
-                let pad = Vec3::from_element(radius + 0.25 * reach);
-                let lo = r.state.p.inf(&end) - pad;
-                let hi = r.state.p.sup(&end) + pad;
-                let inside = (0..3).all(|k| own[k] >= lo[k] - radius && own[k] <= hi[k] + radius);
+                let pad = Vec3::from_element(radius + STOP_BOX_MARGIN + 0.01 * self.params.limits.v_max);
+                let (lo, hi) = (lo - pad, hi + pad);
+                let inside = (0..3).all(|c| own[c] >= lo[c] - radius && own[c] <= hi[c] + radius);
                 (!inside).then(|| crate::region::sensing::SeenObstacle {
-                    source: usize::MAX - n.index(),
+                    source: usize::MAX - k,
                     shape: crate::region::Obstacle::from_box(&lo, &hi),
                     velocity: Vec3::zeros(),
                 })
@@ -1073,7 +1145,7 @@ impl<P: LeaderPlanner> Agent<P> {
             self.receive(t, msg, &mut out.events);
         }
         self.check_alive(t, out);
-        self.silence_alarm(t, out);
+        self.silence_alarm(t, &input.measured, out);
         self.leader_events.clear();
         let mut lev = std::mem::take(&mut self.leader_events);
         self.leader.update(t, &mut lev);
@@ -1100,7 +1172,13 @@ impl<P: LeaderPlanner> Agent<P> {
                 let h = self.cycle.as_ref().map_or(0.0, |c| c.p.control_period);
                 self.hover_jerk(t, h)
             }
-            Mode::Consensus => self.consensus_jerk(t, &input.measured, out),
+            Mode::Consensus => {
+                let h = self.cycle.as_ref().map_or(0.0, |c| c.p.control_period);
+                match self.stop_jerk(t, h) {
+                    Some(j) => j,
+                    None => self.consensus_jerk(t, &input.measured, out),
+                }
+            }
             // The plan's jerk over this control period, read at the period's middle: plan
             // pieces are whole periods long, and their end times carry rounding, so reading at
             // t itself could take the previous piece's jerk for one period.
@@ -1409,10 +1487,27 @@ impl<P: LeaderPlanner> Agent<P> {
                     self.push_decision(epoch, mode_before, "hold", origin, cost, along, out);
                     return;
                 }
+                // A decided commit ends an emergency stop: the formation resumes (with the
+                // leader at rest where its copies braked to) or a planner takes over.
+                self.stop = None;
+                // The consensus law does not avoid the others: it flies a formation only when the
+                // whole team flies it. With a member down (not heard of by anyone in the agreed
+                // view), its vehicle stands where the formation would go, so the team goal-seeks
+                // with the planners, which keep clear of it (its stop is relayed to everyone).
+                let whole_team = (0..self.heard_at.len()).all(|k| p.heard.contains(AgentId::from_index(k)));
                 let cs = self.cycle.as_mut().expect("cycle");
                 let d = match cs.p.baseline {
                     Baseline::Framework => {
-                        cycle::decide(&self.params.formations, cs.formation, &p.verdict, prediction, &mut cs.selector)
+                        match cycle::decide(
+                            &self.params.formations,
+                            cs.formation,
+                            &p.verdict,
+                            prediction,
+                            &mut cs.selector,
+                        ) {
+                            Decision::Keep if !whole_team => Decision::GoalSeek,
+                            d => d,
+                        }
                     }
                     Baseline::ConsensusOnly => Decision::Keep,
                     Baseline::MpcOnly => Decision::GoalSeek,
@@ -1553,17 +1648,23 @@ impl<P: LeaderPlanner> Agent<P> {
         let leader_plan = self.leader.plan().clone();
         let x0 = self.leader.sample(t).0;
         let formations = &self.params.formations;
-        let hovering = self.fixed_paths(t);
+        let hovering = self.fixed_paths();
         let cs = self.cycle.as_mut().expect("cycle");
         let from = cs.formation;
         let old = &formations[from.0 as usize];
         let new = &formations[to.0 as usize];
         // Everyone's path so far, as every agent predicts it from shared data: the leader's
         // plan moved by the slot offset (identical at every agent, so the first corridors are
-        // the same planes on both sides) — except a hovering agent, which is where it is.
+        // the same planes on both sides) — except a hovering or lost neighbour, which is where
+        // it stops, and an agent counted lost whose stop was relayed, which keeps that.
         for (j, path) in cs.paths.iter_mut().enumerate() {
             let hold = hovering.iter().find(|(k, _)| *k == j).map(|(_, tr)| tr.clone());
-            *path = Some((epoch, false, hold.unwrap_or_else(|| leader_plan.shifted(&old.offset(cs.slots[j])))));
+            let relayed = path.as_ref().filter(|(_, real, _)| *real && self.lost.get(j).copied().unwrap_or(false));
+            *path = match (hold, relayed) {
+                (Some(tr), _) => Some((epoch, true, tr)),
+                (None, Some(p)) => Some(p.clone()),
+                (None, None) => Some((epoch, false, leader_plan.shifted(&old.offset(cs.slots[j])))),
+            };
         }
         cs.own_plan = None;
         let slots = if cs.p.assign_slots {
@@ -1638,25 +1739,7 @@ impl<P: LeaderPlanner> Agent<P> {
     /// Plans this agent's own path (switching or goal seeking) from its measured state.
     fn plan_own(&mut self, epoch: u64, t: f64, measured: &State, out: &mut AgentOutput) {
         let me = self.params.id;
-        let fixed = self.fixed_paths(t);
-        let someone_down = !fixed.is_empty();
-        for (j, tr) in fixed {
-            if let Some(cs) = self.cycle.as_mut() {
-                // Relayed too: agents that are not its neighbours plan around it as well.
-                let horizon = cs.p.switch.mpc.horizon.max(cs.p.control_period);
-                let at = tr.final_state();
-                cs.relay.push(Candidate {
-                    epoch,
-                    cost: 0.0,
-                    origin: AgentId::from_index(j),
-                    t0: t,
-                    start: at,
-                    step: horizon,
-                    jerks: vec![Vec3::zeros()],
-                });
-                cs.paths[j] = Some((epoch, true, tr));
-            }
-        }
+        let someone_down = self.relay_down(epoch, t);
         let snap = self.region.common.as_ref().filter(|c| c.epoch == epoch);
         let cs = self.cycle.as_mut().expect("cycle");
         let (goal, detour) = cs.monitor.goal(t, &measured.p, &cs.goal, &cs.p.target_set);
@@ -1816,7 +1899,7 @@ impl<P: LeaderPlanner> Agent<P> {
         // Neighbours counted lost are kept out of the region (the graph loses them, the map
         // does not): a box around where they were last heard of, grown by how far their
         // flight controller can still carry them while braking and by their radius.
-        let lost = self.lost_neighbours(rp.vehicle_radius, &input.measured.p);
+        let lost = self.lost_neighbours(input.t, rp.vehicle_radius, &input.measured.p);
         let with_lost;
         let view = if lost.is_empty() {
             view

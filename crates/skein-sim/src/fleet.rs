@@ -321,9 +321,10 @@ impl Failsafe {
             .cycle
             .map(|c| c.leader_mpc)
             .unwrap_or(skein_core::planner::leader::MpcSettings { horizon: 2.0, ..Default::default() });
-        // At the leader's limits: the team behind it, braked by the silence alarm with the
-        // leader's limits a moment later, then stops the same way instead of running into it.
-        let (plan, _) = skein_core::planner::leader::braking(t, state, &scenario.leader_limits, &settings);
+        // At the vehicle's own limits, as the team's emergency stop after the silence alarm
+        // brakes a moment later: the vehicles of a formation then stop the same way, and the
+        // others' estimates of where a lost vehicle stops (at these limits) hold.
+        let (plan, _) = skein_core::planner::leader::braking(t, state, &scenario.limits, &settings);
         Self { plan }
     }
 

@@ -164,3 +164,59 @@ fn bad_fault_values_are_typed_errors_naming_the_field() {
     let e = Scenario::from_toml_str(&format!("{text}\n[faults]\nlos = 0.1\n"), Path::new("x.toml")).unwrap_err();
     assert!(e.to_string().contains("los"), "{e}");
 }
+
+/// Regressions: crash instants of the paper run that ended in an agent–agent contact before the
+/// emergency stop and the whole-team rule (docs/network.md, rules 3–4). 4 @ 7 s: the line had
+/// just set off and agent 2, not a neighbour of 4, flew on into it (0.004 m); 1 @ 8 s: the line's
+/// front vehicle stopped in the corridor and the team resumed the line through it (0.002 m);
+/// the others from the same sweep (4 @ 3 s falls in the first switch, where the planners, not
+/// the alarm, keep the team clear). In formation flight every live agent stops at the alarm, and
+/// no formation is flown with the consensus law while a member is down.
+#[test]
+fn regression_crashes_that_ran_a_team_mate_into_the_stopped_vehicle() {
+    let cases = [
+        (4, 7.0, 0.004, true),
+        (1, 8.0, 0.002, true),
+        (2, 7.0, 0.022, true),
+        (1, 7.0, 0.074, true),
+        (4, 3.0, 0.111, false),
+    ];
+    for (id, at, contact_before, in_formation) in cases {
+        let mut sc = scenario("paper.toml");
+        sc.faults.agents.push(AgentFault { id, at, kind: AgentFaultKind::Crash, restart_after: None });
+        let (s, sink) = run(&sc);
+        assert_eq!(
+            s.agent_collisions, 0,
+            "agent {id} at {at} s (was {contact_before} m): min pair {}",
+            s.min_pair_distance
+        );
+        assert_safe(&s);
+        let stops: Vec<u32> = sink
+            .events
+            .iter()
+            .filter(|e| matches!(e.event, EventKind::Agent(AgentEvent::EmergencyStop { .. })))
+            .map(|e| e.agent)
+            .collect();
+        assert!(!stops.contains(&id), "agent {id} at {at} s: stops {stops:?}");
+        if in_formation {
+            let mut who = stops.clone();
+            who.sort_unstable();
+            who.dedup();
+            assert_eq!(who.len(), 3, "agent {id} at {at} s: every live agent stops: {stops:?}");
+        }
+        // Once the others count it lost, no commit keeps a formation with the consensus law.
+        let lost_at = sink
+            .events
+            .iter()
+            .filter(|e| matches!(e.event, EventKind::Agent(AgentEvent::AgentLost { .. })))
+            .map(|e| e.t)
+            .fold(0.0, f64::max);
+        let keeps = sink
+            .events
+            .iter()
+            .filter(|e| e.t > lost_at)
+            .filter(|e| matches!(&e.event, EventKind::Agent(AgentEvent::CycleDecision { decision, .. }) if decision == "keep"))
+            .count();
+        assert_eq!(keeps, 0, "agent {id} at {at} s: formation kept with a member down");
+    }
+}
