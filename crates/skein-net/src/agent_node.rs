@@ -31,6 +31,7 @@ use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
 use crate::config::NetConfig;
+use crate::inbox::{subscribe, subscribe_liveliness};
 use crate::protocol::{decode, encode, Bundle, Command, Keys, LeaderChange, Tick, NET_VERSION};
 use crate::{wall_seconds, NetError};
 
@@ -82,45 +83,14 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
     let h = sc.control_period();
     let session = zenoh::open(opts.net.zenoh()?).wait().map_err(|e| NetError::Zenoh(format!("open: {e}")))?;
     let (tx, rx) = mpsc::channel::<Input>();
-    let mut subs = Vec::new();
-    {
-        let tx = tx.clone();
-        subs.push(
-            session
-                .declare_subscriber(keys.tick(id))
-                .callback(move |s| {
-                    let _ = tx.send(Input::Tick(s.payload().to_bytes().into_owned()));
-                })
-                .wait()
-                .map_err(|e| NetError::Zenoh(format!("subscribe ticks: {e}")))?,
-        );
-    }
+    let payload = |s: &zenoh::sample::Sample| s.payload().to_bytes().into_owned();
+    let mut subs = vec![subscribe(&session, keys.tick(id), &tx, move |s| Some(Input::Tick(payload(s))))?];
     for &j in &neighbours {
-        let tx = tx.clone();
-        subs.push(
-            session
-                .declare_subscriber(keys.out(j))
-                .callback(move |s| {
-                    let _ = tx.send(Input::Bundle(j, s.payload().to_bytes().into_owned()));
-                })
-                .wait()
-                .map_err(|e| NetError::Zenoh(format!("subscribe {}: {e}", keys.out(j))))?,
-        );
+        subs.push(subscribe(&session, keys.out(j), &tx, move |s| Some(Input::Bundle(j, payload(s))))?);
     }
-    let live = {
-        let tx = tx.clone();
-        session
-            .liveliness()
-            .declare_subscriber(keys.all_alive())
-            .history(true)
-            .callback(move |s| {
-                if let Some(a) = Keys::id_in(s.key_expr().as_str()) {
-                    let _ = tx.send(Input::Alive(a, s.kind() == SampleKind::Put));
-                }
-            })
-            .wait()
-            .map_err(|e| NetError::Zenoh(format!("liveliness: {e}")))?
-    };
+    let live = subscribe_liveliness(&session, keys.all_alive(), &tx, |s| {
+        Keys::id_in(s.key_expr().as_str()).map(|a| Input::Alive(a, s.kind() == SampleKind::Put))
+    })?;
     let out_pub = session
         .declare_publisher(keys.out(id))
         .congestion_control(CongestionControl::Block)

@@ -16,6 +16,7 @@
 
 pub mod agent_node;
 pub mod config;
+mod inbox;
 pub mod protocol;
 pub mod world_node;
 

@@ -28,6 +28,7 @@ use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
 use crate::config::NetConfig;
+use crate::inbox::{subscribe, subscribe_liveliness};
 use crate::protocol::{decode, encode, Command, Keys, Tick, NET_VERSION};
 use crate::NetError;
 
@@ -137,53 +138,18 @@ impl RemoteFleet {
         let keys = Keys::new(&opts.run).map_err(NetError::Usage)?;
         let session = zenoh::open(opts.net.zenoh()?).wait().map_err(|e| NetError::Zenoh(format!("open: {e}")))?;
         let (tx, rx) = mpsc::channel();
-        let mut subs = Vec::new();
-        {
-            let tx = tx.clone();
-            subs.push(
-                session
-                    .declare_subscriber(keys.all_cmds())
-                    .callback(move |s| {
-                        if let Some(a) = Keys::id_in(s.key_expr().as_str()) {
-                            let _ = tx.send(WorldInput::Cmd(a, s.payload().to_bytes().into_owned()));
-                        }
-                    })
-                    .wait()
-                    .map_err(|e| NetError::Zenoh(format!("subscribe: {e}")))?,
-            );
-        }
-        {
-            let tx = tx.clone();
-            subs.push(
-                session
-                    .liveliness()
-                    .declare_subscriber(keys.all_alive())
-                    .history(true)
-                    .callback(move |s| {
-                        if let Some(a) = Keys::id_in(s.key_expr().as_str()) {
-                            let _ = tx.send(WorldInput::Alive(a, s.kind() == SampleKind::Put));
-                        }
-                    })
-                    .wait()
-                    .map_err(|e| NetError::Zenoh(format!("liveliness: {e}")))?,
-            );
-        }
-        {
-            let tx = tx.clone();
-            subs.push(
-                session
-                    .liveliness()
-                    .declare_subscriber(keys.all_ready())
-                    .history(true)
-                    .callback(move |s| {
-                        if let (Some(a), SampleKind::Put) = (Keys::id_in(s.key_expr().as_str()), s.kind()) {
-                            let _ = tx.send(WorldInput::Ready(a));
-                        }
-                    })
-                    .wait()
-                    .map_err(|e| NetError::Zenoh(format!("liveliness: {e}")))?,
-            );
-        }
+        let id_of = |s: &zenoh::sample::Sample| Keys::id_in(s.key_expr().as_str());
+        let subs = vec![
+            subscribe(&session, keys.all_cmds(), &tx, move |s| {
+                id_of(s).map(|a| WorldInput::Cmd(a, s.payload().to_bytes().into_owned()))
+            })?,
+            subscribe_liveliness(&session, keys.all_alive(), &tx, move |s| {
+                id_of(s).map(|a| WorldInput::Alive(a, s.kind() == SampleKind::Put))
+            })?,
+            subscribe_liveliness(&session, keys.all_ready(), &tx, move |s| {
+                id_of(s).filter(|_| s.kind() == SampleKind::Put).map(WorldInput::Ready)
+            })?,
+        ];
         let mut ticks = Vec::with_capacity(n);
         for i in 0..n {
             ticks.push(
