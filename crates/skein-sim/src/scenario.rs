@@ -676,7 +676,11 @@ impl Scenario {
         }
         let stale_after = match ctl.stale_after {
             Some(s) => c.positive("control.stale_after", s)?,
-            None => 2.0 * cycle,
+            // Ten control periods (50 ms at 200 Hz): eq. (12) extrapolates a report by its age
+            // with the jerk it carries, which holds for a few periods, not for the 100 ms of a slow
+            // link — on a dense graph (16 agents, up to 8 neighbours) the law then oscillates and
+            // diverges. Left out, a late neighbour leaves the agent tracking the leader alone.
+            None => (10.0 / timing.control_rate).min(2.0 * cycle),
         };
 
         // Simulation.
