@@ -726,12 +726,8 @@ impl<P: LeaderPlanner> Agent<P> {
     /// report and flies with them. Its own proposals abstain meanwhile: its leader copy is not
     /// the team's. Without the cycle the leader is a function of time alone and is replayed.
     pub fn rejoining(params: AgentParams, planner: P, t: f64, measured: &State) -> (Self, Vec<AgentEvent>) {
-        let mpc = params
-            .cycle
-            .map(|c| c.leader_mpc)
-            .unwrap_or(crate::planner::leader::MpcSettings { horizon: 2.0, ..Default::default() });
         let (mut agent, events) = Self::new(params, planner, t);
-        agent.rejoin = Some(braking(t, measured, &agent.params.limits, &mpc).0);
+        agent.rejoin = Some(braking(t, measured, &agent.params.limits, &agent.braking_settings()).0);
         (agent, events)
     }
 
@@ -775,15 +771,17 @@ impl<P: LeaderPlanner> Agent<P> {
     /// only the alarm's delay earlier. A commit in an epoch with an alarm holds (the plans in
     /// flight were made before it); the next decided commit ends the stop.
     fn silence_alarm(&mut self, t: f64, measured: &State, out: &mut AgentOutput) {
-        let in_formation = self.cycle.is_some() && self.mode == Mode::Consensus && self.rejoin.is_none();
+        let in_formation = self.mode == Mode::Consensus && self.rejoin.is_none();
         let mut raise = None;
         if in_formation {
             for k in 0..self.params.neighbours.len() {
                 let silent = t - self.arrived[k];
                 let n = self.params.neighbours[k];
                 let known_lost = self.lost.get(n.index()).copied().unwrap_or(false);
-                // Once per silence (a message from it clears the flag).
-                if !known_lost && silent > SILENCE_ALARM && !self.silenced[k] {
+                // Once per silence (a message from it clears the flag), and only for a neighbour
+                // heard before: one not heard yet (a slow link at the start) has not gone silent.
+                let heard_before = self.reports[k].is_some();
+                if heard_before && !known_lost && silent > SILENCE_ALARM && !self.silenced[k] {
                     self.silenced[k] = true;
                     raise = Some(t);
                 }
@@ -796,11 +794,21 @@ impl<P: LeaderPlanner> Agent<P> {
         if !in_formation {
             return;
         }
-        let epoch = self.region.last_epoch.unwrap_or(0);
-        self.brake_leader(a, epoch, format!("silence alarm at {a:.3} s"), out);
-        let mpc = self.cycle.as_ref().expect("cycle").p.leader_mpc;
-        self.stop = Some(braking(t, measured, &self.params.limits, &mpc).0);
+        if self.cycle.is_some() {
+            let epoch = self.region.last_epoch.unwrap_or(0);
+            self.brake_leader(a, epoch, format!("silence alarm at {a:.3} s"), out);
+        }
+        self.stop = Some(braking(t, measured, &self.params.limits, &self.braking_settings()).0);
         out.events.push(AgentEvent::EmergencyStop { alarm: a, speed: measured.v.norm() });
+    }
+
+    /// The settings of the own braking trajectories (emergency stop, hover after a restart, a
+    /// down neighbour's predicted stop): the leader MPC's grid, or a 2 s horizon in free flight.
+    fn braking_settings(&self) -> crate::planner::leader::MpcSettings {
+        self.params
+            .cycle
+            .map(|c| c.leader_mpc)
+            .unwrap_or(crate::planner::leader::MpcSettings { horizon: 2.0, ..Default::default() })
     }
 
     /// The emergency stop's jerk over the control period from `t` (s) of length `h` (s), if
@@ -831,12 +839,8 @@ impl<P: LeaderPlanner> Agent<P> {
     /// error); the planners keep flying around its last plan until it is counted lost.
     fn down_neighbours(&self, t: f64, silent_too: bool) -> Vec<(usize, &StateReport, Trajectory)> {
         let l = self.params.limits;
-        let (mpc, h) = self
-            .cycle
-            .as_ref()
-            .map_or((crate::planner::leader::MpcSettings { horizon: 2.0, ..Default::default() }, 0.0), |c| {
-                (c.p.leader_mpc, c.p.control_period)
-            });
+        let mpc = self.braking_settings();
+        let h = self.cycle.as_ref().map_or(0.0, |c| c.p.control_period);
         self.params
             .neighbours
             .iter()
@@ -1154,10 +1158,16 @@ impl<P: LeaderPlanner> Agent<P> {
         if self.cycle.is_none() {
             // Free-space flight: the consensus law, then Algorithm 1 (regions are only
             // measured, they do not steer).
+            // (No control period without the cycle: plans are read just after t, past any
+            // boundary.)
             out.jerk = if self.rejoin.is_some() {
                 // No planner to bring it back: a restarted agent hovers (module docs).
-                // (No control period without the cycle: read just after t, past any boundary.)
                 self.hover_jerk(t, 2e-6)
+            } else if let Some(j) = self.stop_jerk(t, 2e-6) {
+                // Stopped by a silence alarm: without the cycle there is no planner to fly around
+                // a stopped vehicle, and the leader (a function of time) does not wait, so the
+                // team stays stopped.
+                j
             } else {
                 self.consensus_jerk(t, &input.measured, out)
             };

@@ -116,26 +116,31 @@ fn a_silent_agent_keeps_flying_and_nobody_collides() {
     assert_eq!(faults, ["silent", "heard_again"]);
 }
 
+/// Regression: in free flight (no cycle) the three others flew on in formation after agent 2
+/// crashed, past its stopped vehicle — safe by luck while a silent neighbour's report was
+/// extrapolated for 0.5 s, a contact (0.13 m) once it left the law after 50 ms. Without the
+/// cycle there is no planner to fly around a stopped vehicle, and the leader (a function of time)
+/// does not wait, so the silence alarm stops the team for good; the restarted agent hovers.
 #[test]
-fn a_restarted_agent_without_the_cycle_hovers_out_of_the_way() {
-    // Free flight has no planner to bring a restarted agent back into its slot safely (the
-    // consensus law does not avoid the others): it hovers, and the others leave it out of ζ.
+fn a_crash_without_the_cycle_stops_the_team_and_the_restarted_agent_hovers() {
     let mut sc = scenario("free-space.toml");
     sc.faults.agents.push(AgentFault { id: 2, at: 5.0, kind: AgentFaultKind::Crash, restart_after: Some(2.0) });
     let (s, sink) = run(&sc);
     assert_safe(&s);
     let faults = agent_faults(&sink);
     assert_eq!(faults, ["crash", "restart"]);
-    assert_eq!(s.targets_reached, s.targets_total);
-    let last = sink.samples.iter().rev().find(|r| r.agent == 2).unwrap();
-    assert!(last.state.v.norm() < 1e-3, "it hovers: {:?}", last.state.v);
-    // The three others keep their formation.
-    for a in [1usize, 3, 4] {
-        assert!(
-            s.per_agent[a - 1].final_formation_error < 0.05,
-            "agent {a}: {}",
-            s.per_agent[a - 1].final_formation_error
-        );
+    let mut stopped: Vec<u32> = sink
+        .events
+        .iter()
+        .filter(|e| matches!(e.event, EventKind::Agent(AgentEvent::EmergencyStop { .. })))
+        .map(|e| e.agent)
+        .collect();
+    stopped.sort_unstable();
+    stopped.dedup();
+    assert_eq!(stopped.iter().filter(|&&a| a != 2).count(), 3, "the three others stop: {stopped:?}");
+    for a in 1..=4 {
+        let last = sink.samples.iter().rev().find(|r| r.agent == a).unwrap();
+        assert!(last.state.v.norm() < 1e-3, "agent {a} is at rest: {:?}", last.state.v);
     }
 }
 
