@@ -122,7 +122,7 @@ impl LinkModel for Faulty {
 }
 
 #[test]
-fn silent_neighbour_and_malformed_messages_are_reported_and_survived() {
+fn silent_neighbour_and_malformed_messages_are_reported_and_the_team_stops_safely() {
     let sc = free_space();
     let mut sink = MemorySink::default();
     let mut sim = Simulation::with_links(&sc, Faulty, &mut sink);
@@ -148,11 +148,18 @@ fn silent_neighbour_and_malformed_messages_are_reported_and_survived() {
         );
     }
     assert_eq!(agent_events(4).iter().filter(|e| matches!(e, AgentEvent::MessageDropped { .. })).count(), 3);
-    // Everyone is still linked to the leader, so the team flies on safely.
-    assert_eq!(s.targets_reached, s.targets_total);
+    // A neighbour silent for 100 ms may be a crashed computer whose vehicle stopped: in free
+    // flight there is no planner to fly around it, so the alarm stops the whole team (agent 2
+    // too: it still hears the others' alarm) and it stays stopped, safely.
+    for a in 1..=4 {
+        assert!(agent_events(a).iter().any(|e| matches!(e, AgentEvent::EmergencyStop { .. })), "agent {a} must stop");
+    }
     assert_eq!(s.collisions, 0);
     assert_eq!(s.limit_violations, 0);
-    assert!(s.final_formation_error < 0.01, "{}", s.final_formation_error);
+    for a in 1..=4 {
+        let last = sink.samples.iter().rev().find(|r| r.agent == a).unwrap();
+        assert!(last.state.v.norm() < 1e-3, "agent {a} is at rest: {:?}", last.state.v);
+    }
 }
 
 /// Regression: without serde_json's `float_roundtrip` feature a JSON round trip moved some
