@@ -11,6 +11,19 @@ use zenoh::{Session, Wait};
 
 use crate::NetError;
 
+/// The callback that turns a sample into an input and sends it (dropped if `input` says so).
+fn forward<T: Send + 'static>(
+    tx: &Sender<T>,
+    input: impl Fn(&Sample) -> Option<T> + Send + Sync + 'static,
+) -> impl Fn(Sample) + Send + Sync + 'static {
+    let tx = tx.clone();
+    move |s| {
+        if let Some(x) = input(&s) {
+            let _ = tx.send(x);
+        }
+    }
+}
+
 /// Subscribes to `key`; every sample that `input` maps to `Some` goes into `tx`.
 pub(crate) fn subscribe<T: Send + 'static>(
     session: &Session,
@@ -18,14 +31,9 @@ pub(crate) fn subscribe<T: Send + 'static>(
     tx: &Sender<T>,
     input: impl Fn(&Sample) -> Option<T> + Send + Sync + 'static,
 ) -> Result<Subscriber<()>, NetError> {
-    let tx = tx.clone();
     session
         .declare_subscriber(key.clone())
-        .callback(move |s| {
-            if let Some(x) = input(&s) {
-                let _ = tx.send(x);
-            }
-        })
+        .callback(forward(tx, input))
         .wait()
         .map_err(|e| NetError::Zenoh(format!("subscribe {key}: {e}")))
 }
@@ -37,16 +45,11 @@ pub(crate) fn subscribe_liveliness<T: Send + 'static>(
     tx: &Sender<T>,
     input: impl Fn(&Sample) -> Option<T> + Send + Sync + 'static,
 ) -> Result<Subscriber<()>, NetError> {
-    let tx = tx.clone();
     session
         .liveliness()
         .declare_subscriber(key.clone())
         .history(true)
-        .callback(move |s| {
-            if let Some(x) = input(&s) {
-                let _ = tx.send(x);
-            }
-        })
+        .callback(forward(tx, input))
         .wait()
         .map_err(|e| NetError::Zenoh(format!("liveliness {key}: {e}")))
 }
