@@ -690,7 +690,7 @@ impl<P: LeaderPlanner> Agent<P> {
             paths: vec![None; team],
             relay: Vec::new(),
             own_plan: None,
-            monitor: p.deadlock,
+            monitor: p.deadlock.for_agent(params.id.index()),
             selector: FormationSelector::new(p.hysteresis),
             leader_caches: Vec::new(),
             switch_cache: SolverCache::default(),
@@ -1686,7 +1686,7 @@ impl<P: LeaderPlanner> Agent<P> {
         cs.goal = c + new.offset(slots[me]);
         cs.c = c;
         cs.started = t;
-        cs.monitor = cs.p.deadlock;
+        cs.monitor = cs.p.deadlock.for_agent(me);
         out.events.push(if goal_seek {
             AgentEvent::GoalSeekingStarted { goal: [cs.goal.x, cs.goal.y, cs.goal.z] }
         } else {

@@ -27,6 +27,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use serde::{Deserialize, Serialize};
 
+use super::stagewise::{self, Con, StageProblem, StageSettings, StageWorkspace};
 use crate::dynamics::{Limits, State, Vec3};
 use crate::geometry::HPolytope;
 use crate::poly;
@@ -67,7 +68,10 @@ pub struct LeaderProblem<'a> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Formulation {
-    /// States are variables, tied by the dynamics (banded).
+    /// The stage-wise interior point of [`super::stagewise`] (Riccati recursion), with Clarabel
+    /// (sparse) when it does not converge. The default.
+    Riccati,
+    /// Clarabel, states are variables, tied by the dynamics (banded).
     Sparse,
     /// States eliminated (affine in the jerks).
     Condensed,
@@ -105,7 +109,7 @@ impl Default for MpcSettings {
             q_a: 0.1,
             r: 0.01,
             tighten: 1e-6,
-            formulation: Formulation::Sparse,
+            formulation: Formulation::Riccati,
         }
     }
 }
@@ -394,11 +398,21 @@ pub struct MpcCache {
     pub reused: u64,
     /// Solves that built a new one.
     pub rebuilt: u64,
+    /// Solves by the stage-wise interior point.
+    pub stagewise: u64,
+    /// Problems it handed to Clarabel (not converged: e.g. infeasible).
+    pub fallbacks: u64,
+    stage: StageWorkspace,
 }
 
 impl std::fmt::Debug for MpcCache {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MpcCache").field("reused", &self.reused).field("rebuilt", &self.rebuilt).finish()
+        f.debug_struct("MpcCache")
+            .field("reused", &self.reused)
+            .field("rebuilt", &self.rebuilt)
+            .field("stagewise", &self.stagewise)
+            .field("fallbacks", &self.fallbacks)
+            .finish()
     }
 }
 
@@ -436,47 +450,24 @@ pub(crate) fn solve_plan(
         .filter(|(a, at, b)| a.dot(&x0.p) + a.norm() * reach + at.max(0.0) * settings.horizon > b - settings.tighten)
         .collect();
 
-    // Variables: u_k (3 each) first, then (sparse only) x_{k+1} = (p, v, a).
-    let nu = 3 * n;
-    let sparse = settings.formulation == Formulation::Sparse;
-    let nvar = if sparse { nu + 9 * n } else { nu };
-    let iu = |k: usize, c: usize| 3 * k + c;
-    let ix = |k: usize, part: usize, c: usize| nu + 9 * (k - 1) + 3 * part + c; // k ≥ 1
-    let mut rows = Rows::default();
-    // States as expressions.
-    let mut p: Vec<Lin3> = vec![lin3_const(&x0.p)];
-    let mut v: Vec<Lin3> = vec![lin3_const(&x0.v)];
-    let mut a: Vec<Lin3> = vec![lin3_const(&x0.a)];
-    for kk in 0..n {
-        let u: Lin3 = [Lin::var(iu(kk, 0)), Lin::var(iu(kk, 1)), Lin::var(iu(kk, 2))];
-        let pn = lin3_add(&lin3_add(&lin3_add(&p[kk], h, &v[kk]), h * h / 2.0, &a[kk]), h * h * h / 6.0, &u);
-        let vn = lin3_add(&lin3_add(&v[kk], h, &a[kk]), h * h / 2.0, &u);
-        let an = lin3_add(&a[kk], h, &u);
-        if sparse {
-            let pv: Lin3 = std::array::from_fn(|c| Lin::var(ix(kk + 1, 0, c)));
-            let vv: Lin3 = std::array::from_fn(|c| Lin::var(ix(kk + 1, 1, c)));
-            let av: Lin3 = std::array::from_fn(|c| Lin::var(ix(kk + 1, 2, c)));
-            for c in 0..3 {
-                rows.zero(&pv[c].add(-1.0, &pn[c]));
-                rows.zero(&vv[c].add(-1.0, &vn[c]));
-                rows.zero(&av[c].add(-1.0, &an[c]));
-            }
-            p.push(pv);
-            v.push(vv);
-            a.push(av);
-        } else {
-            p.push(pn);
-            v.push(vn);
-            a.push(an);
-        }
-    }
+    // The constraints, once, in the stage-wise form (see [`super::stagewise`]): every one acts
+    // on one grid state through c₀p + c₁v + c₂a (a Bézier control point) or on one jerk.
+    const C_P: [f64; 3] = [1.0, 0.0, 0.0];
+    let c_p1 = [1.0, h / 3.0, 0.0];
+    let c_p2 = [1.0, 2.0 * h / 3.0, h * h / 6.0];
+    let x0v = x0.to_vector();
+    let at_start = |c: &[f64; 3]| {
+        Vec3::new(
+            c[0] * x0.p.x + c[1] * x0.v.x + c[2] * x0.a.x,
+            c[0] * x0.p.y + c[1] * x0.v.y + c[2] * x0.a.y,
+            c[0] * x0.p.z + c[1] * x0.v.z + c[2] * x0.a.z,
+        )
+    };
+    let mut cons: Vec<Con> = Vec::new();
     // Region: the position-time Bézier control points of every piece.
     for kk in 0..n {
-        let p1 = lin3_add(&p[kk], h / 3.0, &v[kk]);
-        let p2 = lin3_add(&lin3_add(&p[kk], 2.0 * h / 3.0, &v[kk]), h * h / 6.0, &a[kk]);
         let tk = kk as f64 * h;
-        let pts: [(&Lin3, f64); 3] = [(&p1, tk + h / 3.0), (&p2, tk + 2.0 * h / 3.0), (&p[kk + 1], tk + h)];
-        for (pt, t) in pts {
+        for (k, c, t) in [(kk, c_p1, tk + h / 3.0), (kk, c_p2, tk + 2.0 * h / 3.0), (kk + 1, C_P, tk + h)] {
             for (fa, at, fb) in &fs {
                 if *fa == Vec3::zeros() {
                     // A pure time face (the region's time span): a constant, checked here.
@@ -493,91 +484,274 @@ pub(crate) fn solve_plan(
                 if slack > fa.norm() * (lim.v_max * t + lim.a_max * h * h) + settings.tighten {
                     continue;
                 }
-                let e = Lin::default().add(fa.x, &pt[0]).add(fa.y, &pt[1]).add(fa.z, &pt[2]);
-                rows.le(&e, fb - at * t - settings.tighten);
+                let b = fb - at * t - settings.tighten;
+                if k == 0 {
+                    // The first piece's inner control points are fixed by the start; the previous
+                    // plan kept them inside up to its solver's tolerance, which the tightening absorbs.
+                    if fa.dot(&at_start(&c)) > b + 2.0 * settings.tighten {
+                        return fail(PlanStatus::InfeasibleStart {
+                            what: "the start's motion leaves the region before the first jerk acts".into(),
+                        });
+                    }
+                    continue;
+                }
+                cons.push(Con::Le { k, c, n: *fa, b });
             }
         }
     }
-    // Extra half-spaces on every control point of a piece (P0 of piece 0 is the fixed start).
+    // Extra half-spaces nᵀP ≥ c on every control point of a piece (−nᵀP ≤ −c).
     for &(kk, nrm, c) in &extra.halfspaces {
         if kk >= n {
             continue;
         }
-        let p1 = lin3_add(&p[kk], h / 3.0, &v[kk]);
-        let p2 = lin3_add(&lin3_add(&p[kk], 2.0 * h / 3.0, &v[kk]), h * h / 6.0, &a[kk]);
-        for pt in [&p[kk], &p1, &p2, &p[kk + 1]] {
-            // nᵀP ≥ c  ⇔  −nᵀP ≤ −c
-            let e = Lin::default().add(-nrm.x, &pt[0]).add(-nrm.y, &pt[1]).add(-nrm.z, &pt[2]);
-            if e.terms.is_empty() {
-                // The fixed start: it met the plane when the previous plan was made, up to the
-                // solver's tolerance, which the tightening below absorbs.
-                if e.c > -c + settings.tighten {
+        for (k, cc) in [(kk, C_P), (kk, c_p1), (kk, c_p2), (kk + 1, C_P)] {
+            if k == 0 {
+                // Fixed by the start: it met the plane when the previous plan was made, up to
+                // the solver's tolerance, which the tightening absorbs.
+                if -nrm.dot(&at_start(&cc)) > -c + settings.tighten {
                     return fail(PlanStatus::InfeasibleStart { what: "the start violates a separating plane".into() });
                 }
                 continue;
             }
-            rows.le(&e, -c - settings.tighten);
+            cons.push(Con::Le { k, c: cc, n: -nrm, b: -c - settings.tighten });
         }
     }
     if extra.terminal_rest {
-        for c in 0..3 {
-            rows.zero(&v[n][c]);
-            rows.zero(&a[n][c]);
+        cons.push(Con::EqEnd { c: [0.0, 1.0, 0.0] });
+        cons.push(Con::EqEnd { c: [0.0, 0.0, 1.0] });
+    }
+    // Limits: jerk, acceleration at the grid, velocity at the Bézier points (the first piece's
+    // middle velocity point is data: the start was checked, the curve is checked after).
+    for kk in 0..n {
+        cons.push(Con::SocU { k: kk, bound: jmax });
+        cons.push(Con::SocX { k: kk + 1, c: [0.0, 0.0, 1.0], bound: amax });
+        if kk >= 1 {
+            cons.push(Con::SocX { k: kk, c: [0.0, 1.0, h / 2.0], bound: vmax });
+        }
+        cons.push(Con::SocX { k: kk + 1, c: [0.0, 1.0, 0.0], bound: vmax });
+    }
+    // The cost per grid point, ½ xᵀ diag(w) x + gᵀx (+ constants): terminal weights on x_N, the
+    // running position weight on p_1..p_N, r h on every jerk.
+    let target_v = {
+        let mut t = super::stagewise::V9::zeros();
+        t.fixed_rows_mut::<3>(0).copy_from(&problem.target);
+        t
+    };
+    let mut wx = vec![super::stagewise::V9::zeros(); n + 1];
+    let mut gx = vec![super::stagewise::V9::zeros(); n + 1];
+    let wu = vec![Vec3::repeat(2.0 * settings.r * h); n];
+    let gu = vec![Vec3::zeros(); n];
+    let mut cost0 = settings.q_p * problem.target.norm_squared();
+    for i in 0..3 {
+        wx[n][i] += 2.0 * settings.q_p;
+        wx[n][3 + i] += 2.0 * settings.q_v;
+        wx[n][6 + i] += 2.0 * settings.q_a;
+    }
+    if extra.running_position > 0.0 {
+        let w = extra.running_position * h;
+        for k in 1..=n {
+            for i in 0..3 {
+                wx[k][i] += 2.0 * w;
+            }
+        }
+        cost0 += n as f64 * w * problem.target.norm_squared();
+    }
+    for k in 1..=n {
+        for i in 0..9 {
+            gx[k][i] = -wx[k][i] * target_v[i];
         }
     }
-    // Limits: jerk, acceleration at the grid, velocity at the Bézier points.
+
+    let mut solved: Option<(Vec<Vec3>, f64, u32)> = None;
+    if settings.formulation == Formulation::Riccati {
+        let sp = StageProblem { steps: n, h, x0: x0v, cons: &cons, wx: &wx, gx: &gx, wu: &wu, gu: &gu };
+        match stagewise::solve(&sp, &StageSettings::default(), &mut cache.stage) {
+            Ok(sol) => {
+                cache.stagewise += 1;
+                solved =
+                    Some((sol.u.iter().map(|u| Vec3::new(u.x, u.y, u.z)).collect(), sol.objective, sol.iterations));
+            }
+            // Not converged (e.g. infeasible, which this solver cannot tell): Clarabel decides.
+            Err(_) => cache.fallbacks += 1,
+        }
+    }
+    if solved.is_none() {
+        match solve_clarabel(
+            n,
+            h,
+            &x0,
+            &cons,
+            &wx,
+            &gx,
+            &wu,
+            &gu,
+            settings.formulation == Formulation::Condensed,
+            cache,
+        ) {
+            Ok(s) => solved = Some(s),
+            Err(status) => return fail(status),
+        }
+    }
+    let Some((jerks, obj_val, iterations)) = solved else { unreachable!("set above") };
+    let pieces: Vec<(f64, Vec3)> = jerks.iter().map(|j| (h, *j)).collect();
+    let tr = Trajectory::from_jerks(problem.t0, x0, &pieces);
+    let check = check_plan(&tr, &lim, &problem.region);
+    // The extra half-spaces on the executed (propagated) motion's control points.
+    let worst_halfspace = extra
+        .halfspaces
+        .iter()
+        .filter_map(|&(kk, nrm, c)| {
+            let seg = tr.segments().get(kk)?;
+            let (pc, _) = control_points(&seg.start, &seg.jerk, seg.duration);
+            Some(pc.iter().map(|q| c - nrm.dot(q)).fold(f64::NEG_INFINITY, f64::max))
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
+    let cost = obj_val + cost0;
+    let ok = check.speed_ratio <= 1.0 + 1e-9
+        && check.accel_ratio <= 1.0 + 1e-9
+        && check.jerk_ratio <= 1.0 + 1e-9
+        && check.region_violation <= 1e-9
+        && worst_halfspace <= 1e-9;
+    Plan {
+        status: if ok {
+            PlanStatus::Solved
+        } else {
+            PlanStatus::Failed {
+                reason: format!("continuous-time check failed: {check:?}, half-spaces {worst_halfspace:e}"),
+            }
+        },
+        trajectory: ok.then_some(tr),
+        cost,
+        iterations,
+        check: Some(check),
+    }
+}
+
+/// The problem of [`solve_plan`] through Clarabel: sparse (states as variables tied by the
+/// dynamics) or condensed (states affine in the jerks). Returns the jerks, ½zᵀPz + qᵀz and the
+/// iterations, or the status to report.
+#[allow(clippy::too_many_arguments)]
+fn solve_clarabel(
+    n: usize,
+    h: f64,
+    x0: &State,
+    cons: &[Con],
+    wx: &[super::stagewise::V9],
+    gx: &[super::stagewise::V9],
+    wu: &[Vec3],
+    gu: &[Vec3],
+    condensed: bool,
+    cache: &mut MpcCache,
+) -> Result<(Vec<Vec3>, f64, u32), PlanStatus> {
+    // Variables: u_k (3 each) first, then (sparse only) x_{k+1} = (p, v, a).
+    let nu = 3 * n;
+    let nvar = if condensed { nu } else { nu + 9 * n };
+    let iu = |k: usize, c: usize| 3 * k + c;
+    let ix = |k: usize, part: usize, c: usize| nu + 9 * (k - 1) + 3 * part + c; // k ≥ 1
+    let mut rows = Rows::default();
+    // States as expressions.
+    let mut p: Vec<Lin3> = vec![lin3_const(&x0.p)];
+    let mut v: Vec<Lin3> = vec![lin3_const(&x0.v)];
+    let mut a: Vec<Lin3> = vec![lin3_const(&x0.a)];
     for kk in 0..n {
         let u: Lin3 = [Lin::var(iu(kk, 0)), Lin::var(iu(kk, 1)), Lin::var(iu(kk, 2))];
-        rows.soc(jmax, None, &u);
-        rows.soc(amax, None, &a[kk + 1]);
-        rows.soc(vmax, None, &lin3_add(&v[kk], h / 2.0, &a[kk]));
-        rows.soc(vmax, None, &v[kk + 1]);
+        let pn = lin3_add(&lin3_add(&lin3_add(&p[kk], h, &v[kk]), h * h / 2.0, &a[kk]), h * h * h / 6.0, &u);
+        let vn = lin3_add(&lin3_add(&v[kk], h, &a[kk]), h * h / 2.0, &u);
+        let an = lin3_add(&a[kk], h, &u);
+        if condensed {
+            p.push(pn);
+            v.push(vn);
+            a.push(an);
+        } else {
+            let pv: Lin3 = std::array::from_fn(|c| Lin::var(ix(kk + 1, 0, c)));
+            let vv: Lin3 = std::array::from_fn(|c| Lin::var(ix(kk + 1, 1, c)));
+            let av: Lin3 = std::array::from_fn(|c| Lin::var(ix(kk + 1, 2, c)));
+            for c in 0..3 {
+                rows.zero(&pv[c].add(-1.0, &pn[c]));
+                rows.zero(&vv[c].add(-1.0, &vn[c]));
+                rows.zero(&av[c].add(-1.0, &an[c]));
+            }
+            p.push(pv);
+            v.push(vv);
+            a.push(av);
+        }
     }
-    // Cost ½ zᵀPz + qᵀz from Σ w (e − target)²: P += 2w ccᵀ, q += 2w (e.c − target) c.
-    let mut pm = vec![vec![0.0; nvar]; if sparse { 0 } else { nvar }];
-    let mut pdiag = vec![0.0; nvar];
-    let mut q = vec![0.0; nvar];
-    let mut cost0 = 0.0;
-    let mut square = |e: &Lin, target: f64, w: f64, pm: &mut Vec<Vec<f64>>, pdiag: &mut Vec<f64>| {
-        let off = e.c - target;
-        cost0 += w * off * off;
-        for &(i, ci) in &e.terms {
-            q[i] += 2.0 * w * off * ci;
-            if pm.is_empty() {
-                // Sparse formulation: every squared expression is one variable.
-                pdiag[i] += 2.0 * w * ci * ci;
-            } else {
-                for &(j, cj) in &e.terms {
-                    pm[i][j] += 2.0 * w * ci * cj;
+    // c₀p_k + c₁v_k + c₂a_k as expressions.
+    let comb = |k: usize, c: &[f64; 3]| -> Lin3 {
+        std::array::from_fn(|i| {
+            let mut e = Lin::default();
+            for (w, part) in c.iter().zip([&p[k][i], &v[k][i], &a[k][i]]) {
+                if *w != 0.0 {
+                    e = e.add(*w, part);
+                }
+            }
+            e
+        })
+    };
+    for con in cons {
+        match con {
+            Con::Le { k, c, n: nrm, b } => {
+                let pt = comb(*k, c);
+                let e = Lin::default().add(nrm.x, &pt[0]).add(nrm.y, &pt[1]).add(nrm.z, &pt[2]);
+                rows.le(&e, *b);
+            }
+            Con::SocX { k, c, bound } => rows.soc(*bound, None, &comb(*k, c)),
+            Con::SocU { k, bound } => {
+                rows.soc(*bound, None, &[Lin::var(iu(*k, 0)), Lin::var(iu(*k, 1)), Lin::var(iu(*k, 2))])
+            }
+            Con::EqEnd { c } => {
+                for e in comb(n, c) {
+                    rows.zero(&e);
                 }
             }
         }
-    };
-    for c in 0..3 {
-        square(&p[n][c], problem.target[c], settings.q_p, &mut pm, &mut pdiag);
-        square(&v[n][c], 0.0, settings.q_v, &mut pm, &mut pdiag);
-        square(&a[n][c], 0.0, settings.q_a, &mut pm, &mut pdiag);
     }
-    for kk in 0..n {
-        for c in 0..3 {
-            square(&Lin::var(iu(kk, c)), 0.0, settings.r * h, &mut pm, &mut pdiag);
-            if extra.running_position > 0.0 {
-                square(&p[kk + 1][c], problem.target[c], extra.running_position * h, &mut pm, &mut pdiag);
+    // Cost ½ zᵀPz + qᵀz from Σ ½ w e² + g e per grid coordinate: P += w ccᵀ, q += (w e.c + g) c.
+    let mut pm = vec![vec![0.0; nvar]; if condensed { nvar } else { 0 }];
+    let mut pdiag = vec![0.0; nvar];
+    let mut q = vec![0.0; nvar];
+    let mut cost_c = 0.0;
+    let mut quad = |e: &Lin, w: f64, g: f64| {
+        if w == 0.0 && g == 0.0 {
+            return;
+        }
+        cost_c += 0.5 * w * e.c * e.c + g * e.c;
+        for &(i, ci) in &e.terms {
+            q[i] += (w * e.c + g) * ci;
+            if condensed {
+                for &(j, cj) in &e.terms {
+                    pm[i][j] += w * ci * cj;
+                }
+            } else {
+                // Sparse formulation: every weighted coordinate is one variable.
+                pdiag[i] += w * ci * ci;
+            }
+        }
+    };
+    for k in 1..=n {
+        for part in 0..3 {
+            let ex = [&p[k], &v[k], &a[k]][part];
+            for c in 0..3 {
+                quad(&ex[c], wx[k][3 * part + c], gx[k][3 * part + c]);
             }
         }
     }
-    let p_csc = if sparse {
+    for k in 0..n {
+        for c in 0..3 {
+            quad(&Lin::var(iu(k, c)), wu[k][c], gu[k][c]);
+        }
+    }
+    let p_csc = if condensed {
+        upper_csc(&pm)
+    } else {
         let idx: Vec<usize> = (0..nvar).filter(|&i| pdiag[i] != 0.0).collect();
         CscMatrix::new_from_triplets(nvar, nvar, idx.clone(), idx.clone(), idx.iter().map(|&i| pdiag[i]).collect())
-    } else {
-        upper_csc(&pm)
     };
     let a_csc = CscMatrix::new_from_triplets(rows.n(), nvar, rows.ri, rows.ci, rows.vals);
     // Tolerance 1e-8 (the limits are tightened by 1e-6, so this never shows in the motion); on a
     // numerical failure once more at 1e-7. The plan is checked in continuous time either way, so
     // a looser solve cannot slip through.
     let mut last = String::new();
-    let mut solved = None;
     for tol in [1e-8, 1e-7] {
         let Ok(st) = DefaultSettingsBuilder::default()
             .verbose(false)
@@ -589,7 +763,7 @@ pub(crate) fn solve_plan(
             .input_sparse_dropzeros(false)
             .build()
         else {
-            return fail(PlanStatus::Failed { reason: "solver settings".into() });
+            return Err(PlanStatus::Failed { reason: "solver settings".into() });
         };
         // The first attempt reuses the cached solver when the structure is unchanged.
         let signature = Signature::of(nvar, &a_csc, &p_csc, &rows.cones);
@@ -610,7 +784,7 @@ pub(crate) fn solve_plan(
                     cache.signature = Some(signature);
                     cache.rebuilt += 1;
                 }
-                Err(e) => return fail(PlanStatus::Failed { reason: e.to_string() }),
+                Err(e) => return Err(PlanStatus::Failed { reason: e.to_string() }),
             }
         }
         let Some(solver) = cache.solver.as_mut() else { unreachable!("set above") };
@@ -618,11 +792,12 @@ pub(crate) fn solve_plan(
         let sol = &solver.solution;
         match sol.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                solved = Some((sol.x.clone(), sol.obj_val, sol.iterations));
-                break;
+                let jerks = (0..n).map(|k| Vec3::new(sol.x[iu(k, 0)], sol.x[iu(k, 1)], sol.x[iu(k, 2)])).collect();
+                // The constant part of the cost in the condensed form (terms of x_0) is not ½zᵀPz + qᵀz.
+                return Ok((jerks, sol.obj_val + cost_c, sol.iterations));
             }
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                return Plan { iterations: sol.iterations, ..fail(PlanStatus::Infeasible) }
+                return Err(PlanStatus::Infeasible)
             }
             s => {
                 last = format!("{s:?}");
@@ -631,48 +806,7 @@ pub(crate) fn solve_plan(
             }
         }
     }
-    let Some((x, obj_val, iterations)) = solved else {
-        return fail(PlanStatus::Failed { reason: last });
-    };
-    struct Sol {
-        x: Vec<f64>,
-        obj_val: f64,
-        iterations: u32,
-    }
-    let sol = &Sol { x, obj_val, iterations };
-    let pieces: Vec<(f64, Vec3)> =
-        (0..n).map(|kk| (h, Vec3::new(sol.x[iu(kk, 0)], sol.x[iu(kk, 1)], sol.x[iu(kk, 2)]))).collect();
-    let tr = Trajectory::from_jerks(problem.t0, x0, &pieces);
-    let check = check_plan(&tr, &lim, &problem.region);
-    // The extra half-spaces on the executed (propagated) motion's control points.
-    let worst_halfspace = extra
-        .halfspaces
-        .iter()
-        .filter_map(|&(kk, nrm, c)| {
-            let seg = tr.segments().get(kk)?;
-            let (pc, _) = control_points(&seg.start, &seg.jerk, seg.duration);
-            Some(pc.iter().map(|q| c - nrm.dot(q)).fold(f64::NEG_INFINITY, f64::max))
-        })
-        .fold(f64::NEG_INFINITY, f64::max);
-    let cost = sol.obj_val + cost0;
-    let ok = check.speed_ratio <= 1.0 + 1e-9
-        && check.accel_ratio <= 1.0 + 1e-9
-        && check.jerk_ratio <= 1.0 + 1e-9
-        && check.region_violation <= 1e-9
-        && worst_halfspace <= 1e-9;
-    Plan {
-        status: if ok {
-            PlanStatus::Solved
-        } else {
-            PlanStatus::Failed {
-                reason: format!("continuous-time check failed: {check:?}, half-spaces {worst_halfspace:e}"),
-            }
-        },
-        trajectory: ok.then_some(tr),
-        cost,
-        iterations: sol.iterations,
-        check: Some(check),
-    }
+    Err(PlanStatus::Failed { reason: last })
 }
 
 /// A braking trajectory from `start` at `t0` (s): minimises the speed over a horizon of
@@ -884,13 +1018,15 @@ mod tests {
     }
 
     /// Random starts, targets and ~20-face regions: every solved plan satisfies every constraint
-    /// (continuous-time check, 1e-7), and the sparse and the condensed formulation agree in
-    /// cost to 1e-6 relative.
+    /// (continuous-time check, 1e-7), and the three ways to solve it — the stage-wise interior
+    /// point, Clarabel on the sparse and on the condensed formulation — agree in cost to 1e-6
+    /// relative. The stage-wise solver solves every one of them itself (no fallback).
     #[test]
-    fn sparse_and_condensed_agree_and_plans_satisfy_every_constraint() {
+    fn stagewise_sparse_and_condensed_agree_and_plans_satisfy_every_constraint() {
         let mut s = 0x2545_f491_4f6c_dd1du64;
         let mut solved = 0;
-        for case in 0..40 {
+        let mut cache = MpcCache::default();
+        for case in 0..60 {
             let region = random_region(&mut s, 20);
             let dir = Vec3::new(rnd(&mut s) - 0.5, rnd(&mut s) - 0.5, 0.2 * (rnd(&mut s) - 0.5));
             let start = State {
@@ -900,15 +1036,26 @@ mod tests {
             };
             let target = Vec3::new(6.0 * rnd(&mut s) - 3.0, 6.0 * rnd(&mut s) - 3.0, 1.0);
             let pr = LeaderProblem { t0: 1.5, start, target, limits: limits(), region: RegionRef::Space(&region) };
-            let a = plan_leader(&pr, &MpcSettings::default());
+            let fallbacks = cache.fallbacks;
+            let r = plan_leader_cached(&pr, &MpcSettings::default(), &mut cache);
+            let a = plan_leader(&pr, &MpcSettings { formulation: Formulation::Sparse, ..Default::default() });
             let b = plan_leader(&pr, &MpcSettings { formulation: Formulation::Condensed, ..Default::default() });
             assert_eq!(a.status, b.status, "case {case}");
+            assert_eq!(r.status, a.status, "case {case}");
             if a.status != PlanStatus::Solved {
                 continue;
             }
+            assert_eq!(cache.fallbacks, fallbacks, "case {case}: the stage-wise solver did not converge");
             solved += 1;
-            assert!((a.cost - b.cost).abs() <= 1e-6 * a.cost.abs().max(1e-3), "case {case}: {} vs {}", a.cost, b.cost);
-            for plan in [&a, &b] {
+            for other in [&a, &b] {
+                assert!(
+                    (r.cost - other.cost).abs() <= 1e-6 * r.cost.abs().max(1e-3),
+                    "case {case}: {} vs {}",
+                    r.cost,
+                    other.cost
+                );
+            }
+            for plan in [&r, &a, &b] {
                 let c = plan.check.unwrap();
                 assert!(
                     c.speed_ratio <= 1.0 + 1e-7 && c.accel_ratio <= 1.0 + 1e-7 && c.jerk_ratio <= 1.0 + 1e-7,
@@ -923,7 +1070,8 @@ mod tests {
                 }
             }
         }
-        assert!(solved >= 30, "only {solved} of 40 solved");
+        assert!(solved >= 45, "only {solved} of 60 solved");
+        assert_eq!(cache.stagewise, solved as u64);
     }
 
     /// A box crossing the leader's path during the horizon: the position-time region excludes
@@ -991,8 +1139,11 @@ mod tests {
             start: State { p: Vec3::new(0.6, 0.5, 0.5), v: Vec3::new(0.99, 0.0, 0.0), a: Vec3::new(1.9, 0.0, 0.0) },
             ..base
         };
-        let w = plan_leader(&wall, &st);
+        let mut cache = MpcCache::default();
+        let w = plan_leader_cached(&wall, &st, &mut cache);
         assert!(matches!(w.status, PlanStatus::Infeasible | PlanStatus::Failed { .. }), "{:?}", w.status);
+        // The stage-wise solver cannot prove infeasibility; it hands the problem to Clarabel.
+        assert_eq!((cache.stagewise, cache.fallbacks), (0, 1));
         // Braking from a start beyond the limits: jerk within j_max, finite, slowing down.
         let over = State { p: Vec3::zeros(), v: Vec3::new(1.3, 0.2, 0.0), a: Vec3::new(2.5, 0.0, 0.0) };
         let (tr, c) = braking(0.0, &over, &limits(), &st);

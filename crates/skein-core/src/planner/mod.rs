@@ -17,4 +17,5 @@
 //! solver is Clarabel (pure Rust interior point).
 
 pub mod leader;
+pub mod stagewise;
 pub mod switching;

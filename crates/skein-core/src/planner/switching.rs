@@ -86,9 +86,14 @@ pub fn switch_check(states: &[State], slots: &[Vec3], target: &TargetSet) -> Swi
 /// has not come 1 cm closer to its slot for `window` s takes a detour for `detour` s: it plans
 /// towards a subgoal turned to the right of its goal direction (in the horizontal plane, z up);
 /// all agents turning the same way makes a roundabout that dissolves the jam.
+///
+/// A perfectly symmetric jam stays symmetric under the same detour for everyone (the ring of an
+/// antipodal swap just rotates), so the windows are staggered by agent: agent i waits
+/// `window · (1 + (i mod 4)/4)` ([`DeadlockMonitor::for_agent`]), the lower index giving way
+/// first, which breaks the symmetry by priority instead of by the solver's rounding.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DeadlockMonitor {
-    /// No-progress time before a detour, s.
+    /// No-progress time before a detour, s (agent 0's; see [`DeadlockMonitor::for_agent`]).
     pub window: f64,
     /// Duration of a detour, s.
     pub detour: f64,
@@ -97,12 +102,19 @@ pub struct DeadlockMonitor {
     best: f64,
     since: f64,
     detour_until: f64,
+    #[serde(default)]
+    stagger: f64,
 }
 
 impl DeadlockMonitor {
     /// A monitor with the given window and detour times (s) and turn (rad).
     pub fn new(window: f64, detour: f64, turn: f64) -> Self {
-        Self { window, detour, turn, best: f64::INFINITY, since: 0.0, detour_until: f64::NEG_INFINITY }
+        Self { window, detour, turn, best: f64::INFINITY, since: 0.0, detour_until: f64::NEG_INFINITY, stagger: 0.0 }
+    }
+
+    /// The monitor of agent `index` (0-based): its window is `window · (1 + (index mod 4)/4)`.
+    pub fn for_agent(self, index: usize) -> Self {
+        Self { stagger: self.window * (index % 4) as f64 / 4.0, ..self }
     }
 
     /// The point to plan towards at time `t` (s) from position `p` for `slot` (m), and whether a
@@ -114,7 +126,7 @@ impl DeadlockMonitor {
             self.since = t;
         }
         let mut started = false;
-        if t >= self.detour_until && t - self.since > self.window && d > target.radius {
+        if t >= self.detour_until && t - self.since > self.window + self.stagger && d > target.radius {
             self.detour_until = t + self.detour;
             self.since = t + self.detour;
             self.best = f64::INFINITY;
@@ -280,7 +292,8 @@ mod tests {
         arrived_at: Option<f64>,
         failures: usize,
         detours: usize,
-        reused: u64,
+        stagewise: u64,
+        fallbacks: u64,
     }
 
     /// Synchronous team: every `cycle` s each agent replans from its measured state against the
@@ -301,9 +314,11 @@ mod tests {
             arrived_at: None,
             failures: 0,
             detours: 0,
-            reused: 0,
+            stagewise: 0,
+            fallbacks: 0,
         };
-        let mut monitors = vec![DeadlockMonitor::new(1.0, 1.0, 1.0); n];
+        let mut monitors: Vec<DeadlockMonitor> =
+            (0..n).map(|i| DeadlockMonitor::new(1.0, 1.0, 1.6).for_agent(i)).collect();
         let mut caches: Vec<MpcCache> = (0..n).map(|_| MpcCache::default()).collect();
         let mut t = 0.0;
         while t < time_limit {
@@ -366,7 +381,8 @@ mod tests {
                 states[i] = plans[i].state_at(t);
             }
         }
-        out.reused = caches.iter().map(|c| c.reused).sum();
+        out.stagewise = caches.iter().map(|c| c.stagewise).sum();
+        out.fallbacks = caches.iter().map(|c| c.fallbacks).sum();
         out
     }
 
@@ -419,7 +435,12 @@ mod tests {
             // 2r plus the 0.02 m margin, less the 2·1e-6 m tightening absorbed at the start.
             assert!(o.min_distance >= 2.0 * r + 0.02 - 1e-5, "case {case}: {} m", o.min_distance);
             assert_eq!(o.failures, 0, "case {case}: recursive feasibility lost");
-            assert!(o.reused > 0, "case {case}: the kept solvers were never reused");
+            assert!(
+                o.stagewise > 0 && o.fallbacks == 0,
+                "case {case}: {} stage-wise solves, {} fallbacks",
+                o.stagewise,
+                o.fallbacks
+            );
             assert!(o.max_ratios.iter().all(|&q| q <= 1.0 + 1e-7), "case {case}: {:?}", o.max_ratios);
             assert!(o.arrived_at.is_some(), "case {case}: not in T_i after 20 s ({} failed plans)", o.failures);
         }
@@ -513,5 +534,61 @@ mod tests {
         assert!(plan_switch(&base, &st).0.trajectory.is_some());
         let c = switch_check(&[base.start], &[base.start.p], &TargetSet::default());
         assert!(c.complete && c.max_distance == 0.0);
+    }
+
+    /// The switching problem (separating planes, the end at rest, the running position weight)
+    /// through the stage-wise solver and through Clarabel: the same status and cost (1e-6
+    /// relative) on random team configurations, moving neighbours and regions.
+    #[test]
+    fn stagewise_and_clarabel_give_the_same_switching_plans() {
+        use crate::planner::leader::Formulation;
+        let lim = Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 };
+        let room = HPolytope::<3>::from_box(&Vec3::new(-3.0, -3.0, 0.5), &Vec3::new(3.0, 3.0, 2.0));
+        let st = SwitchSettings::default();
+        let clarabel = SwitchSettings { mpc: MpcSettings { formulation: Formulation::Sparse, ..st.mpc }, ..st };
+        let mut s = 0x5eed_0f_5a17_c4e5u64;
+        let mut compared = 0;
+        for case in 0..40 {
+            let me = Vec3::new(2.0 * rnd(&mut s), 2.0 * rnd(&mut s), 1.2 + 0.3 * rnd(&mut s));
+            let start = State { p: me, v: Vec3::new(rnd(&mut s), rnd(&mut s), 0.0) * 0.8, a: Vec3::zeros() };
+            let previous = Trajectory::from_jerks(0.0, start, &[(2.0, Vec3::zeros())]);
+            let others: Vec<Trajectory> = (0..3)
+                .map(|_| {
+                    let mut p = me;
+                    while (p - me).norm() < 0.45 {
+                        p = me + Vec3::new(rnd(&mut s), rnd(&mut s), 0.2 * rnd(&mut s));
+                    }
+                    let x = State { p, v: Vec3::new(rnd(&mut s), rnd(&mut s), 0.0) * 0.3, a: Vec3::zeros() };
+                    Trajectory::from_jerks(0.0, x, &[(2.0, Vec3::zeros())])
+                })
+                .collect();
+            let nb: Vec<(AgentId, &Trajectory)> =
+                others.iter().enumerate().map(|(j, t)| (AgentId::from_index(j + 1), t)).collect();
+            let pr = SwitchProblem {
+                me: AgentId::from_index(0),
+                t0: 0.0,
+                start,
+                slot: me + Vec3::new(2.0 * rnd(&mut s), 2.0 * rnd(&mut s), 0.0),
+                limits: lim,
+                region: if case % 2 == 0 { RegionRef::Space(&room) } else { RegionRef::None },
+                previous: &previous,
+                neighbours: &nb,
+                radius: 0.1,
+                margin: 0.02,
+            };
+            let (a, _) = plan_switch(&pr, &st);
+            let (b, _) = plan_switch(&pr, &clarabel);
+            assert_eq!(a.status, b.status, "case {case}");
+            if a.status == PlanStatus::Solved {
+                compared += 1;
+                assert!(
+                    (a.cost - b.cost).abs() <= 1e-6 * a.cost.abs().max(1e-3),
+                    "case {case}: {} vs {}",
+                    a.cost,
+                    b.cost
+                );
+            }
+        }
+        assert!(compared >= 30, "only {compared} of 40 solved");
     }
 }
