@@ -34,15 +34,24 @@ fn bench(c: &mut Criterion) {
     };
     let mut g = c.benchmark_group("leader_mpc");
     g.sample_size(30);
-    for (name, f) in
-        [("sparse_20_steps_20_faces", Formulation::Sparse), ("condensed_20_steps_20_faces", Formulation::Condensed)]
-    {
+    // The default: the stage-wise interior point (its workspace kept, as in the agent).
+    let st = MpcSettings::default();
+    let mut cache = MpcCache::default();
+    g.bench_function("stagewise_20_steps_20_faces", |b| {
+        b.iter(|| black_box(plan_leader_cached(black_box(&pr), &st, &mut cache)).iterations)
+    });
+    assert_eq!(cache.fallbacks, 0, "the benchmark problem must be solved by the stage-wise solver");
+    // Clarabel on the same problem, two formulations, and with its solver kept.
+    for (name, f) in [
+        ("clarabel_sparse_20_steps_20_faces", Formulation::Sparse),
+        ("clarabel_condensed_20_steps_20_faces", Formulation::Condensed),
+    ] {
         let st = MpcSettings { formulation: f, ..Default::default() };
         g.bench_function(name, |b| b.iter(|| black_box(plan_leader(black_box(&pr), &st)).iterations));
     }
-    let st = MpcSettings::default();
+    let st = MpcSettings { formulation: Formulation::Sparse, ..Default::default() };
     let mut cache = MpcCache::default();
-    g.bench_function("sparse_20_steps_20_faces_kept_solver", |b| {
+    g.bench_function("clarabel_sparse_20_steps_20_faces_kept_solver", |b| {
         b.iter(|| black_box(plan_leader_cached(black_box(&pr), &st, &mut cache)).iterations)
     });
     g.bench_function("braking", |b| b.iter(|| black_box(braking(0.0, &pr.start, &lim, &st)).1));
@@ -69,12 +78,17 @@ fn bench(c: &mut Criterion) {
         margin: 0.02,
     };
     let st = SwitchSettings::default();
+    let clarabel = SwitchSettings { mpc: MpcSettings { formulation: Formulation::Sparse, ..st.mpc }, ..st };
     assert!(plan_switch(&pr, &st).0.trajectory.is_some(), "the benchmark problem must solve");
-    c.bench_function("switching_planner_3_neighbours_20_steps", |b| b.iter(|| black_box(plan_switch(&pr, &st)).1));
-    let mut cache = MpcCache::default();
-    c.bench_function("switching_planner_3_neighbours_20_steps_kept_solver", |b| {
-        b.iter(|| black_box(plan_switch_cached(&pr, &st, &mut cache)).1)
-    });
+    let mut g = c.benchmark_group("switching_planner");
+    g.sample_size(30);
+    for (name, settings) in [("stagewise", &st), ("clarabel", &clarabel)] {
+        let mut cache = MpcCache::default();
+        g.bench_function(format!("{name}_3_neighbours_20_steps"), |b| {
+            b.iter(|| black_box(plan_switch_cached(&pr, settings, &mut cache)).1)
+        });
+    }
+    g.finish();
 
     // Scaling: N agents on a square grid (0.6 m apart) swapping to the mirrored slot; one agent
     // near the middle plans against every agent within 1.5 m (its neighbourhood).
@@ -103,9 +117,12 @@ fn bench(c: &mut Criterion) {
             margin: 0.02,
         };
         assert!(plan_switch(&pr, &st).0.trajectory.is_some(), "scaling problem {n} must solve");
-        g.bench_function(format!("{n}_agents_{}_neighbours", nb.len()), |b| {
-            b.iter(|| black_box(plan_switch(&pr, &st)).1)
-        });
+        for (name, settings) in [("stagewise", &st), ("clarabel", &clarabel)] {
+            let mut cache = MpcCache::default();
+            g.bench_function(format!("{name}_{n}_agents_{}_neighbours", nb.len()), |b| {
+                b.iter(|| black_box(plan_switch_cached(&pr, settings, &mut cache)).1)
+            });
+        }
     }
     g.finish();
 }

@@ -931,7 +931,7 @@ impl Scenario {
                         prediction_every: (timing.planner_rate / timing.prediction_rate).round().max(1.0) as u64,
                         hysteresis: pl.hysteresis.unwrap_or(2).max(1),
                         assign_slots: pl.assign_slots.unwrap_or(false),
-                        deadlock: DeadlockMonitor::new(window, window, 1.6),
+                        deadlock: DeadlockMonitor::new(window, window, 1.0),
                         baseline: match pl.baseline.as_deref() {
                             None | Some("framework") => Baseline::Framework,
                             Some("consensus") => Baseline::ConsensusOnly,

@@ -883,8 +883,16 @@ pub(crate) fn solve(
             ws.ts[j] = soc_div(&sc.lambda, &rc);
         }
         newton(ws, n, &d);
-        let alpha = (0.99 * step_length(ws)).min(1.0);
-        if !(alpha > 1e-10) {
+        let mut alpha = (0.99 * step_length(ws)).min(1.0);
+        // The boundary step is a root of a quadratic; near a degenerate cone its rounding can
+        // overshoot, so the step is shortened until every iterate is strictly inside.
+        for _ in 0..30 {
+            if interior_after(ws, alpha) {
+                break;
+            }
+            alpha *= 0.5;
+        }
+        if alpha.is_nan() || alpha <= 1e-10 || !interior_after(ws, alpha) {
             return Err(StageFailure::Numerical);
         }
         for k in 1..=n {
@@ -966,6 +974,18 @@ fn newton(ws: &mut StageWorkspace, n: usize, d: &Hold) {
         ws.ds = gd;
         ws.dss = gds;
     }
+}
+
+/// Whether s + α ds and z + α dz are strictly inside their cones.
+fn interior_after(ws: &StageWorkspace, alpha: f64) -> bool {
+    let lin = |x: &[f64], d: &[f64]| x.iter().zip(d).all(|(x, d)| x + alpha * d > 0.0);
+    let soc = |x: &[Vector4<f64>], d: &[Vector4<f64>]| {
+        x.iter().zip(d).all(|(x, d)| {
+            let y = x + d * alpha;
+            y[0] > 0.0 && jdot(&y) > 0.0
+        })
+    };
+    lin(&ws.s, &ws.ds) && lin(&ws.z, &ws.dz) && soc(&ws.ss, &ws.dss) && soc(&ws.zs, &ws.dzs)
 }
 
 /// The largest step that keeps s and z in their cones.
