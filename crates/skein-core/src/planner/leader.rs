@@ -11,10 +11,12 @@
 //! with Q = diag(q_p I, q_v I, q_a I) and x_tg = (target, 0, 0). The leader's own body only, as
 //! in the paper's step 3: whether a formation fits along the plan is decided afterwards.
 //!
-//! Two formulations build the same problem differently: [`Formulation::Sparse`] keeps the states
-//! as variables tied by the dynamics (a banded problem, the default), and
-//! [`Formulation::Condensed`] eliminates them (the states become affine in the jerks). The test
-//! suite checks that both give the same cost.
+//! The constraints are built once, in the stage-wise form of [`super::stagewise`], and solved
+//! three ways: [`Formulation::Riccati`] (the default) by the stage-wise interior point, with
+//! Clarabel when it does not converge; [`Formulation::Sparse`] by Clarabel with the states as
+//! variables tied by the dynamics (a banded problem); [`Formulation::Condensed`] by Clarabel
+//! with the states eliminated (affine in the jerks). The test suite checks that all three give
+//! the same cost.
 //!
 //! Outcomes are a status, not an error: an infeasible problem or a solver failure is what the
 //! cycle handles, by [`braking`] (always within the jerk limit, with the speed and acceleration

@@ -13,8 +13,9 @@
 //!   the time coordinates of the control points are t_k + (0, h/3, 2h/3, h), so the same holds
 //!   for the 4-D curve (p(t), t).
 //!
-//! Norms are second-order cones, so the Euclidean limits of eq. (3) are imposed exactly; the
-//! solver is Clarabel (pure Rust interior point).
+//! Norms are second-order cones, so the Euclidean limits of eq. (3) are imposed exactly. The
+//! solver is [`stagewise`], an interior point that follows the problems' stage structure (Riccati
+//! recursion), with Clarabel (pure Rust interior point) as its tested reference and fallback.
 
 pub mod leader;
 pub mod stagewise;
