@@ -189,6 +189,15 @@ pub struct StageWorkspace {
     dss_a: Vec<Vector4<f64>>,
     t: Vec<f64>,
     ts: Vec<Vector4<f64>>,
+    // Iterative refinement: the reduced system's residual and the first solution.
+    res_x: Vec<V9>,
+    res_u: Vec<Vector3<f64>>,
+    res_dyn: Vec<V9>,
+    sol_x: Vec<V9>,
+    sol_u: Vec<Vector3<f64>>,
+    sol_y: Vec<V9>,
+    /// Refinement steps taken (diagnostics).
+    refinements: u64,
 }
 
 /// The hold of eq. (2) over h, x⁺ = A x + B u with A = [I hI h²/2·I; 0 I hI; 0 0 I] and
@@ -467,9 +476,11 @@ impl StageWorkspace {
         for v in [&mut self.x, &mut self.rx, &mut self.rdyn, &mut self.y, &mut self.gx] {
             resize(v, n + 1);
         }
-        for v in [&mut self.dx, &mut self.dy] {
+        for v in [&mut self.dx, &mut self.dy, &mut self.res_x, &mut self.res_dyn, &mut self.sol_x, &mut self.sol_y] {
             resize(v, n + 1);
         }
+        resize(&mut self.res_u, n);
+        resize(&mut self.sol_u, n);
         for v in [&mut self.u, &mut self.ru, &mut self.gu, &mut self.du] {
             resize(v, n);
         }
@@ -664,6 +675,70 @@ impl StageWorkspace {
         for k in (1..n).rev() {
             self.dy[k] = d.at_mul(&self.dy[k + 1]) - self.hx[k] * self.dx[k] - self.gx[k];
         }
+    }
+}
+
+impl StageWorkspace {
+    /// [`Self::solve`] and, when the reduced system's residual is not small, one step of
+    /// iterative refinement with the same factorisation. Near the optimum the Hessians hold
+    /// W⁻² terms of 1e10 and more, and the Riccati recursion's cancellations then leave a
+    /// residual in the jerks' stationarity that stalled the dual residual at 1e-3 (once in
+    /// ~5 000 switching solves before this step).
+    fn solve_refined(&mut self, n: usize, d: &Hold) {
+        self.solve(n, d);
+        // ρ = K d + rhs: stationarity in x (zero by the costate recursion up to rounding) and u,
+        // the dynamics (exact by the forward pass up to rounding) and the end.
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 1.0;
+        for k in 0..n {
+            let r = self.hu[k] * self.du[k] + self.gu[k] - d.bt_mul(&self.dy[k + 1]);
+            worst = worst.max(r.amax());
+            scale = scale.max(self.gu[k].amax());
+            self.res_u[k] = r;
+        }
+        for k in 1..=n {
+            let mut r = self.hx[k] * self.dx[k] + self.gx[k] + self.dy[k];
+            if k < n {
+                r -= d.at_mul(&self.dy[k + 1]);
+            } else {
+                self.end_adjoint(&self.dnu, &mut r);
+            }
+            worst = worst.max(r.amax());
+            scale = scale.max(self.gx[k].amax());
+            self.res_x[k] = r;
+        }
+        if worst <= 1e-12 * scale {
+            return;
+        }
+        self.refinements += 1;
+        for k in 0..n {
+            self.res_dyn[k] = self.dx[k + 1] - d.a_mul(&self.dx[k]) - d.b_mul(&self.du[k]) + self.rdyn[k];
+        }
+        let res_term = self.end_times(&self.dx[n]) + self.rterm;
+        // Keep the first solution and the right-hand side; solve K δ = −ρ in their place.
+        self.sol_x.copy_from_slice(&self.dx);
+        self.sol_u.copy_from_slice(&self.du);
+        self.sol_y.copy_from_slice(&self.dy);
+        let sol_nu = self.dnu;
+        std::mem::swap(&mut self.gx, &mut self.res_x);
+        std::mem::swap(&mut self.gu, &mut self.res_u);
+        std::mem::swap(&mut self.rdyn, &mut self.res_dyn);
+        let rterm = std::mem::replace(&mut self.rterm, res_term);
+        self.res_x[0] = V9::zeros();
+        self.gx[0] = V9::zeros();
+        self.solve(n, d);
+        std::mem::swap(&mut self.gx, &mut self.res_x);
+        std::mem::swap(&mut self.gu, &mut self.res_u);
+        std::mem::swap(&mut self.rdyn, &mut self.res_dyn);
+        self.rterm = rterm;
+        for k in 0..=n {
+            self.dx[k] += self.sol_x[k];
+            self.dy[k] += self.sol_y[k];
+        }
+        for k in 0..n {
+            self.du[k] += self.sol_u[k];
+        }
+        self.dnu += sol_nu;
     }
 }
 
@@ -952,7 +1027,7 @@ fn newton(ws: &mut StageWorkspace, n: usize, d: &Hold) {
         ws.gx = gx;
         ws.gu = gu;
     }
-    ws.solve(n, d);
+    ws.solve_refined(n, d);
     // dz = W⁻²(G dx + r_z) + W⁻¹ t, ds = W t − W² dz.
     {
         let (mut gd, mut gds) = (std::mem::take(&mut ws.ds), std::mem::take(&mut ws.dss));

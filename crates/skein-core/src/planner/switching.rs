@@ -470,10 +470,10 @@ mod tests {
             // 2r plus the 0.02 m margin, less the 2·1e-6 m tightening absorbed at the start.
             assert!(o.min_distance >= 2.0 * r + 0.02 - 1e-5, "case {case}: {} m", o.min_distance);
             assert_eq!(o.failures, 0, "case {case}: recursive feasibility lost");
-            // The stage-wise solver does (nearly) all the work; a rare stall of its dual residual
-            // (it has no iterative refinement) is handed to Clarabel and counted.
+            // The stage-wise solver does all the work (before its refinement step, one solve of
+            // case 6 stalled and went to Clarabel).
             assert!(
-                o.stagewise > 0 && o.fallbacks * 100 <= o.stagewise,
+                o.stagewise > 0 && o.fallbacks == 0,
                 "case {case}: {} stage-wise solves, {} fallbacks",
                 o.stagewise,
                 o.fallbacks
