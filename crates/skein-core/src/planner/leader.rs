@@ -458,13 +458,7 @@ pub(crate) fn solve_plan(
     let c_p1 = [1.0, h / 3.0, 0.0];
     let c_p2 = [1.0, 2.0 * h / 3.0, h * h / 6.0];
     let x0v = x0.to_vector();
-    let at_start = |c: &[f64; 3]| {
-        Vec3::new(
-            c[0] * x0.p.x + c[1] * x0.v.x + c[2] * x0.a.x,
-            c[0] * x0.p.y + c[1] * x0.v.y + c[2] * x0.a.y,
-            c[0] * x0.p.z + c[1] * x0.v.z + c[2] * x0.a.z,
-        )
-    };
+    let at_start = |c: &[f64; 3]| stagewise::comb(c, &x0v);
     let mut cons: Vec<Con> = Vec::new();
     // Region: the position-time Bézier control points of every piece.
     for kk in 0..n {

@@ -282,7 +282,7 @@ impl Hold {
 }
 
 /// c₀p + c₁v + c₂a of a stacked state.
-fn comb(c: &[f64; 3], x: &V9) -> Vec3 {
+pub(crate) fn comb(c: &[f64; 3], x: &V9) -> Vec3 {
     Vec3::new(
         c[0] * x[0] + c[1] * x[3] + c[2] * x[6],
         c[0] * x[1] + c[1] * x[4] + c[2] * x[7],
