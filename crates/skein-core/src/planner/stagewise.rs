@@ -196,8 +196,6 @@ pub struct StageWorkspace {
     sol_x: Vec<V9>,
     sol_u: Vec<Vector3<f64>>,
     sol_y: Vec<V9>,
-    /// Refinement steps taken (diagnostics).
-    refinements: u64,
 }
 
 /// The hold of eq. (2) over h, x⁺ = A x + B u with A = [I hI h²/2·I; 0 I hI; 0 0 I] and
@@ -710,7 +708,6 @@ impl StageWorkspace {
         if worst <= 1e-12 * scale {
             return;
         }
-        self.refinements += 1;
         for k in 0..n {
             self.res_dyn[k] = self.dx[k + 1] - d.a_mul(&self.dx[k]) - d.b_mul(&self.du[k]) + self.rdyn[k];
         }
