@@ -152,6 +152,10 @@ enum Command {
         /// Exit with status 1 if any run had a contact or a limit violation.
         #[arg(long)]
         require_safe: bool,
+        /// Continue an interrupted study: take the runs already in `<out>.journal.jsonl` (written
+        /// as each run finishes) and fly only the others. Without it the journal starts afresh.
+        #[arg(long)]
+        resume: bool,
     },
     /// Validate a scenario and print what the controller will use.
     Check {
@@ -514,9 +518,10 @@ fn faults_study(
     out: Option<PathBuf>,
     quiet: bool,
     require_safe: bool,
+    resume: bool,
 ) -> Result<(), Failure> {
-    use skein_sim::fault_study;
-    let (sc, _) = load(scenario)?;
+    use skein_sim::fault_study::{self, Journal};
+    let (sc, text) = load(scenario)?;
     let losses = list("--loss", loss, 0.0, 1.0)?;
     let delays = list("--delay", delay, 0.0, 60.0)?;
     if runs == 0 {
@@ -532,9 +537,69 @@ fn faults_study(
             .progress_chars("=> "),
     );
     bar.set_message(sc.name.clone());
+    let (journal, mut done, dropped) = Journal::open(&out, &text, seed, resume).map_err(|e| match e {
+        fault_study::JournalError::Mismatch { .. } => bad_input(e),
+        _ => failure(e),
+    })?;
+    // Runs of this grid only (a journal may hold other cells or more runs; they stay in it).
+    let in_grid = |r: &fault_study::FaultRun| {
+        r.run < runs
+            && losses.iter().any(|l| l.to_bits() == r.loss.to_bits())
+            && delays.iter().any(|d| d.to_bits() == r.delay.to_bits())
+    };
+    done.retain(in_grid);
+    let jpath = journal.path().to_path_buf();
+    if !quiet {
+        let reused = done.len();
+        // On stderr and also when the bar is hidden (no terminal, e.g. a study under nohup).
+        eprintln!(
+            "journal {} ({reused} runs taken from it{}); after an interruption, add --resume",
+            jpath.display(),
+            if dropped > 0 { format!(", {dropped} unreadable lines dropped") } else { String::new() }
+        );
+    }
+    // Per cell: runs finished so far (journalled or flown), to print a cell's line when it is done.
+    let cell_of = |loss: f64, delay: f64| {
+        let i = losses.iter().position(|l| l.to_bits() == loss.to_bits()).unwrap_or(0);
+        let j = delays.iter().position(|d| d.to_bits() == delay.to_bits()).unwrap_or(0);
+        i * delays.len() + j
+    };
+    let mut per_cell: Vec<Vec<fault_study::FaultRun>> = vec![Vec::new(); losses.len() * delays.len()];
+    for r in &done {
+        per_cell[cell_of(r.loss, r.delay)].push(r.clone());
+    }
+    bar.inc(done.len() as u64);
+    let state = std::sync::Mutex::new((journal, per_cell, None::<String>));
     let start = Instant::now();
-    let rows = fault_study::run_fault_study(&sc, &losses, &delays, runs, seed, || bar.inc(1));
+    let rows = fault_study::run_fault_study(&sc, &losses, &delays, runs, seed, &done, |r| {
+        bar.inc(1);
+        let mut st = state.lock().unwrap_or_else(|e| e.into_inner());
+        let (journal, per_cell, err) = &mut *st;
+        if err.is_none() {
+            if let Err(e) = journal.append(r) {
+                *err = Some(e.to_string());
+            }
+        }
+        let cell = &mut per_cell[cell_of(r.loss, r.delay)];
+        cell.push(r.clone());
+        if !quiet && cell.len() == runs {
+            let c = &fault_study::cells(cell, &[r.loss], &[r.delay])[0];
+            bar.suspend(|| eprintln!(
+                "cell loss {:.0} %, delay {} s: success {:.0} %, {} runs with a contact, {} with a violation, closest pair {:.3} m",
+                100.0 * c.loss,
+                c.delay,
+                c.success_percent,
+                c.runs_with_contact,
+                c.runs_with_violation,
+                c.min_pair_distance
+            ));
+        }
+    });
     bar.finish_and_clear();
+    let (journal, _, err) = state.into_inner().unwrap_or_else(|e| e.into_inner());
+    if let Some(e) = err {
+        return Err(failure(format!("journal: {e}")));
+    }
     let cells = fault_study::cells(&rows, &losses, &delays);
     let mut csv = String::from(fault_study::CSV_HEADER);
     csv.push('\n');
@@ -550,6 +615,7 @@ fn faults_study(
     .map_err(failure)?;
     let files = vec![("runs.csv".into(), csv), ("report.json".into(), json + "\n"), ("report.md".into(), md.clone())];
     skein_sim::output::write_files(&out, &files).map_err(failure)?;
+    journal.remove().map_err(failure)?;
     if !quiet {
         println!("{md}");
         println!("{} runs in {:.1} s; wrote {}", rows.len(), start.elapsed().as_secs_f64(), out.display());
@@ -594,8 +660,8 @@ fn main() -> ExitCode {
         Command::Batch { family, runs, seed, methods, out, reproducible, quiet, max_agents, require_safe } => {
             batch(&family, runs, seed, &methods, out, reproducible, quiet, max_agents, require_safe)
         }
-        Command::Faults { scenario, runs, loss, delay, seed, out, quiet, require_safe } => {
-            faults_study(&scenario, runs, &loss, &delay, seed, out, quiet, require_safe)
+        Command::Faults { scenario, runs, loss, delay, seed, out, quiet, require_safe, resume } => {
+            faults_study(&scenario, runs, &loss, &delay, seed, out, quiet, require_safe, resume)
         }
         Command::Check { scenario, json } => {
             load(&scenario).and_then(|(sc, _)| check::check(&sc, json).map_err(failure))

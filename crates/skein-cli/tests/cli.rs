@@ -624,3 +624,106 @@ fn batch_writes_rows_reports_and_cases_reproducibly() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The JSON of a journal row (a `FaultRun`) rebuilt from a runs.csv line of `skein faults`.
+fn fault_row_json(header: &str, line: &str) -> Value {
+    let mut o = serde_json::Map::new();
+    for (k, v) in header.split(',').zip(line.split(',')) {
+        let val = match k {
+            "success" => Value::Bool(v == "true"),
+            _ if v.is_empty() => Value::Null,
+            "loss" | "delay" | "min_pair_distance" | "min_obstacle_clearance" | "time_to_goal" => {
+                serde_json::json!(v.parse::<f64>().unwrap())
+            }
+            _ => serde_json::json!(v.parse::<u64>().unwrap()),
+        };
+        o.insert(k.to_string(), val);
+    }
+    Value::Object(o)
+}
+
+#[test]
+fn fault_study_resumes_from_its_journal_and_writes_the_same_report() {
+    let dir = tmp("faults");
+    let scenario = free_space();
+    let text = std::fs::read_to_string(&scenario).unwrap();
+    let study = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "faults",
+            scenario.to_str().unwrap(),
+            "--runs",
+            "2",
+            "--loss",
+            "0.2",
+            "--delay",
+            "0",
+            "--seed",
+            "5",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ];
+        args.extend_from_slice(extra);
+        skein(&args)
+    };
+    let journal_of =
+        |out: &Path| out.with_file_name(format!("{}.journal.jsonl", out.file_name().unwrap().to_str().unwrap()));
+    let a = dir.join("a");
+    let o = study(&a, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!journal_of(&a).exists(), "the journal is removed once the report is written");
+    let csv = std::fs::read_to_string(a.join("runs.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 3, "{csv}");
+    let row0 = fault_row_json(lines[0], lines[1]);
+    let header = |seed: u64| {
+        serde_json::json!({"skein_fault_journal": 1, "version": env!("CARGO_PKG_VERSION"), "seed": seed, "scenario": text})
+            .to_string()
+    };
+    let write_journal = |out: &Path, seed: u64, row: &Value, torn: bool| {
+        let mut j = format!("{}\n{}\n", header(seed), row);
+        if torn {
+            j.push_str("{\"loss\":0.2,\"del");
+        }
+        std::fs::write(journal_of(out), j).unwrap();
+    };
+
+    // An interrupted study (run 0 journalled, a torn line after it) resumes to the same report.
+    let b = dir.join("b");
+    write_journal(&b, 5, &row0, true);
+    let o = study(&b, &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["runs.csv", "report.md"] {
+        assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f} differs");
+    }
+    assert!(!journal_of(&b).exists());
+
+    // The journalled run is taken, not flown again: a marked row comes back in runs.csv.
+    let mut marked = row0.clone();
+    marked["held"] = serde_json::json!(12345);
+    let c = dir.join("c");
+    write_journal(&c, 5, &marked, false);
+    let o = study(&c, &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv_c = std::fs::read_to_string(c.join("runs.csv")).unwrap();
+    let lc: Vec<&str> = csv_c.lines().collect();
+    assert_eq!(fault_row_json(lc[0], lc[1])["held"], 12345, "{csv_c}");
+    assert_eq!(lc[2], lines[2], "run 1 is flown as in the uninterrupted study");
+
+    // Without --resume the journal starts afresh.
+    write_journal(&c, 5, &marked, false);
+    let o = study(&c, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read(a.join("runs.csv")).unwrap(), std::fs::read(c.join("runs.csv")).unwrap());
+
+    // A journal of another study is refused with one line, exit 2, nothing written.
+    let d = dir.join("d");
+    write_journal(&d, 6, &row0, false);
+    let o = study(&d, &["--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("journal of another study (seed differs)"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(!d.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,16 +1,26 @@
 //! Safety under network faults: one scenario, a grid of message loss × delay, many seeded
 //! runs per cell (`skein faults`). Each run draws its own fault pattern (the fault seed is the
 //! run's); the scenario is the same. A run stops two seconds after the mission is complete.
+//!
+//! Long studies are journalled ([`Journal`]): every finished run is appended to a JSON-lines file
+//! next to the output folder, so an interrupted study resumes where it stopped. A run is a pure
+//! function of (scenario, base seed, loss, delay, run index), so a resumed study writes the same
+//! bytes as an uninterrupted one.
+
+use std::fs;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
 
 use crate::scenario::Scenario;
 use crate::sink::{EventKind, EventRecord, Sink};
 use crate::world::Simulation;
 
 /// One run of the study.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FaultRun {
     /// Loss probability.
     pub loss: f64,
@@ -81,14 +91,24 @@ impl Sink for HeldCounter {
     }
 }
 
-/// Runs `runs` seeded runs of `base` for every (loss, delay) pair, in parallel.
+/// The fault seed of one run: a function of the base seed, the cell and the run index only, so
+/// that any subset of a study can be run (or re-run) on its own.
+pub fn run_seed(seed: u64, loss: f64, delay: f64, run: usize) -> u64 {
+    seed.wrapping_add(run as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (loss.to_bits() >> 7) ^ delay.to_bits()
+}
+
+/// Runs `runs` seeded runs of `base` for every (loss, delay) pair, in parallel, and returns them
+/// in grid order (loss, then delay, then run). A run already in `done` (same cell, index and
+/// seed) is taken from there instead of being flown again; `on_run` is called for every run
+/// flown here, as it finishes (from the worker threads).
 pub fn run_fault_study(
     base: &Scenario,
     losses: &[f64],
     delays: &[f64],
     runs: usize,
     seed: u64,
-    progress: impl Fn() + Sync,
+    done: &[FaultRun],
+    on_run: impl Fn(&FaultRun) + Sync,
 ) -> Vec<FaultRun> {
     let mut jobs = Vec::new();
     for &loss in losses {
@@ -100,10 +120,17 @@ pub fn run_fault_study(
     }
     jobs.par_iter()
         .map(|&(loss, delay, run)| {
+            let s = run_seed(seed, loss, delay, run);
+            let same = |r: &&FaultRun| {
+                r.loss.to_bits() == loss.to_bits()
+                    && r.delay.to_bits() == delay.to_bits()
+                    && r.run == run
+                    && r.seed == s
+            };
+            if let Some(r) = done.iter().find(same) {
+                return r.clone();
+            }
             let mut sc = base.clone();
-            let s = seed.wrapping_add(run as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-                ^ (loss.to_bits() >> 7)
-                ^ delay.to_bits();
             sc.faults.loss = loss;
             sc.faults.delay = delay;
             sc.faults.seed = Some(s);
@@ -113,8 +140,7 @@ pub fn run_fault_study(
                 sim.step(&mut sink);
             }
             let r = sim.finish(&mut sink);
-            progress();
-            FaultRun {
+            let row = FaultRun {
                 loss,
                 delay,
                 run,
@@ -130,9 +156,147 @@ pub fn run_fault_study(
                 held: sink.0,
                 leader_braking: r.leader_braking,
                 time_to_goal: r.time_to_goal,
-            }
+            };
+            on_run(&row);
+            row
         })
         .collect()
+}
+
+/// The journal could not be used.
+#[derive(Debug, Error)]
+pub enum JournalError {
+    /// File-system error at `path`.
+    #[error("{path}: {source}")]
+    Io {
+        /// Where.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The journal belongs to another study (its first line names what differs).
+    #[error("{path}: journal of another study ({what} differs); remove it or run without --resume")]
+    Mismatch {
+        /// Where.
+        path: PathBuf,
+        /// `scenario`, `seed`, `skein version` or `header`.
+        what: &'static str,
+    },
+}
+
+/// The first line of a journal: what the runs in it are runs of.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct JournalHeader {
+    /// Format version of the journal.
+    skein_fault_journal: u32,
+    /// The skein version that flew the runs.
+    version: String,
+    /// The base seed.
+    seed: u64,
+    /// The scenario file's text, exactly.
+    scenario: String,
+}
+
+/// An append-only record of a study's finished runs: `<out>.journal.jsonl` next to the output
+/// folder `<out>`. Line 1 is a header (journal format, skein version, base seed, the scenario's
+/// text); every further line is one [`FaultRun`] as JSON. A torn last line (the process killed
+/// while writing) is dropped on resume. The journal is removed once the report is written.
+#[derive(Debug)]
+pub struct Journal {
+    path: PathBuf,
+    file: fs::File,
+}
+
+impl Journal {
+    /// The journal's path for the output folder `out`.
+    pub fn path_for(out: &Path) -> PathBuf {
+        let mut name = out.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+        name.push(".journal.jsonl");
+        out.with_file_name(name)
+    }
+
+    /// Opens the journal of the study of `scenario_text` with base `seed` writing to `out`. With
+    /// `resume`, the runs of an existing journal are returned (an absent journal is an empty
+    /// one; a journal of another scenario, seed or skein version is an error); without, any
+    /// existing journal is replaced. Returns the journal, the runs recovered and the number of
+    /// unreadable lines dropped.
+    pub fn open(
+        out: &Path,
+        scenario_text: &str,
+        seed: u64,
+        resume: bool,
+    ) -> Result<(Journal, Vec<FaultRun>, usize), JournalError> {
+        let path = Self::path_for(out);
+        let io = |source| JournalError::Io { path: path.clone(), source };
+        let header = JournalHeader {
+            skein_fault_journal: 1,
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            seed,
+            scenario: scenario_text.to_string(),
+        };
+        let mut rows = Vec::new();
+        let mut dropped = 0;
+        if resume && path.exists() {
+            let text = fs::read_to_string(&path).map_err(io)?;
+            let mut lines = text.lines();
+            let first: JournalHeader = lines
+                .next()
+                .and_then(|l| serde_json::from_str(l).ok())
+                .ok_or(JournalError::Mismatch { path: path.clone(), what: "header" })?;
+            let what = if first.skein_fault_journal != header.skein_fault_journal {
+                Some("header")
+            } else if first.version != header.version {
+                Some("skein version")
+            } else if first.seed != header.seed {
+                Some("seed")
+            } else if first.scenario != header.scenario {
+                Some("scenario")
+            } else {
+                None
+            };
+            if let Some(what) = what {
+                return Err(JournalError::Mismatch { path: path.clone(), what });
+            }
+            for l in lines {
+                match serde_json::from_str::<FaultRun>(l) {
+                    Ok(r) => rows.push(r),
+                    Err(_) => dropped += 1,
+                }
+            }
+        }
+        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            fs::create_dir_all(parent).map_err(io)?;
+        }
+        // Rewrite header and the readable rows through a temporary file, so that a torn line is
+        // gone and the journal is never half-replaced.
+        let mut text = serde_json::to_string(&header).expect("header serialises") + "\n";
+        for r in &rows {
+            text.push_str(&serde_json::to_string(r).expect("run serialises"));
+            text.push('\n');
+        }
+        let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
+        fs::write(&tmp, text).map_err(|source| JournalError::Io { path: tmp.clone(), source })?;
+        fs::rename(&tmp, &path).map_err(io)?;
+        let file = fs::OpenOptions::new().append(true).open(&path).map_err(io)?;
+        Ok((Journal { path, file }, rows, dropped))
+    }
+
+    /// Appends one finished run (one `write` of one whole line).
+    pub fn append(&mut self, r: &FaultRun) -> Result<(), JournalError> {
+        let line = serde_json::to_string(r).expect("run serialises") + "\n";
+        self.file.write_all(line.as_bytes()).map_err(|source| JournalError::Io { path: self.path.clone(), source })
+    }
+
+    /// Where the journal is.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Removes the journal (after the report was written).
+    pub fn remove(self) -> Result<(), JournalError> {
+        drop(self.file);
+        fs::remove_file(&self.path).map_err(|source| JournalError::Io { path: self.path.clone(), source })
+    }
 }
 
 /// Totals per cell, in the order of the grid.
