@@ -312,6 +312,16 @@ pub enum AgentEvent {
         /// The other agent.
         other: AgentId,
     },
+    /// The agent keeps (and sends again) its plan instead of replanning: the latest plan of an
+    /// agent that may come near is missing. Linear safe corridors are safe only when both
+    /// agents cut their planes from the same pair of previous plans; a kept plan is on its
+    /// side of whatever plane the other one cuts (see `plan_own`).
+    PlanKept {
+        /// The epoch.
+        epoch: u64,
+        /// The agent whose plan is missing.
+        other: AgentId,
+    },
 }
 
 /// Region-event payloads are in their own enum-free structs so events.jsonl stays flat.
@@ -1762,6 +1772,16 @@ impl<P: LeaderPlanner> Agent<P> {
             (None, None) => Trajectory::hold(t, *measured),
         };
         let mut others: Vec<(AgentId, &Trajectory)> = Vec::with_capacity(cs.paths.len());
+        // Corridor planes are safe when both agents cut them from the same two previous plans
+        // (Park & Kim). Without j's latest plan, the plane cut here is not the one j cuts, and
+        // two new plans on the two sides of two different planes can meet (a 30 % loss run of
+        // the 16-agent forest did: 0.04 m). A kept plan is safe whatever j does: j's new plan
+        // keeps r + margin/2 on its side of the plane through the two previous plans, and the
+        // kept one lies at least as far on the other. So an agent that lacks the latest plan of
+        // one that may come within reach over the horizon keeps its plan (and sends it again
+        // under this epoch, so that the others have it as latest).
+        let reach_speed = 2.0 * self.params.limits.v_max;
+        let mut stale_near: Option<AgentId> = None;
         for (j, path) in cs.paths.iter().enumerate() {
             if j == me.index() {
                 continue;
@@ -1769,11 +1789,23 @@ impl<P: LeaderPlanner> Agent<P> {
             if let Some((e, _, p)) = path {
                 if *e + 1 < epoch {
                     out.events.push(AgentEvent::PathStale { other: AgentId::from_index(j) });
+                    // j is within v_max·age of where its old plan says, and both move at most
+                    // v_max over the horizon.
+                    let age = (t - p.start_time()).max(0.0);
+                    let reach = reach_speed * (cs.p.switch.mpc.horizon + age) + 2.0 * cs.p.radius + cs.p.margin;
+                    if stale_near.is_none() && (p.state_at(t).p - measured.p).norm() < reach {
+                        stale_near = Some(AgentId::from_index(j));
+                    }
                 }
                 others.push((AgentId::from_index(j), p));
             }
         }
         let plan = match snap {
+            _ if stale_near.is_some() => {
+                let other = stale_near.expect("checked");
+                out.events.push(AgentEvent::PlanKept { epoch, other });
+                None
+            }
             Some(snap) => {
                 let region = snap.region.for_plan(t - snap.t0);
                 let pr = SwitchProblem {

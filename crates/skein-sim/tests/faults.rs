@@ -225,3 +225,20 @@ fn regression_crashes_that_ran_a_team_mate_into_the_stopped_vehicle() {
         assert_eq!(keeps, 0, "agent {id} at {at} s: formation kept with a member down");
     }
 }
+
+/// Run 62 of `skein faults scenarios/forest16.toml --runs 100 --seed 2026` (30 % loss, no
+/// delay): agents 4, 11 and 16 planned their corridors against plans of each other that were
+/// epochs old (lost path messages), so each cut a different plane and three new plans met in
+/// one gap between pillars (closest pair 0.042 m, 2r = 0.2 m). An agent without the latest plan
+/// of one within reach now keeps its own plan.
+#[test]
+fn regression_corridor_planes_cut_from_stale_plans_ran_three_agents_together() {
+    let mut sc = scenario("forest16.toml");
+    sc.faults = Faults { loss: 0.3, seed: Some(8_360_781_595_457_776_942), ..Faults::default() };
+    let (s, sink) = run(&sc);
+    assert_eq!(s.agent_collisions, 0, "was 3 contacts at 0.042 m: min pair {}", s.min_pair_distance);
+    assert_safe(&s);
+    let kept = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::PlanKept { .. })));
+    let stale = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::PathStale { .. })));
+    assert!(kept > 0 && stale >= kept, "the rule must have fired: {kept} plans kept, {stale} stale paths");
+}
