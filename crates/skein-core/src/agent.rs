@@ -1789,8 +1789,8 @@ impl<P: LeaderPlanner> Agent<P> {
             if let Some((e, _, p)) = path {
                 if *e + 1 < epoch {
                     out.events.push(AgentEvent::PathStale { other: AgentId::from_index(j) });
-                    // j is within v_max·age of where its old plan says, and both move at most
-                    // v_max over the horizon.
+                    // j is within 2·v_max·age of where its old plan says (both started from the
+                    // same state), and both move at most v_max over the horizon.
                     let age = (t - p.start_time()).max(0.0);
                     let reach = reach_speed * (cs.p.switch.mpc.horizon + age) + 2.0 * cs.p.radius + cs.p.margin;
                     if stale_near.is_none() && (p.state_at(t).p - measured.p).norm() < reach {
@@ -1800,13 +1800,12 @@ impl<P: LeaderPlanner> Agent<P> {
                 others.push((AgentId::from_index(j), p));
             }
         }
-        let plan = match snap {
-            _ if stale_near.is_some() => {
-                let other = stale_near.expect("checked");
+        let plan = match (stale_near, snap) {
+            (Some(other), _) => {
                 out.events.push(AgentEvent::PlanKept { epoch, other });
                 None
             }
-            Some(snap) => {
+            (None, Some(snap)) => {
                 let region = snap.region.for_plan(t - snap.t0);
                 let pr = SwitchProblem {
                     me,
@@ -1829,7 +1828,7 @@ impl<P: LeaderPlanner> Agent<P> {
                     }
                 }
             }
-            None => {
+            (None, None) => {
                 out.events.push(AgentEvent::PathPlanFailed { epoch, reason: "no region this epoch".into() });
                 None
             }
