@@ -179,8 +179,8 @@ pub struct Simulation<F: Fleet = LocalFleet<PerfectLinks>> {
     epoch_positions: Vec<[f64; 3]>,
     timeline: Vec<TimelineEntry>,
     switches: Vec<SwitchEntry>,
-    /// Per epoch: each agent's decision string, to compare.
-    decisions: std::collections::BTreeMap<u64, Vec<String>>,
+    /// Per epoch: each agent's commit and formation, to compare.
+    decisions: std::collections::BTreeMap<u64, Vec<(skein_core::cycle::Commit, String)>>,
     mismatches: u64,
     braking_epochs: std::collections::BTreeSet<u64>,
     path_failures: u64,
@@ -541,7 +541,7 @@ impl<F: Fleet> Simulation<F> {
                     }
                     AgentEvent::CycleDecision { epoch, decision, formation, .. } => {
                         let d = self.decisions.entry(*epoch).or_default();
-                        d.push(format!("{decision}/{formation}"));
+                        d.push((*decision, formation.clone()));
                         if d.len() == n {
                             if d.iter().any(|x| x != &d[0]) {
                                 self.mismatches += 1;

@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use skein_core::agent::AgentEvent;
+use skein_core::cycle::Commit;
 use skein_sim::faults::{AgentFault, AgentFaultKind, Faults};
 use skein_sim::sink::{EventKind, MemorySink, SimEvent};
 use skein_sim::{RunSummary, Scenario};
@@ -73,15 +74,15 @@ fn a_delay_beyond_the_communication_part_holds_the_team_and_brakes_it_safely() {
     let (s, sink) = run(&sc);
     assert_safe(&s);
     assert!(s.leader_braking > 0);
-    let decisions: Vec<String> = sink
+    let decisions: Vec<Commit> = sink
         .events
         .iter()
         .filter_map(|e| match &e.event {
-            EventKind::Agent(AgentEvent::CycleDecision { decision, .. }) => Some(decision.clone()),
+            EventKind::Agent(AgentEvent::CycleDecision { decision, .. }) => Some(*decision),
             _ => None,
         })
         .collect();
-    assert!(!decisions.is_empty() && decisions.iter().all(|d| d == "hold"), "{decisions:?}");
+    assert!(!decisions.is_empty() && decisions.iter().all(|d| *d == Commit::Hold), "{decisions:?}");
 }
 
 #[test]
@@ -220,7 +221,7 @@ fn regression_crashes_that_ran_a_team_mate_into_the_stopped_vehicle() {
             .events
             .iter()
             .filter(|e| e.t > lost_at)
-            .filter(|e| matches!(&e.event, EventKind::Agent(AgentEvent::CycleDecision { decision, .. }) if decision == "keep"))
+            .filter(|e| matches!(&e.event, EventKind::Agent(AgentEvent::CycleDecision { decision, .. }) if *decision == Commit::Keep))
             .count();
         assert_eq!(keeps, 0, "agent {id} at {at} s: formation kept with a member down");
     }

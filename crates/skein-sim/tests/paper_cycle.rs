@@ -52,10 +52,10 @@ fn paper_scenario_square_line_square_safely_to_the_last_target() {
         .any(|r| (2.2..=3.8).contains(&r.state.p.x) && r.mode == "consensus");
     assert!(in_corridor, "no agent flew through the corridor in line");
     // Every cycle's decision is the same at every agent (checked per epoch, not only counted).
-    let mut by_epoch = std::collections::BTreeMap::<u64, Vec<(String, String)>>::new();
+    let mut by_epoch = std::collections::BTreeMap::<u64, Vec<(skein_core::cycle::Commit, String)>>::new();
     for e in &sink.events {
         if let EventKind::Agent(AgentEvent::CycleDecision { epoch, decision, formation, .. }) = &e.event {
-            by_epoch.entry(*epoch).or_default().push((decision.clone(), formation.clone()));
+            by_epoch.entry(*epoch).or_default().push((*decision, formation.clone()));
         }
     }
     assert!(by_epoch.len() > 100);

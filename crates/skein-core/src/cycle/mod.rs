@@ -31,6 +31,12 @@
 //! Switching back up only through the selector keeps the team from flipping between two
 //! templates in front of a corridor.
 
+mod commit;
+mod propose;
+
+pub use commit::{baseline_decision, commit_rule, Commit, CommitView, Step5};
+pub use propose::{abstain, propose, ProposeInput, Proposed};
+
 use serde::{Deserialize, Serialize};
 
 use crate::dynamics::Vec3;

@@ -1,0 +1,318 @@
+//! The agent's side of steps 3–5 (Sect. 3.2): its own proposal, and carrying out the commit
+//! rule ([`crate::cycle::commit_rule`]) — adopt the leader plan, start or finish a switch, hold,
+//! or rejoin after a restart.
+
+use crate::cycle::{self, baseline_decision, commit_rule, propose, Commit, CommitView, Decision, ProposeInput, Step5};
+use crate::dynamics::{State, Vec3};
+use crate::formation::{FormationId, FormationSelector};
+use crate::graph::AgentId;
+use crate::leader::LeaderPlanner;
+use crate::message::Proposal;
+use crate::planner::leader::braking;
+use crate::region::sensing::SensorView;
+
+use super::{Agent, AgentEvent, AgentOutput, Flight, Mode, Switch};
+
+impl<P: LeaderPlanner> Agent<P> {
+    /// The own proposal of `epoch` for the plan from `t_commit` (s): a leader plan in the
+    /// common region (formation flight) or an abstention (switching, or rejoining: the leader
+    /// copy is not the team's).
+    pub(super) fn own_proposal(
+        &mut self,
+        epoch: u64,
+        t_commit: f64,
+        measured: &State,
+        out: &mut AgentOutput,
+    ) -> Proposal {
+        let me = self.params.id;
+        let templates = self.params.formations.len();
+        let (Some(cs), Some(snap)) = (&self.cycle, self.regions.of_epoch(epoch)) else {
+            return cycle::abstain(epoch, t_commit, me, Vec3::zeros(), false, templates, false);
+        };
+        // Switching and goal seeking plan in own regions: there is no common region to cover.
+        let complete = self.flight.switch().is_some() || snap.coverage.contains_all(&self.liveness.required(me));
+        match &self.flight {
+            Flight::Switching(s) | Flight::GoalSeeking(s) => {
+                let ready = cs.p.target_set.contains(measured, &s.goal);
+                cycle::abstain(epoch, t_commit, me, s.c, ready, templates, complete)
+            }
+            // A rejoining agent takes no part in a switch: it does not hold the others back.
+            Flight::Hover { .. } => cycle::abstain(epoch, t_commit, me, Vec3::zeros(), true, templates, complete),
+            Flight::Formation | Flight::Stopping { .. } => {
+                let x0 = self.leader.sample(t_commit).0;
+                let input = ProposeInput {
+                    epoch,
+                    t_commit,
+                    me,
+                    region: snap,
+                    x0,
+                    target: self.current_target().unwrap_or(x0.p),
+                    limits: self.params.leader_limits,
+                    formations: &self.params.formations,
+                    current: cs.formation,
+                    params: &cs.p,
+                    complete,
+                };
+                let proposed = propose(&input, &mut self.workspace.leader);
+                if let Some(reason) = proposed.braking {
+                    out.events.push(AgentEvent::LeaderBraking { epoch, reason });
+                }
+                proposed.proposal
+            }
+        }
+    }
+
+    /// Applies the agreement at t_k + Δt1 (step 5).
+    pub(super) fn commit(
+        &mut self,
+        epoch: u64,
+        t: f64,
+        measured: &State,
+        view: Option<&SensorView>,
+        out: &mut AgentOutput,
+    ) {
+        let me = self.params.id;
+        let Some(cs) = &mut self.cycle else { return };
+        cs.committed = Some(epoch);
+        let prediction = epoch.is_multiple_of(cs.p.prediction_every.max(1));
+        let agreed = cs.agreement.as_ref().filter(|a| a.epoch() == epoch).map(|a| a.proposal().clone());
+        let mode_before = self.flight.mode();
+        let required = self.liveness.required(me);
+        let view_ok = agreed.as_ref().is_some_and(|p| p.complete && p.heard.contains_all(&required));
+        if self.flight.is_hovering() {
+            if self.try_rejoin(epoch, t, agreed.as_ref().filter(|_| view_ok), prediction, out) {
+                self.own_region_now(epoch, t, measured, view, out);
+                self.plan_own(epoch, t, measured, out);
+            }
+            return;
+        }
+        let (origin, cost, along) =
+            agreed.as_ref().map_or((me, f64::INFINITY, 0), |p| (p.candidate.origin, p.candidate.cost, p.verdict.along));
+        let cv = CommitView {
+            agreed: agreed.as_ref(),
+            view_ok,
+            alarmed: self.liveness.alarm().is_some_and(|a| a >= t - self.params.planner_period),
+            whole_team: agreed.as_ref().is_some_and(|p| self.liveness.whole_team_in(&p.heard)),
+        };
+        let switching = self.flight.switch().is_some();
+        let (formations, baseline) = (&self.params.formations, cs.p.baseline);
+        let rule = commit_rule(switching, cv, baseline, formations, cs.formation, prediction, &mut cs.selector);
+        let decision = match rule {
+            Step5::NoAgreement => {
+                // No agreement this epoch (no region): brake the leader, keep the formation.
+                self.brake_leader(t, epoch, "no agreement this epoch".into(), out);
+                Commit::Keep
+            }
+            Step5::Hold => {
+                // Lost or late messages: the agreement may rest on a region larger than the true
+                // common region, or miss someone's plan. Make no new decision: keep the plan
+                // committed last while it lasts, else brake the leader.
+                let (missing, regions_complete) = match &agreed {
+                    Some(p) => {
+                        (required.members().filter(|m| !p.heard.contains(*m)).map(|m| m.0).collect(), p.complete)
+                    }
+                    None => (required.members().map(|m| m.0).collect(), false),
+                };
+                out.events.push(AgentEvent::ViewIncomplete { epoch, missing, regions_complete });
+                if self.leader.plan().end_time() < t + 2.0 * self.params.planner_period {
+                    self.brake_leader(t, epoch, "incomplete view".into(), out);
+                }
+                Commit::Hold
+            }
+            Step5::Decided(d) => {
+                // A decided commit ends an emergency stop: the formation resumes (with the leader
+                // at rest where its copies braked to) or a planner takes over.
+                self.flight = Flight::Formation;
+                self.carry_out(epoch, t, d, agreed.as_ref(), out)
+            }
+            Step5::Complete => {
+                self.finish_switch(t, measured, out);
+                Commit::Complete
+            }
+            Step5::Continue => {
+                self.plan_own(epoch, t, measured, out);
+                Commit::Continue
+            }
+        };
+        self.push_decision(epoch, mode_before, decision, origin, cost, along, out);
+        if self.flight.switch().is_some() && decision != Commit::Continue {
+            self.own_region_now(epoch, t, measured, view, out);
+            self.plan_own(epoch, t, measured, out);
+        }
+    }
+
+    /// A decision of the team: keep (adopt the agreed leader plan), switch, or goal seek.
+    fn carry_out(
+        &mut self,
+        epoch: u64,
+        t: f64,
+        d: Decision,
+        agreed: Option<&Proposal>,
+        out: &mut AgentOutput,
+    ) -> Commit {
+        match d {
+            Decision::Keep => {
+                let tr = agreed.map(|p| cycle::candidate_trajectory(&p.candidate));
+                match tr.filter(|tr| !tr.segments().is_empty()) {
+                    Some(tr) => self.leader.adopt(&tr),
+                    None => self.leader.park(t, self.leader.sample(t).0.p),
+                }
+                Commit::Keep
+            }
+            Decision::Switch { to, c } => {
+                self.start_switch(epoch, t, to, c, false, out);
+                Commit::Switch
+            }
+            Decision::GoalSeek => {
+                let best = cycle::best_template(&self.params.formations);
+                let c = self.current_target().unwrap_or(self.leader.sample(t).0.p);
+                self.start_switch(epoch, t, best, c, true, out);
+                Commit::GoalSeek
+            }
+        }
+    }
+
+    /// A restarted agent at a commit. It cannot fly back into its slot with the consensus law
+    /// (that law does not avoid the others), so it hovers, kept out of the others' way, until
+    /// the team next switches formation or goes goal seeking on a complete agreement: then it
+    /// takes the formation its neighbours report and joins the switch, whose planner brings
+    /// every agent, itself included, to its slot without collisions.
+    fn try_rejoin(
+        &mut self,
+        epoch: u64,
+        t: f64,
+        agreed: Option<&Proposal>,
+        prediction: bool,
+        out: &mut AgentOutput,
+    ) -> bool {
+        let me = self.params.id;
+        let plan = agreed.filter(|p| !p.candidate.jerks.is_empty());
+        let formation = self.links.reported_formation();
+        let (Some(p), Some(f)) = (plan, formation) else {
+            self.push_decision(epoch, self.flight.mode(), Commit::Wait, me, f64::INFINITY, 0, out);
+            return false;
+        };
+        let Some(cs) = &mut self.cycle else { return false };
+        cs.formation = f;
+        cs.slots = (0..cs.slots.len()).collect();
+        let d = baseline_decision(cs.p.baseline, &self.params.formations, f, &p.verdict, prediction, &mut cs.selector);
+        let (to, c, goal_seek) = match d {
+            Decision::Keep => {
+                self.push_decision(epoch, self.flight.mode(), Commit::Wait, me, f64::INFINITY, 0, out);
+                return false;
+            }
+            Decision::Switch { to, c } => (to, c, false),
+            Decision::GoalSeek => {
+                let c = self.current_target().unwrap_or(p.candidate.start.p);
+                (cycle::best_template(&self.params.formations), c, true)
+            }
+        };
+        // The team's leader, then the switch as every other agent starts it.
+        self.leader.adopt(&cycle::candidate_trajectory(&p.candidate));
+        self.offset = self.params.formations[f.0 as usize].offset(me.index());
+        self.flight = Flight::Formation;
+        out.events.push(AgentEvent::Rejoined { formation: self.params.formations[to.0 as usize].name.clone() });
+        self.start_switch(epoch, t, to, c, goal_seek, out);
+        let (origin, cost, along) = (p.candidate.origin, p.candidate.cost, p.verdict.along);
+        self.push_decision(epoch, Mode::Consensus, Commit::Rejoin, origin, cost, along, out);
+        true
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn push_decision(
+        &self,
+        epoch: u64,
+        mode: Mode,
+        decision: Commit,
+        origin: AgentId,
+        cost: f64,
+        along: u32,
+        out: &mut AgentOutput,
+    ) {
+        let f = self.formation();
+        out.events.push(AgentEvent::CycleDecision {
+            epoch,
+            mode,
+            decision,
+            formation: self.params.formations[f.0 as usize].name.clone(),
+            origin,
+            cost,
+            along,
+        });
+    }
+
+    /// Starts a switch to `to` around `c` (or goal seeking: the best template at the target).
+    fn start_switch(&mut self, epoch: u64, t: f64, to: FormationId, c: Vec3, goal_seek: bool, out: &mut AgentOutput) {
+        let me = self.params.id.index();
+        let leader_plan = self.leader.plan().clone();
+        let x0 = self.leader.sample(t).0;
+        let down = self.fixed_paths();
+        let Some(cs) = &mut self.cycle else { return };
+        let (old, new) = (&self.params.formations[cs.formation.0 as usize], &self.params.formations[to.0 as usize]);
+        let live = &self.liveness;
+        let slots_now = &cs.slots;
+        cs.paths.predict(
+            epoch,
+            &down,
+            |j| live.is_lost(AgentId::from_index(j)),
+            |j| leader_plan.shifted(&old.offset(slots_now[j])),
+        );
+        let slots = if cs.p.assign_slots {
+            let at: Vec<Vec3> = cs.slots.iter().map(|&k| x0.p + old.offset(k)).collect();
+            crate::formation::assign_slots(&at, &new.slots(&c))
+        } else {
+            (0..cs.slots.len()).collect()
+        };
+        let goal = c + new.offset(slots[me]);
+        out.events.push(if goal_seek {
+            AgentEvent::GoalSeekingStarted { goal: [goal.x, goal.y, goal.z] }
+        } else {
+            AgentEvent::SwitchStarted {
+                from: old.name.clone(),
+                to: new.name.clone(),
+                c: [c.x, c.y, c.z],
+                slot: slots[me],
+            }
+        });
+        self.offset = new.offset(slots[me]);
+        let monitor = cs.p.deadlock.for_agent(me);
+        let switch = Switch { to, slots, goal, c, started: t, plan: None, monitor };
+        self.flight = if goal_seek { Flight::GoalSeeking(switch) } else { Flight::Switching(switch) };
+        // The reference point: the leader waits at rest at c for the consensus law to resume.
+        self.leader.park(t, c);
+    }
+
+    /// Every agent is in its set T_i: formation flight in the new formation, the leader at
+    /// rest at c.
+    fn finish_switch(&mut self, t: f64, measured: &State, out: &mut AgentOutput) {
+        let Some(cs) = &mut self.cycle else { return };
+        let s = match std::mem::replace(&mut self.flight, Flight::Formation) {
+            Flight::Switching(s) | Flight::GoalSeeking(s) => s,
+            other => {
+                self.flight = other;
+                return;
+            }
+        };
+        cs.formation = s.to;
+        cs.slots = s.slots;
+        cs.selector = FormationSelector::new(cs.p.hysteresis);
+        out.events.push(AgentEvent::SwitchCompleted {
+            formation: self.params.formations[s.to.0 as usize].name.clone(),
+            started: s.started,
+            distance: (measured.p - s.goal).norm(),
+            speed: measured.v.norm(),
+            accel: measured.a.norm(),
+        });
+        self.leader.park(t, s.c);
+    }
+
+    /// The leader copy brakes from time `from` (s) within the leader's limits (a braking
+    /// trajectory from its state then), reported as a `leader_braking` event.
+    pub(super) fn brake_leader(&mut self, from: f64, epoch: u64, reason: String, out: &mut AgentOutput) {
+        let Some(cs) = &self.cycle else { return };
+        let x0 = self.leader.sample(from).0;
+        let (tr, _) = braking(from, &x0, &self.params.leader_limits, &cs.p.leader_mpc);
+        self.leader.adopt(&tr);
+        out.events.push(AgentEvent::LeaderBraking { epoch, reason });
+    }
+}

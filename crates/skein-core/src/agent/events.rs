@@ -1,0 +1,330 @@
+//! What an agent reports: its modes, why it drops a message, and the events that go to
+//! events.jsonl (with the time and the agent's id). The JSON text of every event is part of
+//! skein's output format (docs/scenario-format.md), so names here are stable.
+
+use serde::{Deserialize, Serialize};
+
+use crate::cycle::Commit;
+use crate::graph::AgentId;
+use crate::leader::LeaderEvent;
+use crate::region::common::RoundStats;
+
+/// What an agent is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Keeping the formation with the consensus law (12).
+    Consensus,
+    /// Switching formation with the motion planner, towards the set T_i (Sect. 4.3).
+    Switching,
+    /// No formation fits: planning to the agent's own goal (Sect. 3.2 step 5, last case).
+    GoalSeeking,
+}
+
+impl Mode {
+    /// Lower-case name as written to trajectory.csv.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Mode::Consensus => "consensus",
+            Mode::Switching => "switching",
+            Mode::GoalSeeking => "goal_seeking",
+        }
+    }
+}
+
+/// Why a received message was dropped (never a crash).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DropReason {
+    /// Schema version differs from [`WIRE_VERSION`].
+    WrongVersion {
+        /// The version received.
+        version: u16,
+    },
+    /// The sender is not one of this agent's neighbours.
+    NotNeighbour,
+    /// The message contains NaN or ∞.
+    NonFinite,
+    /// The message is older than one already received from that sender.
+    OutOfOrder,
+    /// A region batch of another epoch (late or early), or one that arrived with no exchange
+    /// running.
+    WrongEpoch {
+        /// Epoch of the batch.
+        epoch: u64,
+    },
+    /// A region batch with a face of the wrong dimension or non-finite entries.
+    MalformedPlanes,
+    /// Bytes that did not decode as a message, or a message whose sender is not the
+    /// publisher it came from (found by the transport, before the agent).
+    Undecodable,
+}
+
+/// Something an agent reports (goes to events.jsonl with the time and agent id).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum AgentEvent {
+    /// The agent's copy of the leader reached target `index` (0-based).
+    TargetReached {
+        /// 0-based target index.
+        index: usize,
+        /// Leader-to-target distance when checked, m.
+        distance: f64,
+    },
+    /// The leader planner could not plan to target `index`.
+    LeaderPlanFailed {
+        /// 0-based target index.
+        index: usize,
+        /// The planner's reason.
+        reason: String,
+    },
+    /// The jerk guard clipped eq. (12) to j_max.
+    JerkGuard {
+        /// ‖u‖ requested, m/s³.
+        requested: f64,
+        /// ‖u‖ applied, m/s³.
+        applied: f64,
+        /// μ‖BᵀPζ‖, m/s³.
+        linear_part: f64,
+    },
+    /// No report from this neighbour has arrived yet; its term is left out of ζ_i.
+    NeighbourMissing {
+        /// The neighbour.
+        neighbour: AgentId,
+    },
+    /// The newest report from this neighbour is older than the staleness limit; its term is left
+    /// out of ζ_i until it reports again.
+    NeighbourStale {
+        /// The neighbour.
+        neighbour: AgentId,
+        /// Age of its newest report, s.
+        age: f64,
+    },
+    /// A neighbour that was missing or stale reports again.
+    NeighbourRecovered {
+        /// The neighbour.
+        neighbour: AgentId,
+    },
+    /// A received message was dropped.
+    MessageDropped {
+        /// Claimed sender.
+        from: AgentId,
+        /// Why.
+        reason: DropReason,
+    },
+    /// The agent grew its own region from its view (Algorithm 1, line 1).
+    RegionGrown {
+        /// Region epoch.
+        epoch: u64,
+        /// Faces before redundancy removal.
+        faces: usize,
+        /// Volume of the inscribed ellipsoid, m³ (m³·s in position-time).
+        volume: f64,
+        /// IRIS iterations.
+        iterations: usize,
+        /// Whether the second seed (the leader ahead) was kept.
+        seed_ahead: bool,
+        /// Obstacles (and points) in the agent's view.
+        seen: usize,
+    },
+    /// The agent could not grow its region this epoch (it takes part with no faces of its own).
+    RegionFailed {
+        /// Region epoch.
+        epoch: u64,
+        /// Why.
+        reason: String,
+    },
+    /// One round of Algorithm 1 closed.
+    RegionRound {
+        /// Region epoch.
+        epoch: u64,
+        /// 1-based round.
+        round: u32,
+        /// Faces sent in this round.
+        planes_sent: usize,
+        /// Encoded size of the broadcast, bytes.
+        bytes_sent: usize,
+        /// Deliveries of the broadcast (one per neighbour).
+        messages_sent: usize,
+        /// Neighbour batches received.
+        batches_received: usize,
+        /// Faces received.
+        planes_received: usize,
+        /// Faces held after redundancy removal.
+        faces_held: usize,
+    },
+    /// Algorithm 1 finished: the agent holds the common region of its d-hop neighbourhood.
+    RegionCommon {
+        /// Region epoch.
+        epoch: u64,
+        /// Faces of the common region.
+        faces: usize,
+        /// Rounds run.
+        rounds: u32,
+        /// Whether the leader's position at the epoch start (the seed) is inside the region
+        /// for the vehicle's centre (faces pulled in by the vehicle radius).
+        seed_inside: bool,
+    },
+    /// A new epoch started before the previous exchange finished.
+    RegionIncomplete {
+        /// The abandoned epoch.
+        epoch: u64,
+        /// Rounds it completed.
+        rounds_done: u32,
+    },
+    /// The cycle's agreement was applied (Sect. 3.2 step 5), once per epoch.
+    CycleDecision {
+        /// Epoch.
+        epoch: u64,
+        /// Mode before the decision.
+        mode: Mode,
+        /// What the commit did ([`Commit`], written as "keep", "switch", "goal_seek",
+        /// "continue", "complete", "hold", "rejoin" or "wait").
+        decision: Commit,
+        /// Formation flown (or formed) after the decision.
+        formation: String,
+        /// The agreed leader plan's author and cost (∞: braking).
+        origin: AgentId,
+        /// Cost of the agreed plan.
+        cost: f64,
+        /// Templates fitting along the agreed plan (bit per template).
+        along: u32,
+    },
+    /// At the commit the agent's view was not complete (lost or late messages, Sect. 3.2
+    /// under faults): some agent it believes alive is missing from the agreement, or some
+    /// region in it did not cover everyone. It makes no new decision: it keeps the leader plan
+    /// committed last (checked against an earlier complete common region), or brakes the
+    /// leader when that plan runs out.
+    ViewIncomplete {
+        /// Epoch.
+        epoch: u64,
+        /// Agents believed alive whose proposals did not arrive.
+        missing: Vec<u32>,
+        /// Whether every proposal heard came from a complete region.
+        regions_complete: bool,
+    },
+    /// The agent stopped counting on `agent` (nothing heard from it, directly or through
+    /// others, for `lost_after`): the required set of the agreement shrinks; a neighbour that
+    /// was lost is kept out of the regions as an obstacle around its last known position.
+    AgentLost {
+        /// The agent.
+        agent: u32,
+        /// Time since it was last heard of, s.
+        silent_for: f64,
+    },
+    /// An agent counted lost is heard of again.
+    AgentBack {
+        /// The agent.
+        agent: u32,
+    },
+    /// A restarted agent took the team's leader plan and formation and flies with it again.
+    Rejoined {
+        /// Formation joined.
+        formation: String,
+    },
+    /// The leader flies a braking trajectory: no agent found a feasible MPC plan.
+    LeaderBraking {
+        /// Epoch.
+        epoch: u64,
+        /// Why (the agent's own planner status).
+        reason: String,
+    },
+    /// Formation flight stopped at once: the agent heard of a silence alarm (a neighbour, or
+    /// one further away, went silent) and flies a braking trajectory at its own limits from its
+    /// measured state instead of the consensus law, until the team's next decided commit.
+    EmergencyStop {
+        /// The alarm's time, s.
+        alarm: f64,
+        /// The agent's speed when it started braking, m/s.
+        speed: f64,
+    },
+    /// The team starts switching formation around the reference point `c`.
+    SwitchStarted {
+        /// Formation left.
+        from: String,
+        /// Formation to form.
+        to: String,
+        /// Reference point c, m.
+        c: [f64; 3],
+        /// This agent's slot in the new formation.
+        slot: usize,
+    },
+    /// No formation fits: the team goes to its goals (slots of the best template at the
+    /// leader's target).
+    GoalSeekingStarted {
+        /// This agent's goal, m.
+        goal: [f64; 3],
+    },
+    /// Every agent is inside its set T_i: the consensus law takes over with the leader at rest
+    /// at c. The values are this agent's own, measured.
+    SwitchCompleted {
+        /// Formation formed.
+        formation: String,
+        /// When the switch (or goal seeking) started, s.
+        started: f64,
+        /// ‖p − p_i^f‖, m.
+        distance: f64,
+        /// ‖v‖, m/s.
+        speed: f64,
+        /// ‖a‖, m/s².
+        accel: f64,
+    },
+    /// The switching planner returned no plan; the agent keeps flying its previous one (which
+    /// ends at rest and respects the corridors) or brakes.
+    PathPlanFailed {
+        /// Epoch.
+        epoch: u64,
+        /// The planner's status.
+        reason: String,
+    },
+    /// The deadlock monitor saw no progress and starts a detour.
+    DeadlockDetour {
+        /// Distance to the slot, m.
+        distance: f64,
+    },
+    /// Planning without a current plan of this agent (lost or late message): its latest known
+    /// plan is used.
+    PathStale {
+        /// The other agent.
+        other: AgentId,
+    },
+    /// The agent keeps (and sends again) its plan instead of replanning: the latest plan of an
+    /// agent that may come near is missing. Linear safe corridors are safe only when both
+    /// agents cut their planes from the same pair of previous plans; a kept plan is on its
+    /// side of whatever plane the other one cuts (see `plan_own`).
+    PlanKept {
+        /// The epoch.
+        epoch: u64,
+        /// The agent whose plan is missing.
+        other: AgentId,
+    },
+}
+
+/// Region-event payloads are in their own enum-free structs so events.jsonl stays flat.
+impl AgentEvent {
+    pub(super) fn round(epoch: u64, s: &RoundStats, deliveries: usize) -> Self {
+        AgentEvent::RegionRound {
+            epoch,
+            round: s.round,
+            planes_sent: s.planes_sent,
+            bytes_sent: s.bytes_sent,
+            messages_sent: deliveries,
+            batches_received: s.batches_received,
+            planes_received: s.planes_received,
+            faces_held: s.faces_held,
+        }
+    }
+}
+
+impl From<&LeaderEvent> for AgentEvent {
+    fn from(e: &LeaderEvent) -> Self {
+        match e {
+            LeaderEvent::TargetReached { index, distance } => {
+                AgentEvent::TargetReached { index: *index, distance: *distance }
+            }
+            LeaderEvent::PlanFailed { index, reason } => {
+                AgentEvent::LeaderPlanFailed { index: *index, reason: reason.to_string() }
+            }
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! The agent's links to its graph neighbours (a_ij = 1, Sect. 2.2): per neighbour its newest
+//! state report, whether that report is fresh enough for eq. (12), when it last arrived and
+//! whether its current silence was alarmed. Builds ζ_i = Σ_j a_ij (x̃_i − x̃_j) of eq. (12)
+//! from the fresh reports.
+
+use crate::consensus::Zeta;
+use crate::dynamics::State;
+use crate::graph::AgentId;
+use crate::message::StateReport;
+
+use super::events::{AgentEvent, DropReason};
+
+/// Whether a neighbour's term is in ζ_i.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Link {
+    /// Nothing received yet (`reported`: the `neighbour_missing` event was written).
+    Missing {
+        /// Whether the agent reported it missing.
+        reported: bool,
+    },
+    /// Its newest report is within the staleness limit.
+    Fresh,
+    /// Its newest report is older than the limit: left out of ζ_i.
+    Stale,
+}
+
+/// One neighbour.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Neighbour {
+    /// Its id.
+    pub id: AgentId,
+    /// Its newest state report.
+    pub report: Option<StateReport>,
+    /// Its link state for eq. (12).
+    pub link: Link,
+    /// When its latest message of any kind arrived (this agent's clock), s.
+    pub arrived: f64,
+    /// Whether an alarm was raised for its current silence.
+    pub silenced: bool,
+}
+
+/// All of an agent's neighbours, in the order of [`super::AgentParams::neighbours`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct NeighbourLinks {
+    list: Vec<Neighbour>,
+}
+
+impl NeighbourLinks {
+    /// The links to `neighbours` at time `t0` (s): nothing received, arrival counted from `t0`.
+    pub fn new(neighbours: &[AgentId], t0: f64) -> Self {
+        let list = neighbours
+            .iter()
+            .map(|&id| Neighbour {
+                id,
+                report: None,
+                link: Link::Missing { reported: false },
+                arrived: t0,
+                silenced: false,
+            })
+            .collect();
+        Self { list }
+    }
+
+    /// The neighbours, in order.
+    pub fn iter(&self) -> std::slice::Iter<'_, Neighbour> {
+        self.list.iter()
+    }
+
+    /// How many neighbours.
+    pub fn len(&self) -> usize {
+        self.list.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+
+    /// Records that a message of neighbour `from` arrived at `t` (s): its silence ends. `None`
+    /// when `from` is not a neighbour.
+    pub fn arrive(&mut self, from: AgentId, t: f64) -> Option<()> {
+        let n = self.list.iter_mut().find(|n| n.id == from)?;
+        n.arrived = t;
+        n.silenced = false;
+        Some(())
+    }
+
+    /// Takes a neighbour's state report: finite, and not older than the one held.
+    pub fn accept(&mut self, from: AgentId, r: &StateReport) -> Result<(), DropReason> {
+        let finite =
+            r.stamp.is_finite() && r.state.is_finite() && r.jerk.iter().chain(r.offset.iter()).all(|c| c.is_finite());
+        if !finite {
+            return Err(DropReason::NonFinite);
+        }
+        let Some(n) = self.list.iter_mut().find(|n| n.id == from) else { return Err(DropReason::NotNeighbour) };
+        if n.report.as_ref().is_some_and(|old| r.stamp < old.stamp) {
+            return Err(DropReason::OutOfOrder);
+        }
+        n.report = Some(*r);
+        Ok(())
+    }
+
+    /// The neighbours that went silent at `t` (s): heard before, silent for over `limit` s,
+    /// not yet alarmed and not `known_lost`. Each is marked alarmed (once per silence).
+    pub fn newly_silent(&mut self, t: f64, limit: f64, known_lost: impl Fn(AgentId) -> bool) -> bool {
+        let mut any = false;
+        for n in &mut self.list {
+            // Only a neighbour heard before: one not heard yet (a slow link at the start) has
+            // not gone silent.
+            if n.report.is_some() && !known_lost(n.id) && t - n.arrived > limit && !n.silenced {
+                n.silenced = true;
+                any = true;
+            }
+        }
+        any
+    }
+
+    /// ζ_i of eq. (12) at `t` (s) over the fresh, flying neighbours, for `own` (the agent's
+    /// state less its slot offset), and the link transitions as events. A report older than
+    /// `stale_after` s is left out rather than extrapolated for long (its held jerk would make
+    /// the prediction grow cubically): the law then runs on the graph minus that edge.
+    pub fn zeta(&mut self, t: f64, own: &State, stale_after: f64, events: &mut Vec<AgentEvent>) -> Zeta {
+        let mut zeta = Zeta::zero();
+        for n in &mut self.list {
+            let neighbour = n.id;
+            let Some(r) = &n.report else {
+                if n.link == (Link::Missing { reported: false }) {
+                    events.push(AgentEvent::NeighbourMissing { neighbour });
+                    n.link = Link::Missing { reported: true };
+                }
+                continue;
+            };
+            let age = t - r.stamp;
+            let stale = age > stale_after;
+            match (n.link, stale) {
+                (Link::Fresh, true) | (Link::Missing { .. }, true) => {
+                    events.push(AgentEvent::NeighbourStale { neighbour, age });
+                    n.link = Link::Stale;
+                }
+                (Link::Stale, false) | (Link::Missing { reported: true }, false) => {
+                    events.push(AgentEvent::NeighbourRecovered { neighbour });
+                    n.link = Link::Fresh;
+                }
+                (Link::Missing { reported: false }, false) => n.link = Link::Fresh,
+                _ => {}
+            }
+            if !stale && !r.hovering {
+                zeta.add_difference(own, &r.relative_state_at(t));
+            }
+        }
+        zeta
+    }
+
+    /// The formation most neighbours report (ties: the one reported last among the most), if
+    /// any reported.
+    pub fn reported_formation(&self) -> Option<crate::formation::FormationId> {
+        let reports = || self.list.iter().filter_map(|n| n.report.as_ref());
+        reports().map(|r| r.formation).max_by_key(|f| reports().filter(|r| r.formation == *f).count())
+    }
+}

@@ -1,0 +1,195 @@
+//! Who is alive (Sect. 3.2 under faults, docs/network.md): when each team member was last heard
+//! of, directly or through others; who is counted lost; the team's silence alarm; and where a
+//! down neighbour's vehicle goes while its flight controller brakes it (for the planners) and
+//! the box that keeps it out of the regions.
+
+use crate::dynamics::{Limits, Vec3};
+use crate::graph::{AgentId, AgentSet};
+use crate::message::StateReport;
+use crate::planner::leader::{braking, MpcSettings};
+use crate::region::sensing::SeenObstacle;
+use crate::region::Obstacle;
+use crate::trajectory::Trajectory;
+
+use super::events::AgentEvent;
+use super::links::NeighbourLinks;
+
+/// Silence from a neighbour in formation flight after which the agent raises an alarm, s:
+/// 100 ms, twenty reports at 200 Hz (loss alone does not get there; a dead computer does).
+pub const SILENCE_ALARM: f64 = 0.1;
+
+/// Margin of the box that stands for a down neighbour's stop in the regions, beyond its
+/// radius, m: its braking is predicted from a report up to a control period old.
+const STOP_BOX_MARGIN: f64 = 0.03;
+
+/// Liveness of the team as this agent knows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Liveness {
+    /// Per team member (by index): when it was last heard of, directly or through others, s.
+    heard_at: Vec<f64>,
+    /// Team members counted lost.
+    lost: Vec<bool>,
+    /// The latest silence alarm handled, s.
+    alarm: Option<f64>,
+    /// The newest alarm heard in this step's inbox, to handle.
+    pending: Option<f64>,
+}
+
+impl Liveness {
+    /// A team of `team` members, all heard of at `t0` (s).
+    pub fn new(team: usize, t0: f64) -> Self {
+        Self { heard_at: vec![t0; team], lost: vec![false; team], alarm: None, pending: None }
+    }
+
+    /// Records evidence that member `m` is alive at `t` (s). Ids outside the team are ignored.
+    pub fn hear(&mut self, m: AgentId, t: f64) {
+        if let Some(h) = m.0.checked_sub(1).and_then(|i| self.heard_at.get_mut(i as usize)) {
+            *h = h.max(t);
+        }
+    }
+
+    /// Counts members lost (silent for over `limit` s) or back at `t`, with an event for each
+    /// change. Returns whether one was newly lost.
+    pub fn tick(&mut self, t: f64, me: AgentId, limit: f64, events: &mut Vec<AgentEvent>) -> bool {
+        let mut newly_lost = false;
+        for k in 0..self.heard_at.len() {
+            if k == me.index() {
+                continue;
+            }
+            let silent_for = t - self.heard_at[k];
+            let lost = silent_for > limit;
+            if lost != self.lost[k] {
+                self.lost[k] = lost;
+                let agent = AgentId::from_index(k).0;
+                events.push(if lost {
+                    AgentEvent::AgentLost { agent, silent_for }
+                } else {
+                    AgentEvent::AgentBack { agent }
+                });
+                newly_lost |= lost;
+            }
+        }
+        newly_lost
+    }
+
+    /// Whether member `m` is counted lost (ids outside the team: no).
+    pub fn is_lost(&self, m: AgentId) -> bool {
+        m.0.checked_sub(1).and_then(|i| self.lost.get(i as usize)).copied().unwrap_or(false)
+    }
+
+    /// The agents this one counts on: itself and every member not lost.
+    pub fn required(&self, me: AgentId) -> AgentSet {
+        let mut s = AgentSet::only(me);
+        for (k, &l) in self.lost.iter().enumerate() {
+            if !l {
+                s.insert(AgentId::from_index(k));
+            }
+        }
+        s
+    }
+
+    /// Whether `heard` holds every member of the team.
+    pub fn whole_team_in(&self, heard: &AgentSet) -> bool {
+        (0..self.heard_at.len()).all(|k| heard.contains(AgentId::from_index(k)))
+    }
+
+    /// Notes an alarm time (s) from a neighbour's report received at `t` (s); a future or
+    /// non-finite time is ignored.
+    pub fn hear_alarm(&mut self, alarm: Option<f64>, t: f64) {
+        if let Some(a) = alarm.filter(|a| a.is_finite() && *a <= t) {
+            self.pending = Some(self.pending.map_or(a, |p| p.max(a)));
+        }
+    }
+
+    /// The newest of an alarm `raised` here and the ones heard this step, if newer than the
+    /// last handled; it becomes the last handled.
+    pub fn take_new_alarm(&mut self, raised: Option<f64>) -> Option<f64> {
+        let heard = self.pending.take();
+        let newest = [raised, heard].into_iter().flatten().reduce(f64::max);
+        let a = newest.filter(|a| self.alarm.is_none_or(|old| *a > old))?;
+        self.alarm = Some(a);
+        Some(a)
+    }
+
+    /// The latest alarm handled, s.
+    pub fn alarm(&self) -> Option<f64> {
+        self.alarm
+    }
+}
+
+/// How a down vehicle moves: its failsafe brakes at the vehicle's limits (the same function the
+/// agents use), from the state one control period after its last report.
+#[derive(Debug, Clone, Copy)]
+pub struct Failsafe {
+    /// The vehicle's limits.
+    pub limits: Limits,
+    /// The braking grid.
+    pub mpc: MpcSettings,
+    /// The control period, s (0 without the cycle).
+    pub control_period: f64,
+}
+
+/// The neighbours that fly no plan of their own: a restarted agent hovering, or one counted
+/// lost (its computer is down and its flight controller brakes it). Per such neighbour: its
+/// index, its report, and its motion from the report on ([`Failsafe`]: a crash right after its
+/// last message). With `silent_too` (at `t`, s) a neighbour silent for over [`SILENCE_ALARM`]
+/// counts too: for the regions, which must keep out of where a crashed vehicle stops from the
+/// first epoch on (one whose messages are only lost is boxed for as long, a conservative
+/// error); the planners keep flying around its last plan until it is counted lost.
+pub fn down_neighbours<'a>(
+    links: &'a NeighbourLinks,
+    live: &Liveness,
+    t: f64,
+    silent_too: bool,
+    f: Failsafe,
+) -> Vec<(usize, &'a StateReport, Trajectory)> {
+    links
+        .iter()
+        .filter_map(|n| {
+            let r = n.report.as_ref()?;
+            let silent = silent_too && t - n.arrived > SILENCE_ALARM;
+            (r.hovering || live.is_lost(n.id) || silent).then(|| {
+                let t0 = r.stamp + f.control_period;
+                (n.id.index(), r, braking(t0, &r.state_at(t0), &f.limits, &f.mpc).0)
+            })
+        })
+        .collect()
+}
+
+/// Obstacles standing for the down neighbours ([`down_neighbours`], silent ones included): the
+/// box around the way each flies from its last report while its flight controller brakes it,
+/// grown by its radius and a margin. A box that holds this agent's own position `own` (m) is
+/// left out: a region cannot exclude where the agent already is (the separation of the two is
+/// the planners' and the metrics' concern).
+pub fn stop_boxes(
+    links: &NeighbourLinks,
+    live: &Liveness,
+    t: f64,
+    radius: f64,
+    own: &Vec3,
+    f: Failsafe,
+) -> Vec<SeenObstacle> {
+    down_neighbours(links, live, t, true, f)
+        .into_iter()
+        .filter_map(|(k, r, stop)| {
+            // The box around its stop (sampled every 20 ms; between samples it moves less than
+            // v_max·10 ms, inside the pad), grown by its radius and a margin.
+            let (t0, t1) = (stop.start_time(), stop.end_time().max(stop.start_time()));
+            let n = ((t1 - t0) / 0.02).ceil().max(1.0) as usize;
+            let (mut lo, mut hi) = (r.state.p, r.state.p);
+            for i in 0..=n {
+                let p = stop.state_at(t0 + (t1 - t0) * i as f64 / n as f64).p;
+                lo = lo.inf(&p);
+                hi = hi.sup(&p);
+            }
+            let pad = Vec3::from_element(radius + STOP_BOX_MARGIN + 0.01 * f.limits.v_max);
+            let (lo, hi) = (lo - pad, hi + pad);
+            let inside = (0..3).all(|c| own[c] >= lo[c] - radius && own[c] <= hi[c] + radius);
+            (!inside).then(|| SeenObstacle {
+                source: usize::MAX - k,
+                shape: Obstacle::from_box(&lo, &hi),
+                velocity: Vec3::zeros(),
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,554 @@
+//! One follower as a pure state machine (Sect. 3.2, Fig. 3): the piece of skein that runs on each
+//! vehicle's computer.
+//!
+//! ```text
+//! (own measured state, inbox of neighbour messages, sensor view, time)
+//!        ──step──▶ (jerk command, outbox, events)
+//! ```
+//!
+//! An agent never reads another agent's memory: all it knows of its neighbours arrives as
+//! [`Message`]s, which the simulator or Zenoh routes along the graph's edges. It holds its own
+//! copy of the virtual leader ([`VirtualLeader`]), computed from shared data, so all agents agree
+//! on x₀(t) bit for bit without exchanging it.
+//!
+//! [`Agent`] is a thin coordinator over small machines, each owning one concern and its state:
+//!
+//! | machine | owns |
+//! |---|---|
+//! | [`EpochClock`] | epoch starts, the step within an epoch, the commit instant |
+//! | [`NeighbourLinks`] | per neighbour: newest report, freshness, arrival, silence; ζ_i of eq. (12) |
+//! | [`Liveness`] | who is heard of, who is lost, the silence alarm, down vehicles' stops |
+//! | [`RegionExchange`] | the own region and Algorithm 1, the common region |
+//! | [`Flight`] | what is flown: formation (12), stopping, hover, switching, goal seeking |
+//! | [`PathBook`] | the others' plans for the corridors, and the relay queue |
+//! | [`Workspace`] | solver caches (not state) |
+//!
+//! and [`Agent::step`] is the paper's cycle as a fixed pipeline: route each message to its owner;
+//! liveness; the leader copy; the region exchange (steps 1–2); the proposal (steps 3–4); the
+//! commit (step 5, [`crate::cycle::commit_rule`]); the flood; the flight's jerk; the report.
+//!
+//! The step reuses the caller's [`AgentOutput`] buffers, so the control loop does not allocate
+//! once they have grown to size.
+//!
+//! ```
+//! use skein_core::agent::{Agent, AgentInput, AgentOutput};
+//! # fn fly(mut agent: Agent, measured: skein_core::State, inbox: &[skein_core::Message]) {
+//! let mut out = AgentOutput::default();
+//! let t = 0.005;
+//! // The caller passes the sensor's view only when the agent asks for it (an epoch starts).
+//! assert!(!agent.needs_view(t) || true);
+//! agent.step(&AgentInput { t, measured, inbox, view: None }, &mut out);
+//! // out.jerk is held until the next step; out.outbox goes to the neighbours.
+//! # let _ = out; }
+//! ```
+
+mod clock;
+mod commit;
+mod events;
+mod flight;
+mod links;
+mod liveness;
+mod own_path;
+mod params;
+mod paths;
+mod regions;
+mod workspace;
+
+#[cfg(test)]
+mod tests;
+
+pub use clock::EpochClock;
+pub use events::{AgentEvent, DropReason, Mode};
+pub use flight::{Flight, Steer, Switch};
+pub use links::{Link, Neighbour, NeighbourLinks};
+pub use liveness::{down_neighbours, stop_boxes, Failsafe, Liveness, SILENCE_ALARM};
+pub use params::{AgentParams, AgentRegionParams, ParamsError};
+pub use paths::{KnownPath, PathBook};
+pub use regions::{footprint, CommonSnapshot, HeldRegion, RegionExchange, Seeds};
+pub use workspace::Workspace;
+
+use crate::cycle::{Agreement, CycleParams};
+use crate::dynamics::{State, Vec3};
+use crate::formation::{FormationId, FormationSelector};
+use crate::graph::AgentId;
+use crate::leader::{LeaderPlanner, StraightLinePlanner, VirtualLeader};
+use crate::message::{Message, Payload, StateReport, WIRE_VERSION};
+use crate::planner::leader::{braking, MpcSettings};
+use crate::region::sensing::SensorView;
+use crate::trajectory::Trajectory;
+
+/// Input of one step.
+#[derive(Debug, Clone, Copy)]
+pub struct AgentInput<'a> {
+    /// Current time, s.
+    pub t: f64,
+    /// Own measured state.
+    pub measured: State,
+    /// Messages received since the last step.
+    pub inbox: &'a [Message],
+    /// What the agent's sensor sees now, when [`Agent::needs_view`] asked for it.
+    pub view: Option<&'a SensorView>,
+}
+
+/// Output of one step (reused between steps).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AgentOutput {
+    /// Jerk command to hold until the next step, m/s³.
+    pub jerk: Vec3,
+    /// Messages to broadcast to the neighbours.
+    pub outbox: Vec<Message>,
+    /// Events of this step.
+    pub events: Vec<AgentEvent>,
+}
+
+impl AgentOutput {
+    fn clear(&mut self) {
+        self.jerk = Vec3::zeros();
+        self.outbox.clear();
+        self.events.clear();
+    }
+}
+
+/// Without the cycle there is no control period: plans are read just after `t`, past any piece
+/// boundary, s.
+const FREE_FLIGHT_READ: f64 = 2e-6;
+
+/// The agent's part of the receding-horizon cycle that outlives a flight mode.
+#[derive(Debug, Clone, PartialEq)]
+struct CycleState {
+    p: CycleParams,
+    /// Formation flown (or being left, while switching).
+    formation: FormationId,
+    /// Slot of each agent (by index) in `formation`.
+    slots: Vec<usize>,
+    /// The agreement of the running epoch.
+    agreement: Option<Agreement>,
+    /// The latest epoch committed.
+    committed: Option<u64>,
+    /// The others' plans.
+    paths: PathBook,
+    /// Moving up in priority, with hysteresis.
+    selector: FormationSelector,
+}
+
+/// A follower's state machine (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Agent<P = StraightLinePlanner> {
+    params: AgentParams,
+    /// The slot offset Δp_i flown (or headed for while switching), m.
+    offset: Vec3,
+    leader: VirtualLeader<P>,
+    clock: EpochClock,
+    links: NeighbourLinks,
+    liveness: Liveness,
+    regions: RegionExchange,
+    flight: Flight,
+    cycle: Option<CycleState>,
+    workspace: Workspace,
+}
+
+impl<P: LeaderPlanner> Agent<P> {
+    /// Creates the agent at time `t0` (s). Returns the events of start-up (leader planning).
+    /// `params` are taken as they are: check them with [`AgentParams::validate`] first.
+    pub fn new(params: AgentParams, planner: P, t0: f64) -> (Self, Vec<AgentEvent>) {
+        let offset = params.formations[params.formation.0 as usize].offset(params.id.index());
+        let (leader, lev) = VirtualLeader::new(
+            planner,
+            t0,
+            params.leader_start,
+            params.targets.clone(),
+            params.reach_radius,
+            params.leader_limits,
+            params.planner_period,
+        );
+        let team = params.formations[params.formation.0 as usize].offsets.len();
+        let cycle = params.cycle.map(|p| CycleState {
+            p,
+            formation: params.formation,
+            slots: (0..team).collect(),
+            agreement: None,
+            committed: None,
+            paths: PathBook::new(team),
+            selector: FormationSelector::new(p.hysteresis),
+        });
+        let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
+        let agent = Self {
+            clock: EpochClock::new(
+                params.regions.as_ref().map(|r| r.period),
+                params.cycle.map(|c| (c.control_period, c.commit_steps)),
+            ),
+            links: NeighbourLinks::new(&params.neighbours, t0),
+            liveness: Liveness::new(team, t0),
+            params,
+            offset,
+            leader,
+            regions: RegionExchange::default(),
+            flight: Flight::Formation,
+            cycle,
+            workspace: Workspace::default(),
+        };
+        (agent, lev.iter().map(AgentEvent::from).collect())
+    }
+
+    /// The agent after its computer restarted at `t` (s), knowing only its parameters: it
+    /// hovers (braking to rest within its limits from `measured`) until the team's next
+    /// complete agreement gives it the leader plan, then takes the formation its neighbours
+    /// report and flies with them. Its own proposals abstain meanwhile: its leader copy is not
+    /// the team's. Without the cycle the leader is a function of time alone and is replayed.
+    pub fn rejoining(params: AgentParams, planner: P, t: f64, measured: &State) -> (Self, Vec<AgentEvent>) {
+        let (mut agent, events) = Self::new(params, planner, t);
+        agent.flight = Flight::Hover { plan: braking(t, measured, &agent.params.limits, &agent.braking_settings()).0 };
+        (agent, events)
+    }
+
+    /// One control step: the paper's cycle (module docs), filling `out`.
+    pub fn step(&mut self, input: &AgentInput<'_>, out: &mut AgentOutput) {
+        out.clear();
+        let (t, measured) = (input.t, &input.measured);
+        for msg in input.inbox {
+            self.route(t, msg, &mut out.events);
+        }
+        self.liveness_tick(t, out);
+        self.alarm_tick(t, measured, out);
+        self.leader_tick(t, out);
+        let Some(h) = self.cycle.as_ref().map(|c| c.p.control_period) else {
+            // Free-space flight: the consensus law; Algorithm 1 runs after the report (its
+            // regions are only measured, they do not steer).
+            out.jerk = self.flight_jerk(t, FREE_FLIGHT_READ, measured, out);
+            out.outbox.push(self.report(t, measured, out.jerk));
+            self.region_tick(input, out);
+            return;
+        };
+        self.region_tick(input, out);
+        if let Some((epoch, s)) = self.clock.epoch_step(t) {
+            self.proposal_tick(epoch, s, measured, out);
+            if s == self.clock.commit_steps() && self.cycle.as_ref().is_some_and(|c| c.committed != Some(epoch)) {
+                self.commit(epoch, t, measured, input.view, out);
+            }
+            self.flood_tick(epoch, s, out);
+        }
+        out.jerk = self.flight_jerk(t, h, measured, out);
+        out.outbox.push(self.report(t, measured, out.jerk));
+    }
+
+    /// Hands a received message to the machine that owns its payload (dropped with a reason,
+    /// never a crash).
+    fn route(&mut self, t: f64, msg: &Message, events: &mut Vec<AgentEvent>) {
+        let dropped = |reason| AgentEvent::MessageDropped { from: msg.from, reason };
+        if msg.version != WIRE_VERSION {
+            events.push(dropped(DropReason::WrongVersion { version: msg.version }));
+            return;
+        }
+        if self.links.arrive(msg.from, t).is_none() {
+            events.push(dropped(DropReason::NotNeighbour));
+            return;
+        }
+        self.liveness.hear(msg.from, t);
+        match &msg.payload {
+            Payload::State(r) => match self.links.accept(msg.from, r) {
+                Ok(()) => self.liveness.hear_alarm(r.alarm, t),
+                Err(reason) => events.push(dropped(reason)),
+            },
+            Payload::Proposal(pr) => {
+                for m in pr.heard.members() {
+                    self.liveness.hear(m, t);
+                }
+                let templates = self.params.formations.len();
+                if let Some(cs) = &mut self.cycle {
+                    if !cs.agreement.as_mut().is_some_and(|a| a.receive(pr, templates)) {
+                        events.push(dropped(DropReason::WrongEpoch { epoch: pr.candidate.epoch }));
+                    }
+                }
+            }
+            Payload::Paths(list) => {
+                if let Some(cs) = &mut self.cycle {
+                    cs.paths.receive(list, self.params.id);
+                }
+            }
+            Payload::Planes(b) => {
+                for m in b.covers.members() {
+                    self.liveness.hear(m, t);
+                }
+                if let Err(reason) = self.regions.receive(msg.from, b) {
+                    events.push(dropped(reason));
+                }
+            }
+        }
+    }
+
+    /// Members lost or back. A newly lost one's stop is relayed at once (not only with the next
+    /// plan): a switch or goal seeking that starts before would take it for where the
+    /// formation is.
+    fn liveness_tick(&mut self, t: f64, out: &mut AgentOutput) {
+        let lost_after = self.params.stale_after.max(3.0 * self.params.planner_period);
+        if self.liveness.tick(t, self.params.id, lost_after, &mut out.events) && self.cycle.is_some() {
+            self.relay_down(self.clock.current_or_zero(), t);
+        }
+    }
+
+    /// Formation flight with a neighbour that went silent ([`SILENCE_ALARM`], typically a
+    /// crashed computer whose vehicle is now braking where it was): the team must not fly on
+    /// into it while the slower machinery (a lost agent, an obstacle box in the regions) takes
+    /// over. The agent raises an alarm with this time in its reports; every agent that hears of
+    /// an alarm newer than its last brakes its leader copy from the alarm's time (so all copies
+    /// stay the same) and stops its own vehicle at once: a braking trajectory at its own limits
+    /// from its measured state instead of the consensus law (the law would track the braking
+    /// leader only with a lag, and does not avoid a vehicle that stopped in the formation).
+    /// The vehicles of a formation have nearly the same state up to their offsets, so their
+    /// braking trajectories are nearly translates of each other and the gaps hold; a crashed
+    /// vehicle's failsafe brakes the same way, only the alarm's delay earlier. A commit in an
+    /// epoch with an alarm holds; the next decided commit ends the stop.
+    fn alarm_tick(&mut self, t: f64, measured: &State, out: &mut AgentOutput) {
+        let in_formation = self.flight.in_formation();
+        let live = &self.liveness;
+        let raised = in_formation && self.links.newly_silent(t, SILENCE_ALARM, |n| live.is_lost(n));
+        let Some(a) = self.liveness.take_new_alarm(raised.then_some(t)) else { return };
+        if !in_formation {
+            return;
+        }
+        if self.cycle.is_some() {
+            self.brake_leader(a, self.clock.current_or_zero(), format!("silence alarm at {a:.3} s"), out);
+        }
+        self.flight = Flight::Stopping { plan: braking(t, measured, &self.params.limits, &self.braking_settings()).0 };
+        out.events.push(AgentEvent::EmergencyStop { alarm: a, speed: measured.v.norm() });
+    }
+
+    /// The leader copy's targets and plan at `t` (s).
+    fn leader_tick(&mut self, t: f64, out: &mut AgentOutput) {
+        let lev = &mut self.workspace.leader_events;
+        lev.clear();
+        self.leader.update(t, lev);
+        out.events.extend(lev.iter().map(AgentEvent::from));
+    }
+
+    /// Algorithm 1 over the steps: a running round closes (its batches are in this step's
+    /// inbox); a new epoch grows the own region from the view and sends round 1.
+    fn region_tick(&mut self, input: &AgentInput<'_>, out: &mut AgentOutput) {
+        let Some(rp) = &self.params.regions else { return };
+        self.regions.round_tick(self.params.id, rp, self.links.len(), out);
+        let Some(epoch) = self.clock.epoch_at(input.t) else { return };
+        self.clock.start(epoch);
+        let Some(view) = input.view else {
+            out.events.push(AgentEvent::RegionFailed { epoch, reason: "no sensor view was given".into() });
+            return;
+        };
+        let seeds = self.region_seeds(input.t, &input.measured, rp);
+        let (t, p) = (input.t, &input.measured.p);
+        let boxes = stop_boxes(&self.links, &self.liveness, t, rp.vehicle_radius, p, self.failsafe());
+        self.regions.start(epoch, t, self.params.id, rp, view, &seeds, boxes, out);
+    }
+
+    /// Where this epoch's own region is seeded. Formation flight: at the leader (so that the
+    /// regions intersect around it), ahead of it and at the formation's slots, with Algorithm 1.
+    /// Switching / goal seeking: where the agent is, towards its goal, with no exchange.
+    fn region_seeds(&self, t: f64, measured: &State, rp: &AgentRegionParams) -> Seeds {
+        if let Some(s) = self.flight.switch() {
+            return Seeds { seed: measured.p, ahead: Some(s.goal), slots: Vec::new(), rounds: 0 };
+        }
+        let x0 = self.leader.sample(t).0.p;
+        let ahead = if self.cycle.is_some() {
+            // Where the leader would be after Δt3 heading straight for its target at v0_max:
+            // the region then reaches towards the target whenever that segment is free (a
+            // corridor on the way shows up in the region). The planned trajectory would not do:
+            // it was planned inside the previous region and never looks past it.
+            self.current_target().map(|g| {
+                let d = g - x0;
+                let reach = self.params.leader_limits.v_max * rp.horizon;
+                if d.norm() <= reach {
+                    g
+                } else {
+                    x0 + d * (reach / d.norm())
+                }
+            })
+        } else {
+            Some(self.leader.sample(t + rp.horizon).0.p)
+        };
+        let slots = match &self.cycle {
+            Some(cs) => {
+                let f = &self.params.formations[cs.formation.0 as usize];
+                cs.slots.iter().map(|&k| x0 + f.offset(k)).collect()
+            }
+            None => Vec::new(),
+        };
+        Seeds { seed: x0, ahead: ahead.filter(|_| rp.seed_ahead), slots, rounds: rp.rounds }
+    }
+
+    /// The own proposal, once this epoch's region is there and before the commit.
+    fn proposal_tick(&mut self, epoch: u64, s: u32, measured: &State, out: &mut AgentOutput) {
+        let n = self.clock.commit_steps();
+        let Some(cs) = &self.cycle else { return };
+        let need = cs.agreement.as_ref().is_none_or(|a| a.epoch() != epoch);
+        let Some(t0) = self.regions.of_epoch(epoch).map(|c| c.t0).filter(|_| need && s < n) else { return };
+        let own = self.own_proposal(epoch, t0 + n as f64 * cs.p.control_period, measured, out);
+        if let Some(cs) = &mut self.cycle {
+            cs.agreement = Some(Agreement::new(own));
+        }
+    }
+
+    /// The flood of steps 3–4: the agreement is sent when it changed, and again every other
+    /// step (a lost copy is not the last word; duplicates change nothing); plans to relay go out.
+    fn flood_tick(&mut self, epoch: u64, s: u32, out: &mut AgentOutput) {
+        let me = self.params.id;
+        let n = self.clock.commit_steps();
+        let Some(cs) = &mut self.cycle else { return };
+        if let Some(a) = cs.agreement.as_mut().filter(|a| a.epoch() == epoch && s < n) {
+            if s.is_multiple_of(2) {
+                a.refresh();
+            }
+            if let Some(p) = a.outgoing() {
+                out.outbox.push(Message::new(me, Payload::Proposal(p)));
+            }
+        }
+        if let Some(list) = cs.paths.take_relay() {
+            out.outbox.push(Message::new(me, Payload::Paths(list)));
+        }
+    }
+
+    /// What the vehicle flies over the control period [t, t + h] (s).
+    fn flight_jerk(&mut self, t: f64, h: f64, measured: &State, out: &mut AgentOutput) -> Vec3 {
+        match self.flight.steer(t, h) {
+            Steer::Jerk(j) => j,
+            Steer::Law => self.consensus_jerk(t, measured, out),
+        }
+    }
+
+    /// Eq. (12) for this agent at time `t` (s) from its measured state, its neighbours' newest
+    /// reports and, with a_i0 = 1, its leader copy.
+    fn consensus_jerk(&mut self, t: f64, measured: &State, out: &mut AgentOutput) -> Vec3 {
+        let mut own = *measured;
+        own.p -= self.offset;
+        let mut zeta = self.links.zeta(t, &own, self.params.stale_after, &mut out.events);
+        if self.params.leader_link {
+            zeta.add_difference(&own, &self.leader.sample(t).0);
+        }
+        let c = self.params.law.evaluate(&zeta);
+        if let Some(g) = c.guard {
+            out.events.push(AgentEvent::JerkGuard {
+                requested: g.requested,
+                applied: g.applied,
+                linear_part: g.linear_part,
+            });
+        }
+        c.jerk
+    }
+
+    fn report(&self, t: f64, measured: &State, jerk: Vec3) -> Message {
+        Message::new(
+            self.params.id,
+            Payload::State(StateReport {
+                stamp: t,
+                state: *measured,
+                jerk,
+                formation: self.formation(),
+                offset: self.offset,
+                hovering: self.flight.is_hovering(),
+                alarm: self.liveness.alarm(),
+            }),
+        )
+    }
+
+    /// The settings of the own braking trajectories (emergency stop, hover after a restart, a
+    /// down neighbour's predicted stop): the leader MPC's grid, or a 2 s horizon in free flight.
+    fn braking_settings(&self) -> MpcSettings {
+        self.params.cycle.map(|c| c.leader_mpc).unwrap_or(MpcSettings { horizon: 2.0, ..Default::default() })
+    }
+
+    /// How a down neighbour's vehicle moves.
+    fn failsafe(&self) -> Failsafe {
+        Failsafe {
+            limits: self.params.limits,
+            mpc: self.braking_settings(),
+            control_period: self.clock.control_period(),
+        }
+    }
+
+    /// The leader copy's current target (the last once all are reached), m.
+    fn current_target(&self) -> Option<Vec3> {
+        let targets = self.leader.targets();
+        targets.get(self.leader.current_target()).or(targets.last()).copied()
+    }
+
+    /// The down neighbours' stops as their paths, for the planners.
+    fn fixed_paths(&self) -> Vec<(usize, Trajectory)> {
+        down_neighbours(&self.links, &self.liveness, 0.0, false, self.failsafe())
+            .into_iter()
+            .map(|(k, _, stop)| (k, stop))
+            .collect()
+    }
+
+    /// Takes the down neighbours' stops as their paths and relays them. Returns whether any
+    /// neighbour is down.
+    fn relay_down(&mut self, epoch: u64, t: f64) -> bool {
+        let fixed = self.fixed_paths();
+        let any = !fixed.is_empty();
+        if let Some(cs) = &mut self.cycle {
+            let horizon = cs.p.switch.mpc.horizon.max(cs.p.control_period);
+            cs.paths.relay_down(epoch, t, horizon, fixed);
+        }
+        any
+    }
+
+    /// Whether the agent is a restarted one that has not rejoined yet.
+    pub fn is_rejoining(&self) -> bool {
+        self.flight.is_hovering()
+    }
+
+    /// This agent's id.
+    pub fn id(&self) -> AgentId {
+        self.params.id
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> Mode {
+        self.flight.mode()
+    }
+
+    /// What the vehicle flies.
+    pub fn flight(&self) -> &Flight {
+        &self.flight
+    }
+
+    /// The agent's parameters.
+    pub fn params(&self) -> &AgentParams {
+        &self.params
+    }
+
+    /// The agent's own copy of the virtual leader.
+    pub fn leader(&self) -> &VirtualLeader<P> {
+        &self.leader
+    }
+
+    /// Whether the next step at time `t` (s) needs the sensor's view in [`AgentInput::view`]:
+    /// a region epoch starts, or it is the cycle's commit instant.
+    pub fn needs_view(&self, t: f64) -> bool {
+        self.clock.needs_view(t)
+    }
+
+    /// The slot offset Δp_i this agent flies (or heads for while switching), m.
+    pub fn offset(&self) -> Vec3 {
+        self.offset
+    }
+
+    /// The formation flown, or being formed while switching.
+    pub fn formation(&self) -> FormationId {
+        match &self.cycle {
+            Some(c) => self.flight.switch().map_or(c.formation, |s| s.to),
+            None => self.params.formation,
+        }
+    }
+
+    /// The agent's own planned path while switching or goal seeking.
+    pub fn own_plan(&self) -> Option<&Trajectory> {
+        self.flight.switch().and_then(|s| s.plan.as_ref())
+    }
+
+    /// The latest finished common region (for the vehicle's centre).
+    pub fn common_region(&self) -> Option<&CommonSnapshot> {
+        self.regions.common()
+    }
+
+    /// The message an agent sends before its first step, so that neighbours start with a state.
+    pub fn announce(&self, t: f64, measured: &State) -> Message {
+        self.report(t, measured, Vec3::zeros())
+    }
+}

@@ -1,0 +1,129 @@
+//! The agent's own path while switching or goal seeking (Sect. 4.3): the switching planner from
+//! the measured state to the slot (or a deadlock detour), in the agent's own region, with linear
+//! safe corridors against the plans it knows of the others ([`super::PathBook`]).
+
+use crate::cycle;
+use crate::dynamics::State;
+use crate::graph::AgentId;
+use crate::leader::LeaderPlanner;
+use crate::message::{Message, Payload};
+use crate::planner::leader::{braking, PlanStatus};
+use crate::planner::switching::{plan_switch_cached, SwitchProblem};
+use crate::region::sensing::SensorView;
+use crate::trajectory::Trajectory;
+
+use super::{Agent, AgentEvent, AgentOutput};
+
+impl<P: LeaderPlanner> Agent<P> {
+    /// Grows the agent's own region around itself (towards its goal) from the view at the
+    /// commit instant, so that the first switching plan does not wait for the next epoch.
+    pub(super) fn own_region_now(
+        &mut self,
+        epoch: u64,
+        t: f64,
+        measured: &State,
+        view: Option<&SensorView>,
+        out: &mut AgentOutput,
+    ) {
+        let (Some(view), Some(rp), Some(s)) = (view, &self.params.regions, self.flight.switch()) else { return };
+        self.regions.hold_own(epoch, t, self.params.id, rp, view, &measured.p, &s.goal, out);
+    }
+
+    /// Plans this agent's own path (switching or goal seeking) from its measured state.
+    pub(super) fn plan_own(&mut self, epoch: u64, t: f64, measured: &State, out: &mut AgentOutput) {
+        let me = self.params.id;
+        let someone_down = self.relay_down(epoch, t);
+        let snap = self.regions.of_epoch(epoch);
+        let (Some(cs), Some(sw)) = (&mut self.cycle, self.flight.switch_mut()) else { return };
+        let (goal, detour) = sw.monitor.goal(t, &measured.p, &sw.goal, &cs.p.target_set);
+        if detour {
+            out.events.push(AgentEvent::DeadlockDetour { distance: (measured.p - sw.goal).norm() });
+        }
+        let previous = match (&sw.plan, cs.paths.get(me.index())) {
+            (Some(p), _) => p.clone(),
+            (None, Some(k)) => k.path.clone(),
+            (None, None) => Trajectory::hold(t, *measured),
+        };
+        // Corridor planes are safe when both agents cut them from the same two previous plans
+        // (Park & Kim). Without j's latest plan, the plane cut here is not the one j cuts, and
+        // two new plans on the two sides of two different planes can meet (a 30 % loss run of
+        // the 16-agent forest did: 0.04 m). A kept plan is safe whatever j does: j's new plan
+        // keeps r + margin/2 on its side of the plane through the two previous plans, and the
+        // kept one lies at least as far on the other. So an agent that lacks the latest plan of
+        // one that may come within reach over the horizon keeps its plan (and sends it again
+        // under this epoch, so that the others have it as latest).
+        let reach_speed = 2.0 * self.params.limits.v_max;
+        let mut stale_near: Option<AgentId> = None;
+        let mut others: Vec<(AgentId, &Trajectory)> = Vec::new();
+        for (j, known) in cs.paths.iter() {
+            let Some(k) = known.filter(|_| j != me.index()) else { continue };
+            if k.epoch + 1 < epoch {
+                out.events.push(AgentEvent::PathStale { other: AgentId::from_index(j) });
+                // j is within 2·v_max·age of where its old plan says (both started from the same
+                // state), and both move at most v_max over the horizon.
+                let age = (t - k.path.start_time()).max(0.0);
+                let reach = reach_speed * (cs.p.switch.mpc.horizon + age) + 2.0 * cs.p.radius + cs.p.margin;
+                if stale_near.is_none() && (k.path.state_at(t).p - measured.p).norm() < reach {
+                    stale_near = Some(AgentId::from_index(j));
+                }
+            }
+            others.push((AgentId::from_index(j), &k.path));
+        }
+        let plan = match (stale_near, snap) {
+            (Some(other), _) => {
+                out.events.push(AgentEvent::PlanKept { epoch, other });
+                None
+            }
+            (None, Some(snap)) => {
+                let pr = SwitchProblem {
+                    me,
+                    t0: t,
+                    start: *measured,
+                    slot: goal,
+                    limits: self.params.limits,
+                    region: snap.region.for_plan(t - snap.t0),
+                    previous: &previous,
+                    neighbours: &others,
+                    radius: cs.p.radius,
+                    margin: cs.p.margin,
+                };
+                let (plan, _) = plan_switch_cached(&pr, &cs.p.switch, &mut self.workspace.switch);
+                match (plan.status, plan.trajectory) {
+                    (PlanStatus::Solved, Some(tr)) => Some(tr),
+                    (status, _) => {
+                        out.events.push(AgentEvent::PathPlanFailed { epoch, reason: format!("{status:?}") });
+                        None
+                    }
+                }
+            }
+            (None, None) => {
+                out.events.push(AgentEvent::PathPlanFailed { epoch, reason: "no region this epoch".into() });
+                None
+            }
+        };
+        let own = match (plan, sw.plan.take()) {
+            (Some(p), _) => p,
+            // Keep flying the previous plan: it ends at rest and keeps to its corridors.
+            (None, Some(prev)) => prev,
+            // No plan yet: keep to the path every other agent predicted for this one (the
+            // leader's plan moved by the slot offset, whose corridors they planned against),
+            // flown from the measured state, then brake at its end (every plan ends at rest).
+            // Braking at once would leave that path and could meet a neighbour; it is the last
+            // resort. (Not when a neighbour is down: the formation's path may run into it.)
+            (None, None) => match cs.paths.get(me.index()) {
+                Some(k) if !k.real && k.path.end_time() > t && !someone_down => {
+                    let mut follow = k.path.restarted(t, *measured);
+                    let tail =
+                        braking(follow.end_time(), &follow.final_state(), &self.params.limits, &cs.p.switch.mpc).0;
+                    follow.append(&tail);
+                    follow
+                }
+                _ => braking(t, measured, &self.params.limits, &cs.p.switch.mpc).0,
+            },
+        };
+        if let Some(msg) = cycle::path_message(epoch, me, &own) {
+            out.outbox.push(Message::new(me, Payload::Paths(vec![msg])));
+        }
+        sw.plan = Some(own);
+    }
+}

@@ -1,0 +1,176 @@
+//! The other agents' plans as this agent knows them, for the linear safe corridors of the
+//! switching planner (Sect. 4.3, docs/planners.md): per team member its latest plan — broadcast
+//! by its author, relayed by others, or predicted from shared data at a switch's start — and the
+//! queue of plans to relay to the neighbours in this step.
+
+use crate::cycle;
+use crate::dynamics::State;
+use crate::graph::AgentId;
+use crate::message::Candidate;
+use crate::trajectory::Trajectory;
+
+/// A plan of another agent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KnownPath {
+    /// The epoch it was made (or predicted) in.
+    pub epoch: u64,
+    /// Whether it is that agent's real plan rather than the formation's prediction.
+    pub real: bool,
+    /// The plan.
+    pub path: Trajectory,
+}
+
+/// Plans per team member (by index) and the relay queue.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathBook {
+    paths: Vec<Option<KnownPath>>,
+    relay: Vec<Candidate>,
+}
+
+/// The longest plan taken from a message, in pieces (a 10 s plan at 1 ms steps).
+const MAX_PIECES: usize = 10_000;
+
+impl PathBook {
+    /// No plans known for a team of `team`.
+    pub fn new(team: usize) -> Self {
+        Self { paths: vec![None; team], relay: Vec::new() }
+    }
+
+    /// The plan known for member `j` (by index).
+    pub fn get(&self, j: usize) -> Option<&KnownPath> {
+        self.paths.get(j).and_then(|p| p.as_ref())
+    }
+
+    /// Every member's plan, by index.
+    pub fn iter(&self) -> impl Iterator<Item = (usize, Option<&KnownPath>)> {
+        self.paths.iter().enumerate().map(|(j, p)| (j, p.as_ref()))
+    }
+
+    /// Sets member `j`'s plan (an index outside the team is ignored).
+    pub fn set(&mut self, j: usize, p: KnownPath) {
+        if let Some(slot) = self.paths.get_mut(j) {
+            *slot = Some(p);
+        }
+    }
+
+    /// Takes the plans of a `Paths` message: each finite one of another member that is newer
+    /// than the one known (a later epoch, or the real plan of the epoch of a prediction) is
+    /// kept and queued to be relayed. Plans of `me`, of ids outside the team (the leader's 0
+    /// among them) and malformed ones are skipped.
+    pub fn receive(&mut self, list: &[Candidate], me: AgentId) {
+        for c in list {
+            let finite = c.start.is_finite()
+                && c.t0.is_finite()
+                && c.step > 0.0
+                && c.jerks.len() <= MAX_PIECES
+                && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()));
+            let Some(i) = c.origin.0.checked_sub(1).map(|i| i as usize) else { continue };
+            if c.origin == me || i >= self.paths.len() || !finite {
+                continue;
+            }
+            let newer = match &self.paths[i] {
+                None => true,
+                Some(k) => c.epoch > k.epoch || (c.epoch == k.epoch && !k.real),
+            };
+            if newer {
+                self.paths[i] = Some(KnownPath { epoch: c.epoch, real: true, path: cycle::candidate_trajectory(c) });
+                self.relay.push(c.clone());
+            }
+        }
+    }
+
+    /// Takes the down neighbours' stops (`fixed`: index and braking path) as their plans and
+    /// queues each to be relayed as at rest where it stops, for `horizon` s from `t` (s).
+    pub fn relay_down(&mut self, epoch: u64, t: f64, horizon: f64, fixed: Vec<(usize, Trajectory)>) {
+        for (j, tr) in fixed {
+            self.relay.push(Candidate {
+                epoch,
+                cost: 0.0,
+                origin: AgentId::from_index(j),
+                t0: t,
+                start: State::at_rest(tr.final_state().p),
+                step: horizon,
+                jerks: vec![crate::dynamics::Vec3::zeros()],
+            });
+            self.set(j, KnownPath { epoch, real: true, path: tr });
+        }
+    }
+
+    /// At a switch's start: everyone's path so far as every agent predicts it from shared data,
+    /// `predicted(j)` (the leader's plan moved by j's slot offset: identical at every agent, so
+    /// the first corridors are the same planes on both sides) — except a hovering or lost
+    /// neighbour in `down`, which is where it stops, and a member counted lost (`lost(j)`) whose
+    /// stop was relayed, which keeps that.
+    pub fn predict(
+        &mut self,
+        epoch: u64,
+        down: &[(usize, Trajectory)],
+        lost: impl Fn(usize) -> bool,
+        predicted: impl Fn(usize) -> Trajectory,
+    ) {
+        for (j, path) in self.paths.iter_mut().enumerate() {
+            let hold = down.iter().find(|(k, _)| *k == j).map(|(_, tr)| tr.clone());
+            let relayed = path.as_ref().filter(|k| k.real && lost(j));
+            *path = match (hold, relayed) {
+                (Some(tr), _) => Some(KnownPath { epoch, real: true, path: tr }),
+                (None, Some(p)) => Some(p.clone()),
+                (None, None) => Some(KnownPath { epoch, real: false, path: predicted(j) }),
+            };
+        }
+    }
+
+    /// The plans to relay in this step, if any (the queue is emptied).
+    pub fn take_relay(&mut self) -> Option<Vec<Candidate>> {
+        (!self.relay.is_empty()).then(|| std::mem::take(&mut self.relay))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::Vec3;
+
+    fn cand(origin: u32, epoch: u64) -> Candidate {
+        Candidate {
+            epoch,
+            cost: 0.0,
+            origin: AgentId(origin),
+            t0: 0.0,
+            start: State::at_rest(Vec3::zeros()),
+            step: 0.1,
+            jerks: vec![Vec3::x()],
+        }
+    }
+
+    #[test]
+    fn newer_plans_replace_and_are_relayed_once() {
+        let mut b = PathBook::new(3);
+        b.receive(&[cand(2, 5)], AgentId(1));
+        assert_eq!(b.get(1).map(|k| k.epoch), Some(5));
+        assert_eq!(b.take_relay().map(|r| r.len()), Some(1));
+        b.receive(&[cand(2, 5), cand(2, 4)], AgentId(1));
+        assert!(b.take_relay().is_none(), "not newer: not relayed again");
+        b.receive(&[cand(2, 6)], AgentId(1));
+        assert_eq!(b.get(1).map(|k| k.epoch), Some(6));
+    }
+
+    /// Issue 17: a plan with origin 0 (the leader) made agents panic in `AgentId::index`.
+    #[test]
+    fn regression_a_plan_from_the_leader_id_is_skipped_not_a_panic() {
+        let mut b = PathBook::new(3);
+        b.receive(&[cand(0, 1), cand(9, 1), cand(1, 1)], AgentId(1));
+        assert!(b.iter().all(|(_, p)| p.is_none()), "leader, outside the team and own: all skipped");
+        assert!(b.take_relay().is_none());
+    }
+
+    #[test]
+    fn malformed_plans_are_skipped() {
+        let mut b = PathBook::new(3);
+        let mut nan = cand(2, 1);
+        nan.jerks[0].x = f64::NAN;
+        let mut zero_step = cand(3, 1);
+        zero_step.step = 0.0;
+        b.receive(&[nan, zero_step], AgentId(1));
+        assert!(b.get(1).is_none() && b.get(2).is_none());
+    }
+}

@@ -1,0 +1,1 @@
+//! Transition tests of the agent (one harness, a test per rule).

@@ -1,0 +1,35 @@
+//! The agent's solver workspace (rapier's rule: a workspace is not state). Buffers and solver
+//! caches that make the next cycle faster but change no decision: cloning an agent gives a
+//! fresh workspace, and agent equality ignores it, so a replayed agent equals the original.
+
+use crate::leader::LeaderEvent;
+use crate::planner::leader::MpcCache;
+
+/// Solver caches and buffers of one agent.
+#[derive(Default)]
+pub struct Workspace {
+    /// One leader MPC per template, and one for the leader alone (last).
+    pub leader: Vec<MpcCache>,
+    /// The switching planner's.
+    pub switch: MpcCache,
+    /// The leader copy's events of a step.
+    pub leader_events: Vec<LeaderEvent>,
+}
+
+impl Clone for Workspace {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl PartialEq for Workspace {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for Workspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Workspace").field("leader", &self.leader).field("switch", &self.switch).finish_non_exhaustive()
+    }
+}
