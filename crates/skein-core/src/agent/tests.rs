@@ -1,1 +1,0 @@
-//! Transition tests of the agent (one harness, a test per rule).

@@ -1,0 +1,286 @@
+//! docs/network.md's fault rules, one test each: coverage (1), complete agreement and hold (2),
+//! lost agents (3), the silence alarm (4), restarts (5) and lost plans (6, with the team).
+
+use super::*;
+use crate::agent::Flight;
+use crate::cycle::Commit;
+
+fn decisions(a: &TestAgent) -> Vec<Commit> {
+    a.events
+        .iter()
+        .filter_map(|(_, e)| match e {
+            AgentEvent::CycleDecision { decision, .. } => Some(*decision),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Rule 1: with the neighbours silent, the agent's common region covers only itself.
+#[test]
+fn rule_1_a_region_that_misses_batches_covers_only_what_it_heard() {
+    let mut a = TestAgent::cycle();
+    a.run_until(0.03, true);
+    let c = a.agent.common_region().expect("the exchange finished");
+    assert_eq!(c.epoch, 0);
+    let members: Vec<u32> = c.coverage.members().map(|m| m.0).collect();
+    assert_eq!(members, vec![1], "no batch of 2 or 4 arrived: not the team's region");
+}
+
+/// Rule 2: at the commit, an agreement that has not heard everyone holds (no new decision).
+#[test]
+fn rule_2_an_incomplete_agreement_holds() {
+    let mut a = TestAgent::cycle();
+    a.run_until(0.06, true);
+    assert_eq!(decisions(&a), vec![Commit::Hold]);
+    let missing = a.events.iter().find_map(|(_, e)| match e {
+        AgentEvent::ViewIncomplete { missing, regions_complete, .. } => Some((missing.clone(), *regions_complete)),
+        _ => None,
+    });
+    assert_eq!(missing, Some((vec![2, 3, 4], false)));
+}
+
+/// Rule 2, its last part: a held plan that runs out makes the leader brake.
+#[test]
+fn rule_2_holding_brakes_the_leader_when_the_plan_runs_out() {
+    let mut a = TestAgent::cycle();
+    a.run_until(0.06, true);
+    assert!(
+        a.count(|e| matches!(e, AgentEvent::LeaderBraking { reason, .. } if reason == "incomplete view")) == 1,
+        "the start has no committed plan: it brakes at the first hold"
+    );
+}
+
+/// A commit with no region of its epoch (no view given) has no agreement: keep and brake.
+#[test]
+fn no_region_means_no_agreement_keep_and_brake() {
+    let mut a = TestAgent::cycle();
+    while a.t < 0.06 {
+        a.hear_neighbours();
+        let inbox = std::mem::take(&mut a.inbox);
+        let input = AgentInput { t: a.t, measured: a.measured, inbox: &inbox, view: None };
+        a.agent.step(&input, &mut a.out);
+        a.events.extend(a.out.events.iter().map(|e| (a.t, e.clone())));
+        a.t = ((a.t / H).round() + 1.0) * H;
+    }
+    assert_eq!(
+        a.count(|e| matches!(e, AgentEvent::RegionFailed { reason, .. } if reason == "no sensor view was given")),
+        1
+    );
+    assert_eq!(decisions(&a), vec![Commit::Keep]);
+    assert_eq!(
+        a.count(|e| matches!(e, AgentEvent::LeaderBraking { reason, .. } if reason == "no agreement this epoch")),
+        1
+    );
+}
+
+/// Rule 3: a member nobody mentions for max(stale_after, 3 cycles) is lost, and back when heard.
+#[test]
+fn rule_3_a_silent_member_is_lost_then_back() {
+    let mut a = TestAgent::free();
+    // 2 and 4 report; nobody mentions 3 (free flight: no proposals or batches carry it).
+    while a.t < 0.8 {
+        a.send(TestAgent::report(2, a.t));
+        a.send(TestAgent::report(4, a.t));
+        a.step();
+    }
+    let lost: Vec<(f64, u32)> = a
+        .events
+        .iter()
+        .filter_map(|(t, e)| match e {
+            AgentEvent::AgentLost { agent, .. } => Some((*t, *agent)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(lost.len(), 1);
+    assert_eq!(lost[0].1, 3);
+    assert!((lost[0].0 - 0.75).abs() <= 2.0 * H, "lost after 3 cycles of 0.25 s, at {}", lost[0].0);
+    assert!(a.agent.liveness.is_lost(AgentId(3)));
+}
+
+/// Rule 3: a lost neighbour's stop is relayed to everyone at once (as a plan at rest).
+#[test]
+fn rule_3_a_lost_neighbours_stop_is_relayed() {
+    let mut a = TestAgent::cycle();
+    while a.t < 1.0 {
+        a.send(TestAgent::report(2, a.t));
+        if a.t < 0.1 {
+            a.send(TestAgent::report(4, a.t));
+        }
+        a.step();
+        if a.out.events.iter().any(|e| matches!(e, AgentEvent::AgentLost { agent: 4, .. })) {
+            let relayed = a.out.outbox.iter().any(|m| match &m.payload {
+                Payload::Paths(list) => list.iter().any(|c| c.origin == AgentId(4) && c.start.v == Vec3::zeros()),
+                _ => false,
+            });
+            assert!(relayed, "the stop of 4 goes out in the step it is lost");
+            return;
+        }
+    }
+    panic!("4 was never counted lost");
+}
+
+/// Rule 4: a neighbour heard before that goes silent for 100 ms in formation flight raises the
+/// alarm: the agent stops at once, reports the alarm, and brakes its leader copy.
+#[test]
+fn rule_4_a_silent_neighbour_raises_the_alarm_and_the_agent_stops() {
+    let mut a = TestAgent::cycle();
+    while a.t < 0.2 {
+        a.send(TestAgent::report(2, a.t));
+        if a.t < 0.05 {
+            a.send(TestAgent::report(4, a.t));
+        }
+        a.step();
+    }
+    let stop = a.events.iter().find_map(|(t, e)| match e {
+        AgentEvent::EmergencyStop { alarm, .. } => Some((*t, *alarm)),
+        _ => None,
+    });
+    let (t, alarm) = stop.expect("an emergency stop");
+    assert!(t > 0.144 && t < 0.151, "100 ms after the last message of 4 (at 0.045 s): {t}");
+    assert_eq!(alarm, t);
+    assert!(matches!(a.agent.flight(), Flight::Stopping { .. }));
+    assert!(
+        a.count(|e| matches!(e, AgentEvent::LeaderBraking { reason, .. } if reason.starts_with("silence alarm"))) >= 1
+    );
+    let reported = a.out.outbox.iter().any(|m| matches!(&m.payload, Payload::State(r) if r.alarm == Some(alarm)));
+    assert!(reported, "the alarm goes out in the state reports");
+}
+
+/// Rule 4: only a neighbour heard before can go silent (a slow link at the start is not a crash).
+#[test]
+fn rule_4_a_neighbour_never_heard_raises_no_alarm() {
+    let mut a = TestAgent::free();
+    while a.t < 0.3 {
+        a.send(TestAgent::report(2, a.t));
+        a.step();
+    }
+    assert_eq!(a.count(|e| matches!(e, AgentEvent::EmergencyStop { .. })), 0);
+    assert!(matches!(a.agent.flight(), Flight::Formation));
+}
+
+/// Rule 4: an alarm heard in a neighbour's report stops the agent with that alarm's time; a
+/// future alarm time (forged, or a clock ahead) is ignored.
+#[test]
+fn rule_4_an_alarm_heard_stops_the_agent_and_a_future_one_is_ignored() {
+    let mut a = TestAgent::free();
+    a.hear_neighbours();
+    a.step();
+    let mut future = TestAgent::report(2, a.t);
+    if let Payload::State(r) = &mut future.payload {
+        r.alarm = Some(a.t + 1000.0);
+    }
+    a.send(future);
+    a.send(TestAgent::report(4, a.t));
+    a.step();
+    assert!(matches!(a.agent.flight(), Flight::Formation), "an alarm from the future is not heard");
+    let mut heard = TestAgent::report(2, a.t);
+    let alarm = a.t - H;
+    if let Payload::State(r) = &mut heard.payload {
+        r.alarm = Some(alarm);
+    }
+    a.send(heard);
+    a.send(TestAgent::report(4, a.t));
+    a.step();
+    assert_eq!(a.count(|e| matches!(e, AgentEvent::EmergencyStop { alarm: x, .. } if *x == alarm)), 1);
+    assert!(matches!(a.agent.flight(), Flight::Stopping { .. }));
+}
+
+/// Rule 4, free flight: no planner to fly around a stopped vehicle, the team stays stopped.
+#[test]
+fn rule_4_in_free_flight_the_stop_lasts() {
+    let mut a = TestAgent::free();
+    a.measured.v = Vec3::new(0.5, 0.0, 0.0);
+    while a.t < 3.0 {
+        a.send(TestAgent::report(2, a.t));
+        if a.t < 0.05 {
+            a.send(TestAgent::report(4, a.t));
+        }
+        a.step();
+        let j = a.out.jerk;
+        // Fly the command so that the stop brings the vehicle to rest.
+        a.measured = a.measured.propagate(&j, H);
+    }
+    assert!(matches!(a.agent.flight(), Flight::Stopping { .. }), "still stopped at 3 s");
+    // Plans are read at the control steps, not at their pieces' ends: at rest to 1 mm/s.
+    assert!(a.measured.v.norm() < 1e-3, "at rest: {}", a.measured.v.norm());
+}
+
+/// Rule 5: a restarted agent hovers (braking to rest), says so in its reports, and in free
+/// flight keeps hovering.
+#[test]
+fn rule_5_a_restarted_agent_hovers_and_says_so() {
+    let mut measured = at_slot(1);
+    measured.v = Vec3::new(0.3, 0.0, 0.0);
+    let (agent, _) =
+        Agent::rejoining(params(1, false, Baseline::Framework), crate::leader::StraightLinePlanner, 5.0, &measured);
+    let mut a = TestAgent { agent, t: 5.0, measured, ..TestAgent::free() };
+    assert!(a.agent.is_rejoining());
+    for _ in 0..400 {
+        a.hear_neighbours();
+        a.step();
+        let j = a.out.jerk;
+        a.measured = a.measured.propagate(&j, H);
+        assert!(a.out.outbox.iter().any(|m| matches!(&m.payload, Payload::State(r) if r.hovering)));
+    }
+    assert!(a.measured.v.norm() < 1e-3, "braked to rest: {}", a.measured.v.norm());
+    assert!(a.agent.is_rejoining(), "no planner to rejoin with in free flight");
+}
+
+/// Rule 5: while hovering, its proposals abstain (an empty candidate, ready) and its commits wait.
+#[test]
+fn rule_5_a_hovering_agent_abstains_and_waits() {
+    let measured = at_slot(1);
+    let (agent, _) =
+        Agent::rejoining(params(1, true, Baseline::Framework), crate::leader::StraightLinePlanner, 0.0, &measured);
+    let mut a = TestAgent { agent, ..TestAgent::cycle() };
+    let mut abstained = false;
+    while a.t < 0.06 {
+        a.hear_neighbours();
+        for m in a.step().outbox.clone() {
+            if let Payload::Proposal(p) = &m.payload {
+                assert!(p.candidate.jerks.is_empty() && p.ready);
+                abstained = true;
+            }
+        }
+    }
+    assert!(abstained);
+    assert_eq!(decisions(&a), vec![Commit::Wait]);
+}
+
+/// Rule 6: an agent that lacks the latest plan of one within reach keeps its own plan (the
+/// corridor plane it would cut is not the one the other cuts) and sends it again.
+#[test]
+fn rule_6_without_a_near_agents_latest_plan_the_own_plan_is_kept() {
+    let mut team = Team::new(Vec::new(), Baseline::MpcOnly);
+    team.run_until(0.3); // goal seeking from the first commit, plans exchanged
+    team.lose_plans_of = Some(AgentId(3));
+    team.run_until(1.1);
+    for id in [2, 4] {
+        let kept = team.first(id, |e| matches!(e, AgentEvent::PlanKept { other: AgentId(3), .. }));
+        assert!(kept.is_some(), "neighbour {id} of 3 kept its plan");
+        assert!(team.first(id, |e| matches!(e, AgentEvent::PathStale { other: AgentId(3) })).is_some());
+    }
+    assert!(team.min_distance() > 0.2);
+}
+
+/// Parameters a library user gets wrong are named with the allowed range.
+#[test]
+fn params_validate_names_the_field() {
+    assert_eq!(params(1, true, Baseline::Framework).validate(), Ok(()));
+    assert_eq!(params(1, false, Baseline::Framework).validate(), Ok(()));
+    let mut p = params(1, true, Baseline::Framework);
+    p.limits.v_max = 0.0;
+    assert_eq!(p.validate(), Err(crate::agent::ParamsError::NotPositive { field: "limits.v_max", value: 0.0 }));
+    let mut p = params(1, true, Baseline::Framework);
+    p.neighbours = vec![AgentId(4), AgentId(2)];
+    assert!(matches!(p.validate(), Err(crate::agent::ParamsError::BadNeighbour { neighbour: 2, team: 4 })));
+    let mut p = params(1, true, Baseline::Framework);
+    p.regions = None;
+    assert_eq!(p.validate(), Err(crate::agent::ParamsError::CycleWithoutRegions));
+    let mut p = params(5, false, Baseline::Framework);
+    p.neighbours.clear();
+    assert!(p.validate().unwrap_err().to_string().contains("1..=4"));
+    let mut p = params(1, true, Baseline::Framework);
+    p.cycle.as_mut().unwrap().commit_steps = 60;
+    assert!(matches!(p.validate(), Err(crate::agent::ParamsError::CommitOutsideEpoch { .. })));
+}
