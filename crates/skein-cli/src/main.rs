@@ -2,6 +2,10 @@
 //!
 //! Exit codes: 0 success, 2 bad input (scenario file, arguments), 1 any other failure.
 
+// The doc comments of the argument structs are clap's `--help` texts, where `<run>` is a
+// placeholder the user reads, not an HTML tag.
+#![allow(rustdoc::invalid_html_tags)]
+
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;

@@ -64,15 +64,15 @@ pub struct Halfspace {
     pub b: f64,
 }
 
-/// One round of Algorithm 1: the faces of the sender's current region that it has not sent
-/// before in this epoch.
+/// One round of Algorithm 1: every face of the sender's currently held region (the whole region
+/// each round, so that a lost batch is made good by the next and the coverage can be trusted).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlaneBatch {
     /// Region epoch (cycle counter; every agent starts epoch k at the same time).
     pub epoch: u64,
     /// 1-based round of Algorithm 1.
     pub round: u32,
-    /// The new faces.
+    /// Every held face.
     pub planes: Vec<Halfspace>,
     /// The agents whose own regions the sender's region contains now (itself, and everyone
     /// covered by batches it received without a gap). A receiver that gets every batch of a

@@ -99,17 +99,17 @@ fn extremes(p: &Poly<7>, h: f64) -> (f64, f64) {
     (lo.max(0.0), hi.max(0.0))
 }
 
-/// max_{τ∈[0,h]} ‖v(τ)‖ (m/s) for state `x` under jerk `j` held for `h` seconds.
+/// `max_{τ∈[0,h]}` ‖v(τ)‖ (m/s) for state `x` under jerk `j` held for `h` seconds.
 pub fn max_speed(x: &State, j: &Vec3, h: f64) -> f64 {
     extremes(&squared_norm([x.v, x.a, j * 0.5, Vec3::zeros()]), h).1.sqrt()
 }
 
-/// max_{τ∈[0,h]} ‖a(τ)‖ (m/s²): ‖a + jτ‖ is convex, so the maximum is at an end point.
+/// `max_{τ∈[0,h]}` ‖a(τ)‖ (m/s²): ‖a + jτ‖ is convex, so the maximum is at an end point.
 pub fn max_accel(x: &State, j: &Vec3, h: f64) -> f64 {
     x.a.norm().max((x.a + j * h).norm())
 }
 
-/// min_{τ∈[0,h]} ‖p_1(τ) − p_2(τ)‖ (m) for two vehicles moving under held jerks.
+/// `min_{τ∈[0,h]}` ‖p_1(τ) − p_2(τ)‖ (m) for two vehicles moving under held jerks.
 pub fn min_distance(x1: &State, j1: &Vec3, x2: &State, j2: &Vec3, h: f64) -> f64 {
     let w = [x1.p - x2.p, x1.v - x2.v, (x1.a - x2.a) * 0.5, (j1 - j2) / 6.0];
     extremes(&squared_norm(w), h).0.sqrt()

@@ -36,7 +36,7 @@ impl Mode {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DropReason {
-    /// Schema version differs from [`WIRE_VERSION`].
+    /// Schema version differs from [`crate::message::WIRE_VERSION`].
     WrongVersion {
         /// The version received.
         version: u16,

@@ -30,18 +30,9 @@
 //! The step reuses the caller's [`AgentOutput`] buffers, so the control loop does not allocate
 //! once they have grown to size.
 //!
-//! ```
-//! use skein_core::agent::{Agent, AgentInput, AgentOutput};
-//! # fn fly(mut agent: Agent, measured: skein_core::State, inbox: &[skein_core::Message]) {
-//! let mut out = AgentOutput::default();
-//! let t = 0.005;
-//! // The caller passes the sensor's view only when the agent asks for it (an epoch starts).
-//! assert!(!agent.needs_view(t) || true);
-//! agent.step(&AgentInput { t, measured, inbox, view: None }, &mut out);
-//! // out.jerk is held until the next step; out.outbox goes to the neighbours.
-//! # let _ = out; }
-//! ```
+//! [`Agent::step`] has a worked example.
 
+mod accessors;
 mod clock;
 mod commit;
 mod events;
@@ -70,9 +61,8 @@ pub use workspace::Workspace;
 use crate::cycle::{Agreement, CycleParams};
 use crate::dynamics::{State, Vec3};
 use crate::formation::{FormationId, FormationSelector};
-use crate::graph::AgentId;
 use crate::leader::{LeaderPlanner, StraightLinePlanner, VirtualLeader};
-use crate::message::{Message, Payload, StateReport, WIRE_VERSION};
+use crate::message::{Message, Payload, WIRE_VERSION};
 use crate::planner::leader::{braking, MpcSettings};
 use crate::region::sensing::SensorView;
 use crate::trajectory::Trajectory;
@@ -202,6 +192,49 @@ impl<P: LeaderPlanner> Agent<P> {
     }
 
     /// One control step: the paper's cycle (module docs), filling `out`.
+    ///
+    /// ```
+    /// use skein_core::agent::{Agent, AgentInput, AgentOutput, AgentParams};
+    /// use skein_core::consensus::{ConsensusLaw, SignMode};
+    /// use skein_core::leader::StraightLinePlanner;
+    /// use skein_core::{AgentId, ConsensusGain, FormationId, FormationTemplate, Limits, State, Vec3};
+    ///
+    /// // Follower 1 of two in a line, free flight (no regions, no cycle): eq. (12) alone.
+    /// let gain = ConsensusGain::triple_integrator(0.1).unwrap();
+    /// let limits = Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 };
+    /// let leader_limits = Limits { v_max: 1.0, a_max: 2.0, j_max: 4.0 };
+    /// let params = AgentParams {
+    ///     id: AgentId(1),
+    ///     limits,
+    ///     leader_limits,
+    ///     neighbours: vec![AgentId(2)],
+    ///     leader_link: true,
+    ///     formations: vec![FormationTemplate::line("line", 1, 2, 0.6)],
+    ///     formation: FormationId(0),
+    ///     law: ConsensusLaw::new(&gain, 2.0, leader_limits.j_max, limits.j_max, SignMode::Exact),
+    ///     leader_start: Vec3::new(0.0, 0.0, 1.0),
+    ///     targets: vec![Vec3::new(3.0, 0.0, 1.0)],
+    ///     reach_radius: 0.15,
+    ///     planner_period: 0.25,
+    ///     stale_after: 0.05,
+    ///     regions: None,
+    ///     cycle: None,
+    /// };
+    /// params.validate()?;
+    /// let (mut agent, _startup_events) = Agent::new(params, StraightLinePlanner, 0.0);
+    /// let mut out = AgentOutput::default();
+    /// let mut measured = State::at_rest(Vec3::new(0.0, 0.3, 1.0)); // at its slot
+    /// for k in 0..200 {
+    ///     let t = k as f64 * 0.005;
+    ///     agent.step(&AgentInput { t, measured, inbox: &[], view: None }, &mut out);
+    ///     assert!(out.jerk.norm() <= 5.0 + 1e-9, "eq. (12) within j_max");
+    ///     assert_eq!(out.outbox.len(), 1, "its state report, for agent 2");
+    ///     measured = measured.propagate(&out.jerk, 0.005);
+    /// }
+    /// // The leader set off towards x = 3 m; the follower tracks it at its slot.
+    /// assert!(measured.p.x > 0.05 && measured.v.norm() <= 2.0);
+    /// # Ok::<(), skein_core::agent::ParamsError>(())
+    /// ```
     pub fn step(&mut self, input: &AgentInput<'_>, out: &mut AgentOutput) {
         out.clear();
         let (t, measured) = (input.t, &input.measured);
@@ -432,21 +465,6 @@ impl<P: LeaderPlanner> Agent<P> {
         c.jerk
     }
 
-    fn report(&self, t: f64, measured: &State, jerk: Vec3) -> Message {
-        Message::new(
-            self.params.id,
-            Payload::State(StateReport {
-                stamp: t,
-                state: *measured,
-                jerk,
-                formation: self.formation(),
-                offset: self.offset,
-                hovering: self.flight.is_hovering(),
-                alarm: self.liveness.alarm(),
-            }),
-        )
-    }
-
     /// The settings of the own braking trajectories (emergency stop, hover after a restart, a
     /// down neighbour's predicted stop): the leader MPC's grid, or a 2 s horizon in free flight.
     fn braking_settings(&self) -> MpcSettings {
@@ -486,69 +504,5 @@ impl<P: LeaderPlanner> Agent<P> {
             cs.paths.relay_down(epoch, t, horizon, fixed);
         }
         any
-    }
-
-    /// Whether the agent is a restarted one that has not rejoined yet.
-    pub fn is_rejoining(&self) -> bool {
-        self.flight.is_hovering()
-    }
-
-    /// This agent's id.
-    pub fn id(&self) -> AgentId {
-        self.params.id
-    }
-
-    /// Current mode.
-    pub fn mode(&self) -> Mode {
-        self.flight.mode()
-    }
-
-    /// What the vehicle flies.
-    pub fn flight(&self) -> &Flight {
-        &self.flight
-    }
-
-    /// The agent's parameters.
-    pub fn params(&self) -> &AgentParams {
-        &self.params
-    }
-
-    /// The agent's own copy of the virtual leader.
-    pub fn leader(&self) -> &VirtualLeader<P> {
-        &self.leader
-    }
-
-    /// Whether the next step at time `t` (s) needs the sensor's view in [`AgentInput::view`]:
-    /// a region epoch starts, or it is the cycle's commit instant.
-    pub fn needs_view(&self, t: f64) -> bool {
-        self.clock.needs_view(t)
-    }
-
-    /// The slot offset Δp_i this agent flies (or heads for while switching), m.
-    pub fn offset(&self) -> Vec3 {
-        self.offset
-    }
-
-    /// The formation flown, or being formed while switching.
-    pub fn formation(&self) -> FormationId {
-        match &self.cycle {
-            Some(c) => self.flight.switch().map_or(c.formation, |s| s.to),
-            None => self.params.formation,
-        }
-    }
-
-    /// The agent's own planned path while switching or goal seeking.
-    pub fn own_plan(&self) -> Option<&Trajectory> {
-        self.flight.switch().and_then(|s| s.plan.as_ref())
-    }
-
-    /// The latest finished common region (for the vehicle's centre).
-    pub fn common_region(&self) -> Option<&CommonSnapshot> {
-        self.regions.common()
-    }
-
-    /// The message an agent sends before its first step, so that neighbours start with a state.
-    pub fn announce(&self, t: f64, measured: &State) -> Message {
-        self.report(t, measured, Vec3::zeros())
     }
 }

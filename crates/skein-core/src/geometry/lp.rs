@@ -47,7 +47,7 @@ pub struct LpWorkspace {
     top: Vec<(Row, f64)>,
 }
 
-/// maximise cᵀx s.t. rows[i]·x ≤ b[i]. `rows` are dense rows of length `c.len()` ≤ [`MAX_VARS`].
+/// maximise cᵀx s.t. `rows[i]·x ≤ b[i]`. `rows` are dense rows of length `c.len()` ≤ [`MAX_VARS`].
 pub fn maximize(c: &[f64], rows: &[Vec<f64>], b: &[f64]) -> LpStatus {
     let mut ws = LpWorkspace::default();
     maximize_with(c, rows.iter().map(|r| r.as_slice()), b, &mut ws)

@@ -353,6 +353,30 @@ pub(crate) struct Extra {
 
 /// Plans the leader (see the module docs). Never panics on finite input; non-finite input is
 /// an infeasible start.
+///
+/// ```
+/// use skein_core::geometry::HPolytope;
+/// use skein_core::planner::leader::{plan_leader, LeaderProblem, MpcSettings, PlanStatus, RegionRef};
+/// use skein_core::{Limits, State, Vec3};
+///
+/// // From rest towards a target 5 m away, inside a box, over the default 2 s horizon.
+/// let region = HPolytope::<3>::from_box(&Vec3::new(-1.0, -1.0, 0.0), &Vec3::new(6.0, 1.0, 2.0));
+/// let limits = Limits { v_max: 1.0, a_max: 2.0, j_max: 4.0 };
+/// let problem = LeaderProblem {
+///     t0: 0.0,
+///     start: State::at_rest(Vec3::new(0.0, 0.0, 1.0)),
+///     target: Vec3::new(5.0, 0.0, 1.0),
+///     limits,
+///     region: RegionRef::Space(&region),
+/// };
+/// let plan = plan_leader(&problem, &MpcSettings::default());
+/// assert_eq!(plan.status, PlanStatus::Solved);
+/// let tr = plan.trajectory.unwrap();
+/// assert!(tr.final_state().p.x > 0.5, "it made progress");
+/// let check = plan.check.unwrap();
+/// assert!(check.speed_ratio <= 1.0 + 1e-6 && check.jerk_ratio <= 1.0 + 1e-6, "limits hold in continuous time");
+/// assert!(check.region_violation <= 1e-9, "inside the region");
+/// ```
 pub fn plan_leader(problem: &LeaderProblem<'_>, settings: &MpcSettings) -> Plan {
     plan_leader_cached(problem, settings, &mut MpcCache::default())
 }

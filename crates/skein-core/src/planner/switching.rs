@@ -277,6 +277,44 @@ impl Default for SwitchSettings {
 /// Plans one agent's switching trajectory (ends at rest) against its neighbours' corridors.
 /// Outcomes are statuses as for the leader; the smallest previous-plan separation over the
 /// corridors is returned beside the plan (m).
+///
+/// ```
+/// use skein_core::geometry::HPolytope;
+/// use skein_core::planner::leader::{PlanStatus, RegionRef};
+/// use skein_core::planner::switching::{plan_switch, SwitchProblem, SwitchSettings};
+/// use skein_core::trajectory::Trajectory;
+/// use skein_core::{AgentId, Limits, State, Vec3};
+///
+/// // Agent 1 goes 1 m to its new slot while agent 2 holds still 0.5 m beside its start. The
+/// // corridor between their previous plans (the plane y = 0.25 pulled in by r + margin/2)
+/// // keeps them apart whatever agent 2 plans in the meantime.
+/// let region = HPolytope::<3>::from_box(&Vec3::new(-1.0, -1.0, 0.0), &Vec3::new(2.0, 1.0, 2.0));
+/// let start = State::at_rest(Vec3::new(0.0, 0.0, 1.0));
+/// let mine = Trajectory::hold(0.0, start);
+/// let other = Trajectory::hold(0.0, State::at_rest(Vec3::new(0.0, 0.5, 1.0)));
+/// let neighbours = [(AgentId(2), &other)];
+/// let problem = SwitchProblem {
+///     me: AgentId(1),
+///     t0: 0.0,
+///     start,
+///     slot: Vec3::new(1.0, 0.0, 1.0),
+///     limits: Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 },
+///     region: RegionRef::Space(&region),
+///     previous: &mine,
+///     neighbours: &neighbours,
+///     radius: 0.1,
+///     margin: 0.02,
+/// };
+/// let mut settings = SwitchSettings::default();
+/// settings.mpc.horizon = 4.0; // 20 pieces of 0.2 s
+/// let (plan, separation) = plan_switch(&problem, &settings);
+/// assert_eq!(plan.status, PlanStatus::Solved);
+/// let tr = plan.trajectory.unwrap();
+/// let end = tr.final_state().p;
+/// assert!((end - Vec3::new(1.0, 0.0, 1.0)).norm() < 0.05, "at its slot: {end}");
+/// assert!(separation >= 0.2, "2r apart from the other's plan: {separation}");
+/// assert!(tr.final_state().v.norm() < 1e-6, "every plan ends at rest");
+/// ```
 pub fn plan_switch(problem: &SwitchProblem<'_>, settings: &SwitchSettings) -> (Plan, f64) {
     plan_switch_cached(problem, settings, &mut MpcCache::default())
 }

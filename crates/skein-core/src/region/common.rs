@@ -62,6 +62,30 @@ pub struct RoundStats {
 }
 
 /// One agent's side of Algorithm 1 for one epoch.
+///
+/// ```
+/// use skein_core::geometry::HPolytope;
+/// use skein_core::region::common::CommonRegion;
+/// use skein_core::{AgentId, Vec3};
+///
+/// // Two neighbours whose own regions overlap on x ∈ [1, 2]: one round gives both the
+/// // intersection, and each knows it covers the other.
+/// let a = HPolytope::<3>::from_box(&Vec3::zeros(), &Vec3::new(2.0, 1.0, 1.0));
+/// let b = HPolytope::<3>::from_box(&Vec3::new(1.0, 0.0, 0.0), &Vec3::new(3.0, 1.0, 1.0));
+/// let mut one = CommonRegion::new(0, AgentId(1), &a, 1);
+/// let mut two = CommonRegion::new(0, AgentId(2), &b, 1);
+/// let (to_two, to_one) = (one.outgoing().unwrap(), two.outgoing().unwrap());
+/// two.receive(AgentId(1), &to_two).unwrap();
+/// one.receive(AgentId(2), &to_one).unwrap();
+/// one.end_round();
+/// two.end_round();
+/// assert!(one.is_complete() && two.is_complete());
+/// for c in [&one, &two] {
+///     assert!(c.held().contains(&Vec3::new(1.5, 0.5, 0.5), 0.0));
+///     assert!(!c.held().contains(&Vec3::new(0.5, 0.5, 0.5), 1e-9));
+///     assert!(c.coverage().contains(AgentId(1)) && c.coverage().contains(AgentId(2)));
+/// }
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct CommonRegion<const D: usize> {
     epoch: u64,

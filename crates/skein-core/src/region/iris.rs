@@ -17,7 +17,7 @@
 //! iteration, also when the seed lies on the domain's boundary.
 //!
 //! Dimensions: D = 3 (space) or D = 4 (position-time; obstacles are 4-D vertex sets such as a box
-//! at t = 0 and at t = τ, see [`crate::region::prism`]).
+//! at t = 0 and at t = τ, see [`crate::region::sweep`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -108,6 +108,22 @@ pub struct Region<const D: usize> {
 
 /// Grows an obstacle-free region in `domain` around `seeds` (the first seed is where the initial
 /// ball is placed; all seeds stay inside the region).
+///
+/// ```
+/// use skein_core::geometry::HPolytope;
+/// use skein_core::region::iris::{iris, IrisOptions};
+/// use skein_core::region::Obstacle;
+/// use skein_core::Vec3;
+///
+/// // A 4 m × 4 m × 2 m room with one pillar; grow the region around a seed beside it.
+/// let room = HPolytope::<3>::from_box(&Vec3::zeros(), &Vec3::new(4.0, 4.0, 2.0));
+/// let pillar = Obstacle::from_box(&Vec3::new(1.8, 1.8, 0.0), &Vec3::new(2.2, 2.2, 2.0));
+/// let seed = Vec3::new(1.0, 2.0, 1.0);
+/// let r = iris(&room, &[pillar], &[seed], &IrisOptions::default()).unwrap();
+/// assert!(r.polytope.contains(&seed, 0.0));
+/// assert!(!r.polytope.contains(&Vec3::new(2.0, 2.0, 1.0), 0.0), "the pillar is outside");
+/// assert!(r.ellipsoid.volume() > 0.0);
+/// ```
 pub fn iris<const D: usize>(
     domain: &HPolytope<D>,
     obstacles: &[Obstacle<D>],

@@ -469,6 +469,19 @@ fn start<const D: usize>(p: &HPolytope<D>, guess: Option<&Ellipsoid<D>>) -> Resu
 /// dz/dt = −H⁻¹∇f₀ (H the barrier's Hessian, already factored) extrapolates z to the next t,
 /// using the 1/t behaviour of the path near the optimum, so that each centring needs only one
 /// or two Newton corrections.
+///
+/// ```
+/// use skein_core::geometry::HPolytope;
+/// use skein_core::region::mvie::{mvie, MvieSettings};
+/// use skein_core::Vec3;
+///
+/// // The largest ellipsoid in a 2 × 1 × 1 box has semi-axes 1, ½, ½ and volume 4π/3 · ¼.
+/// let b = HPolytope::<3>::from_box(&Vec3::zeros(), &Vec3::new(2.0, 1.0, 1.0));
+/// let e = mvie(&b, None, &MvieSettings::default()).unwrap().ellipsoid;
+/// let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.25;
+/// assert!((e.volume() - exact).abs() < 1e-4 * exact);
+/// assert!((e.d - Vec3::new(1.0, 0.5, 0.5)).norm() < 1e-5, "centred");
+/// ```
 pub fn mvie<const D: usize>(
     p: &HPolytope<D>,
     guess: Option<&Ellipsoid<D>>,
