@@ -1,6 +1,6 @@
 //! End-to-end tests of the `skein` binary: the free-space flight, determinism, `check --json`,
-//! and a table of bad scenario files (one-line error naming the field, exit code 2, nothing
-//! written, no panic).
+//! exit codes and one-line errors (the table of bad scenario files is a parser test in
+//! skein-sim), run folders, regions, batches and fault studies.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -146,175 +146,6 @@ fn check_warns_when_epsilon_is_outside_the_verified_range() {
     assert!(w[0].as_str().unwrap().contains("jerk guard will clip"));
 }
 
-/// (name, edit of the free-space text, text the one-line error must contain)
-type BadCase = (&'static str, Box<dyn Fn(&str) -> String>, &'static str);
-
-fn bad_cases() -> Vec<BadCase> {
-    let rep = |a: &'static str, b: &'static str| -> Box<dyn Fn(&str) -> String> {
-        Box::new(move |s: &str| s.replacen(a, b, 1))
-    };
-    vec![
-        ("malformed", Box::new(|s: &str| s.replacen("[vehicle]", "[vehicle", 1)), ":7:"),
-        ("empty", Box::new(|_: &str| String::new()), "missing field `name`"),
-        ("unknown_field", rep("radius = 0.1 ", "radius = 0.1\nspeed = 3.0 "), "vehicle.speed: unknown field `speed`"),
-        ("missing_field", rep("j_max = 5.0", ""), "vehicle: missing field `j_max`"),
-        ("nan", rep("v_max = 2.0", "v_max = nan"), "vehicle.v_max: must be a finite number, got NaN"),
-        ("inf", rep("mu = 2.0", "mu = inf"), "control.mu: must be a finite number, got inf"),
-        ("inf_position", rep("position = [0.4, 0.4, 1.0]", "position = [0.4, -inf, 1.0]"), "agents[0].position[1]"),
-        ("negative_limit", rep("a_max = 3.0", "a_max = -3.0"), "vehicle.a_max: must be > 0, got -3"),
-        ("zero_radius", rep("radius = 0.1", "radius = 0.0"), "vehicle.radius: must be > 0"),
-        (
-            "leader_not_below",
-            rep("v_max = 1.0", "v_max = 2.5"),
-            "leader.v_max: the leader's limit must be below the followers'",
-        ),
-        ("leader_equal", rep("j_max = 4.0", "j_max = 5.0"), "leader.j_max"),
-        ("duplicate_id", rep("id = 3", "id = 2"), "agents[2].id: duplicate agent id 2"),
-        ("id_zero", rep("id = 1", "id = 0"), "agents[0].id: ids must be 1..=4"),
-        (
-            "offset_count",
-            rep("[-0.4, -0.4, 0.0], [0.4, -0.4, 0.0]]", "[-0.4, -0.4, 0.0]]"),
-            "formations[0].offsets: has 3 offsets but there are 4 agents",
-        ),
-        (
-            "disconnected",
-            rep(
-                "edges = [[1, 2], [2, 3], [3, 4], [4, 1]]\nleader_links = [1, 2, 3, 4]",
-                "edges = [[1, 2], [3, 4]]\nleader_links = [1]",
-            ),
-            "followers [3, 4] are not connected",
-        ),
-        (
-            "unreachable",
-            rep(
-                "edges = [[1, 2], [2, 3], [3, 4], [4, 1]]\nleader_links = [1, 2, 3, 4]",
-                "edges = [[1, 2], [2, 3]]\nleader_links = [1]",
-            ),
-            "followers [4] are not connected",
-        ),
-        ("no_leader_link", rep("leader_links = [1, 2, 3, 4]", "leader_links = []"), "graph.leader_links"),
-        ("edge_unknown_agent", rep("[4, 1]]", "[4, 7]]"), "graph.edges"),
-        ("mu_below_bound", rep("mu = 2.0", "mu = 0.1"), "control.mu: mu = 0.1 is below the smallest admissible value"),
-        (
-            "unknown_formation",
-            rep("formation = \"square\"", "formation = \"circle\""),
-            "control.formation: unknown formation \"circle\"",
-        ),
-        ("horizon", rep("dt3 = 2.0", "dt3 = 0.1"), "timing.dt3"),
-        ("cycle", rep("dt1 = 0.05", "dt1 = 0.1"), "timing.dt2: one cycle is dt1 + dt2"),
-        ("record_rate", rep("record_rate = 50.0", "record_rate = 33.0"), "simulation.record_rate"),
-        ("sim_dt", rep("dt = 0.01 ", "dt = 0.003 "), "simulation.dt: must divide the control period"),
-        ("overlap_start", rep("position = [-0.4, 0.4, 1.0]", "position = [0.35, 0.4, 1.0]"), "agents 1 and 2 start"),
-        (
-            "slots_too_close",
-            rep("[[0.0, 0.6, 0.0], [0.0, 0.2, 0.0]", "[[0.0, 0.3, 0.0], [0.0, 0.2, 0.0]"),
-            "formations[1].offsets: slots",
-        ),
-        (
-            "wrong_type",
-            rep("seed = 1", "seed = \"one\""),
-            ":68:8: simulation.seed: invalid type: string \"one\", expected u64",
-        ),
-        (
-            "bad_obstacle",
-            Box::new(|s: &str| {
-                format!("{s}\n[[obstacles]]\nkind = \"box\"\nmin = [1.0, 1.0, 0.0]\nmax = [0.5, 2.0, 1.0]\n")
-            }),
-            "obstacles[0].max[0]: must exceed min[0]",
-        ),
-        (
-            "obstacle_kind",
-            Box::new(|s: &str| format!("{s}\n[[obstacles]]\nkind = \"sphere\"\n")),
-            "unknown variant `sphere`",
-        ),
-        (
-            "too_fast_start",
-            rep("position = [0.4, 0.4, 1.0]", "position = [0.4, 0.4, 1.0]\nvelocity = [3.0, 0.0, 0.0]"),
-            "agents[0].velocity: speed 3 exceeds vehicle.v_max 2",
-        ),
-    ]
-}
-
-/// Bad region settings, as edits of scenarios/regions.toml.
-fn bad_region_cases() -> Vec<BadCase> {
-    let rep = |a: &'static str, b: &'static str| -> Box<dyn Fn(&str) -> String> {
-        Box::new(move |s: &str| s.replacen(a, b, 1))
-    };
-    vec![
-        ("fov_zero", rep("field_of_view = 2.0", "field_of_view = 0.0"), "vehicle.field_of_view: must be > 0"),
-        (
-            "fov_huge",
-            rep("field_of_view = 2.0", "field_of_view = 1e9"),
-            "vehicle.field_of_view: 1000000000 m is more than 100x",
-        ),
-        ("fov_tiny", rep("field_of_view = 2.0", "field_of_view = 0.05"), "must exceed the vehicle radius"),
-        ("fov_missing", rep("field_of_view = 2.0", ""), "regions: needs vehicle.field_of_view"),
-        (
-            "no_world",
-            rep("[world]\nmin = [-1.5, -1.5, 0.0]   # m\nmax = [6.5, 4.5, 3.0]     # m", ""),
-            "regions: needs a [world] table",
-        ),
-        ("world_inverted", rep("max = [6.5, 4.5, 3.0]", "max = [6.5, 4.5, -1.0]"), "world.max[2]: must exceed min[2]"),
-        (
-            "world_nan",
-            rep("min = [-1.5, -1.5, 0.0]", "min = [-1.5, nan, 0.0]"),
-            "world.min[1]: must be a finite number",
-        ),
-        (
-            "target_outside",
-            rep("max = [6.5, 4.5, 3.0]", "max = [3.5, 4.5, 3.0]"),
-            "targets.points[0]: must lie inside the world bounds",
-        ),
-        (
-            "space",
-            rep("space = \"space\"", "space = \"time\""),
-            "regions.space: must be \"space\" or \"position_time\"",
-        ),
-        (
-            "plot_at",
-            rep("plot_at = [2.0, 9.0, 15.0]", "plot_at = [2.0, 99.0]"),
-            "regions.plot_at[1]: must be in [0, 30] s",
-        ),
-        (
-            "flat_polytope",
-            rep(
-                "[5.0, 0.6, 2.5], [5.6, 0.9, 2.5], [5.3, 2.4, 2.5], [4.9, 2.0, 2.5]",
-                "[5.0, 0.6, 0.0], [5.6, 0.9, 0.0], [5.3, 2.4, 0.0], [4.9, 2.0, 0.0]",
-            ),
-            "obstacles[1].vertices: are coplanar",
-        ),
-        (
-            "empty_points",
-            rep("points = [[2.0, 4.0, 1.0], [2.0, 4.0, 1.5], [2.05, 4.05, 1.2], [1.95, 4.0, 1.8]]", "points = []"),
-            "obstacles[3].points: must not be empty",
-        ),
-    ]
-}
-
-/// Every case, an edit of `base_file`, fails `skein check` with one line containing its text
-/// and exit code 2.
-fn assert_one_line_errors(tag: &str, base_file: &str, cases: Vec<BadCase>) {
-    let dir = tmp(tag);
-    let base = std::fs::read_to_string(repo().join(base_file)).unwrap();
-    for (name, edit, expect) in cases {
-        let text = edit(&base);
-        assert_ne!(text, base, "case {name} did not change the file");
-        let file = dir.join(format!("{name}.toml"));
-        std::fs::write(&file, text).unwrap();
-        let o = skein(&["check", file.to_str().unwrap()]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "case {name}: {err}");
-        assert_eq!(err.trim_end().lines().count(), 1, "case {name}: not one line: {err}");
-        assert!(err.contains(expect), "case {name}: expected {expect:?} in {err}");
-    }
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-#[test]
-fn bad_region_settings_give_one_line_errors_exit_2() {
-    assert_one_line_errors("badreg", "scenarios/regions.toml", bad_region_cases());
-}
-
 /// The regions scenario end to end: every epoch's common region is finished and holds the
 /// seed, the obstacles are never touched, and the top view is drawn.
 #[test]
@@ -353,9 +184,16 @@ fn regions_run_end_to_end() {
 
 #[test]
 fn bad_scenarios_give_one_line_errors_exit_2_and_write_nothing() {
+    // The whole table of bad files is a parser test (skein-sim/tests/scenario_validation.rs);
+    // here a parse error and a validation error go through the binary, `run` and `check`.
+    type Edit = Box<dyn Fn(&str) -> String>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
+        ("malformed", Box::new(|s: &str| s.replacen("[vehicle]", "[vehicle", 1)), ":7:"),
+        ("mu_below_bound", Box::new(|s: &str| s.replacen("mu = 2.0", "mu = 0.1", 1)), "control.mu: mu = 0.1"),
+    ];
     let dir = tmp("bad");
     let base = std::fs::read_to_string(free_space()).unwrap();
-    for (name, edit, expect) in bad_cases() {
+    for (name, edit, expect) in cases {
         let text = edit(&base);
         assert_ne!(text, base, "case {name} did not change the file");
         let file = dir.join(format!("{name}.toml"));
@@ -493,54 +331,6 @@ fn bad_region_scenes_give_one_line_errors_and_exit_2() {
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// Bad `[planner]` settings and cycle timing, as edits of scenarios/paper.toml.
-fn bad_planner_cases() -> Vec<BadCase> {
-    let rep = |a: &'static str, b: &'static str| -> Box<dyn Fn(&str) -> String> {
-        Box::new(move |s: &str| s.replacen(a, b, 1))
-    };
-    vec![
-        ("leader", rep("leader = \"mpc\"", "leader = \"magic\""), "planner.leader: must be \"mpc\" or \"straight\""),
-        (
-            "baseline",
-            rep("assign_slots = false", "assign_slots = false\nbaseline = \"none\""),
-            "planner.baseline: must be",
-        ),
-        ("steps", rep("steps = 20 ", "steps = 1 "), "planner.steps: must be in 2..=200, got 1"),
-        ("margin", rep("margin = 0.02 ", "margin = -0.1 "), "planner.margin: must be >= 0 m"),
-        ("fit_margin", rep("fit_margin = 0.05", "fit_margin = nan"), "planner.fit_margin"),
-        (
-            "target_set",
-            rep("target_set = [0.05, 0.02, 0.02]", "target_set = [0.05, 0.0, 0.02]"),
-            "planner.target_set[1]: must be > 0",
-        ),
-        (
-            "dt1_short",
-            Box::new(|s: &str| s.replacen("dt1 = 0.05 ", "dt1 = 0.01 ", 1).replacen("dt2 = 0.2 ", "dt2 = 0.24 ", 1)),
-            "timing.dt1: the communication part must hold 2 rounds of Algorithm 1",
-        ),
-        (
-            "odd_rate",
-            rep("control_rate = 200.0", "control_rate = 100.0"),
-            "timing.control_rate: the switching planner's pieces are half a cycle",
-        ),
-        (
-            "no_regions",
-            rep("[regions]\nspace = \"space\"\nseed_ahead = true\nplot_at = [1.0, 4.0, 7.0, 10.0, 14.0]", ""),
-            "planner: the MPC cycle needs a [regions] table",
-        ),
-        (
-            "agent_fov",
-            rep("id = 2\n", "id = 2\nfield_of_view = 0.05\n"),
-            "agents[1].field_of_view: 0.05 m must exceed the vehicle radius",
-        ),
-    ]
-}
-
-#[test]
-fn bad_planner_settings_give_one_line_errors_exit_2() {
-    assert_one_line_errors("badplan", "scenarios/paper.toml", bad_planner_cases());
 }
 
 /// The README's main command: the paper's experiment, its timeline in summary.json, all the

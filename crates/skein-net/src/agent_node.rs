@@ -368,8 +368,9 @@ impl Node {
         }
     }
 
-    fn step(&mut self, tick: &Tick, h: f64) -> Command {
-        let k = tick.k as i64;
+    /// The inbox of step `k`: every message due by then, in the in-process network's order
+    /// (step due, step sent, sender, index in its bundle), whatever order the bundles came in.
+    fn fill_inbox(&mut self, k: i64) {
         self.inbox.clear();
         while let Some(e) = self.due.first_entry() {
             if e.key().0 > k {
@@ -377,6 +378,10 @@ impl Node {
             }
             self.inbox.push(e.remove());
         }
+    }
+
+    fn step(&mut self, tick: &Tick, h: f64) -> Command {
+        self.fill_inbox(tick.k as i64);
         let pending_events = std::mem::take(&mut self.out.events);
         let agent = self.agent.as_mut().expect("agent");
         let input = AgentInput { t: tick.t, measured: tick.measured, inbox: &self.inbox, view: tick.view.as_ref() };
@@ -437,5 +442,100 @@ impl Node {
             latency_state: state_lat,
             latency_planes: planes_lat,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use skein_core::message::StateReport;
+    use skein_core::{FormationId, State, Vec3};
+
+    fn node() -> Node {
+        let text = include_str!("../../../scenarios/paper.toml");
+        let scenario = Scenario::from_toml_str(text, std::path::Path::new("paper.toml")).expect("paper");
+        let opts = AgentNodeOptions {
+            scenario,
+            id: AgentId(1),
+            run: "t".into(),
+            net: NetConfig { listen: vec![], connect: vec![], connect_timeout_ms: 10, file: None },
+            message_deadline: Duration::from_millis(10),
+            world_timeout: Duration::from_millis(10),
+            rejoin_at: None,
+        };
+        Node::new(&opts, vec![AgentId(2), AgentId(4)])
+    }
+
+    /// A bundle of `n` state reports of `from` sent in step `k`, stamped so that they can be told
+    /// apart (stamp = k + index / 10).
+    fn bundle(from: u32, k: i64, n: usize) -> Vec<u8> {
+        let messages = (0..n)
+            .map(|i| {
+                let r = StateReport {
+                    stamp: k as f64 + i as f64 / 10.0,
+                    state: State::at_rest(Vec3::zeros()),
+                    jerk: Vec3::zeros(),
+                    formation: FormationId(0),
+                    offset: Vec3::zeros(),
+                    hovering: false,
+                    alarm: None,
+                };
+                Message::new(AgentId(from), Payload::State(r))
+            })
+            .collect();
+        encode(&Bundle { version: NET_VERSION, from: AgentId(from), k, sent_at: 0.0, messages })
+    }
+
+    fn order(node: &Node) -> Vec<(u32, f64)> {
+        node.inbox
+            .iter()
+            .map(|m| match &m.payload {
+                Payload::State(r) => (m.from.0, r.stamp),
+                _ => unreachable!("only reports here"),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_inbox_is_in_the_in_process_order_whatever_the_arrival_order() {
+        let mut a = node();
+        let mut b = node();
+        let bundles = [(4, 3, 1), (2, 3, 2), (2, 2, 1)];
+        for &(from, k, n) in &bundles {
+            a.take_bundle(AgentId(from), &bundle(from, k, n));
+        }
+        for &(from, k, n) in bundles.iter().rev() {
+            b.take_bundle(AgentId(from), &bundle(from, k, n));
+        }
+        a.fill_inbox(3);
+        assert_eq!(order(&a), vec![(2, 2.0)], "only what is due by step 3 (sent in step 2)");
+        a.fill_inbox(4);
+        b.fill_inbox(4);
+        // Due step, then step sent, then sender, then the index in the bundle.
+        assert_eq!(order(&a), vec![(2, 3.0), (2, 3.1), (4, 3.0)]);
+        assert_eq!(order(&b), vec![(2, 2.0), (2, 3.0), (2, 3.1), (4, 3.0)]);
+    }
+
+    #[test]
+    fn a_bundle_on_another_agents_key_is_garbage_not_its_message() {
+        let mut n = node();
+        n.take_bundle(AgentId(2), &bundle(4, 1, 1)); // says it is 4's, came on 2's key
+        n.take_bundle(AgentId(2), &[0xde, 0xad]);
+        assert_eq!(n.garbage, 2);
+        assert!(n.due.is_empty());
+        let undecodable = n
+            .out
+            .events
+            .iter()
+            .filter(|e| matches!(e, AgentEvent::MessageDropped { reason: DropReason::Undecodable, .. }));
+        assert_eq!(undecodable.count(), 2);
+    }
+
+    #[test]
+    fn a_late_bundle_is_counted_late() {
+        let mut n = node();
+        n.last_k = Some(5);
+        n.take_bundle(AgentId(2), &bundle(2, 3, 1));
+        assert_eq!(n.late, 1);
     }
 }

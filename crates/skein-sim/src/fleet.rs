@@ -337,3 +337,81 @@ impl Failsafe {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::faults::{AgentFault, AgentFaultKind};
+    use crate::sink::NullSink;
+    use skein_core::message::Payload;
+
+    fn paper(faults: Vec<AgentFault>) -> Scenario {
+        let text = include_str!("../../../scenarios/paper.toml");
+        let mut sc = Scenario::from_toml_str(text, std::path::Path::new("paper.toml")).expect("paper");
+        sc.faults.agents = faults;
+        sc
+    }
+
+    /// Steps the fleet once at step `k` with the agents at their initial states.
+    fn step(f: &mut LocalFleet, sc: &Scenario, k: u64, results: &mut [StepResult]) -> Vec<FleetNote> {
+        let t = k as f64 * sc.control_period();
+        let measured: Vec<State> = sc.agents.iter().map(|a| a.initial).collect();
+        let views = vec![None; sc.n()];
+        let mut notes = Vec::new();
+        f.step(t, &measured, &views, results, &mut notes, &mut NullSink);
+        notes
+    }
+
+    fn reports_from(f: &LocalFleet, i: usize) -> Vec<u32> {
+        let mut v: Vec<u32> =
+            f.inboxes[i].iter().filter(|m| matches!(m.payload, Payload::State(_))).map(|m| m.from.0).collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn messages_reach_the_graph_neighbours_at_the_next_step() {
+        let sc = paper(Vec::new());
+        let (mut f, _) = LocalFleet::new(&sc, PerfectLinks);
+        let mut results = vec![StepResult::default(); sc.n()];
+        step(&mut f, &sc, 0, &mut results);
+        // Step 0 delivers the start-up announcements: agent 1's ring neighbours are 2 and 4.
+        assert_eq!(reports_from(&f, 0), vec![2, 4]);
+        step(&mut f, &sc, 1, &mut results);
+        assert_eq!(reports_from(&f, 0), vec![2, 4], "the reports of step 0, delivered at step 1");
+        assert!(results.iter().all(|r| r.alive && r.bytes_sent > 0));
+    }
+
+    #[test]
+    fn a_crashed_agent_neither_steps_nor_sends_and_restarts_as_a_rejoining_one() {
+        let h = 0.005;
+        let crash = AgentFault { id: 2, at: 2.0 * h, kind: AgentFaultKind::Crash, restart_after: Some(2.0 * h) };
+        let sc = paper(vec![crash]);
+        let (mut f, _) = LocalFleet::new(&sc, PerfectLinks);
+        let mut results = vec![StepResult::default(); sc.n()];
+        step(&mut f, &sc, 0, &mut results);
+        step(&mut f, &sc, 1, &mut results);
+        let notes = step(&mut f, &sc, 2, &mut results);
+        assert_eq!(notes, vec![FleetNote::AgentFault { agent: 2, kind: "crash" }]);
+        assert!(!results[1].alive && !f.needs_view(1, 0.0));
+        step(&mut f, &sc, 3, &mut results);
+        assert_eq!(reports_from(&f, 0), vec![4], "nothing from the crashed agent");
+        let notes = step(&mut f, &sc, 4, &mut results);
+        assert_eq!(notes, vec![FleetNote::AgentFault { agent: 2, kind: "restart" }]);
+        assert!(results[1].alive && f.agents()[1].is_rejoining());
+    }
+
+    #[test]
+    fn a_silent_agent_flies_but_what_it_sends_is_lost_and_counted() {
+        let silent = AgentFault { id: 4, at: 0.0, kind: AgentFaultKind::Silent, restart_after: None };
+        let sc = paper(vec![silent]);
+        let (mut f, _) = LocalFleet::new(&sc, PerfectLinks);
+        let mut results = vec![StepResult::default(); sc.n()];
+        step(&mut f, &sc, 0, &mut results);
+        let lost = f.messages_lost();
+        step(&mut f, &sc, 1, &mut results);
+        assert!(results[3].alive);
+        assert_eq!(reports_from(&f, 0), vec![2], "4's report of step 0 never arrived");
+        assert!(f.messages_lost() > lost);
+    }
+}

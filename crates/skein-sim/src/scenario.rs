@@ -445,7 +445,14 @@ impl Scenario {
             };
             ScenarioError::Parse { path: path.to_path_buf(), line, column, message }
         })?;
-        Self::validate(raw, &Ctx { path })
+        let c = Ctx { path };
+        let sc = Self::validate(raw, &c)?;
+        // What every agent will run on passes the core's own check too (the library's rules,
+        // not a second copy of them here).
+        for a in &sc.agents {
+            sc.agent_params(a.id).validate().map_err(|e| c.err(format!("agents[{}]", a.id.index()), e.to_string()))?;
+        }
+        Ok(sc)
     }
 
     fn validate(raw: RawScenario, c: &Ctx<'_>) -> Result<Self, ScenarioError> {
@@ -1085,5 +1092,39 @@ impl Scenario {
             }
         }
         (polys, points)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped(name: &str) -> Scenario {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join(name);
+        Scenario::from_toml_str(&std::fs::read_to_string(&path).unwrap(), &path).unwrap()
+    }
+
+    #[test]
+    fn agent_params_carry_the_scenario_once() {
+        let sc = shipped("paper.toml");
+        let p = sc.agent_params(AgentId(2));
+        assert_eq!(p.planner_period, 1.0 / sc.timing.planner_rate);
+        assert_eq!(p.neighbours, vec![AgentId(1), AgentId(3)], "the ring 1-2-3-4-1");
+        let r = p.regions.clone().expect("regions");
+        assert_eq!(r.period, p.planner_period, "one epoch per planner period");
+        assert_eq!(r.spec.inflate, sc.vehicle_radius + PLANNING_CLEARANCE);
+        let c = p.cycle.expect("cycle");
+        assert_eq!(c.commit_steps as f64 * c.control_period, sc.timing.dt1, "the commit at Δt1");
+        assert_eq!(p.validate(), Ok(()));
+    }
+
+    #[test]
+    fn every_shipped_scenario_parses_and_its_agents_validate() {
+        for name in ["paper.toml", "free-space.toml", "forest16.toml", "regions.toml"] {
+            let sc = shipped(name);
+            for a in &sc.agents {
+                assert_eq!(sc.agent_params(a.id).validate(), Ok(()), "{name} agent {}", a.id.0);
+            }
+        }
     }
 }

@@ -775,3 +775,57 @@ pub fn run(scenario: &Scenario, sink: &mut dyn Sink, mut progress: impl FnMut(us
     progress(total, total);
     sim.finish(sink)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sink::MemorySink;
+
+    fn scenario(name: &str) -> Scenario {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join(name);
+        let text = std::fs::read_to_string(&path).expect("shipped scenario");
+        Scenario::from_toml_str(&text, &path).expect("valid")
+    }
+
+    #[test]
+    fn a_step_is_one_control_period_and_plants_fly_the_commands() {
+        let sc = scenario("free-space.toml");
+        let mut sink = MemorySink::default();
+        let mut sim = Simulation::new(&sc, &mut sink);
+        let h = sc.control_period();
+        let before = sim.plants().to_vec();
+        sim.step(&mut sink);
+        assert_eq!(sim.steps_done(), 1);
+        assert!((sim.time() - h).abs() < 1e-12);
+        // Every vehicle moved by a triple integrator under a jerk within j_max: its acceleration
+        // changed by at most j_max·h.
+        for (a, b) in before.iter().zip(sim.plants()) {
+            assert!((b.a - a.a).norm() <= sc.limits.j_max * h * (1.0 + 1e-9));
+        }
+    }
+
+    #[test]
+    fn two_simulations_of_one_scenario_agree_bit_for_bit() {
+        let sc = scenario("paper.toml");
+        let (mut s1, mut s2) = (MemorySink::default(), MemorySink::default());
+        let (mut a, mut b) = (Simulation::new(&sc, &mut s1), Simulation::new(&sc, &mut s2));
+        for _ in 0..120 {
+            a.step(&mut s1);
+            b.step(&mut s2);
+            assert_eq!(a.plants(), b.plants());
+        }
+        assert_eq!(s1.events, s2.events);
+    }
+
+    #[test]
+    fn the_run_ends_at_the_duration_with_a_summary() {
+        let mut sc = scenario("free-space.toml");
+        sc.duration = 0.5;
+        let mut sink = MemorySink::default();
+        let s = run(&sc, &mut sink, |_, _| {});
+        assert!((s.sim_time - 0.5).abs() < 1e-9, "{}", s.sim_time);
+        assert_eq!(s.agents, sc.n());
+        assert_eq!(s.collisions, 0);
+        assert!(s.max_jerk_ratio <= 1.0 + 1e-9);
+    }
+}
