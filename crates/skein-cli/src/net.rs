@@ -5,7 +5,7 @@ use std::process::{Child, Command as Process, Stdio};
 use std::time::{Duration, Instant};
 
 use skein_core::graph::AgentId;
-use skein_net::{AgentExit, AgentNodeOptions, NetConfig, WorldOptions};
+use skein_net::{AgentExit, AgentNodeOptions, Endpoints, NetConfig, WorldOptions};
 use skein_sim::faults::AgentFaultKind;
 use skein_sim::{MemorySink, Scenario};
 
@@ -15,27 +15,18 @@ use crate::{bad_input, failure, progress_bar, report_run, Failure, FaultFlags, N
 pub const CRASH_EXIT: u8 = 3;
 
 fn config(net: &NetFlags, me: u32, n: u32, dial_all: bool) -> NetConfig {
-    let mut c = NetConfig::loopback(net.port_base, me, n, dial_all);
-    if !net.listen.is_empty() {
-        c.listen = net.listen.clone();
+    Endpoints {
+        port_base: net.port_base,
+        listen: net.listen.clone(),
+        connect: net.connect.clone(),
+        zenoh_config: net.zenoh_config.clone(),
+        connect_timeout_ms: net.connect_timeout_ms,
     }
-    if !net.connect.is_empty() {
-        c.connect = net.connect.clone();
-    }
-    if net.zenoh_config.is_some() && net.listen.is_empty() && net.connect.is_empty() {
-        // The file says where to listen and whom to dial.
-        c.listen.clear();
-        c.connect.clear();
-    }
-    c.file = net.zenoh_config.clone();
-    c.connect_timeout_ms = net.connect_timeout_ms;
-    c
+    .config(me, n, dial_all)
 }
 
 fn run_name(sc: &Scenario, net: &NetFlags) -> String {
-    net.run_name
-        .clone()
-        .unwrap_or_else(|| sc.name.chars().map(|c| if c.is_alphanumeric() || c == '-' { c } else { '_' }).collect())
+    skein_net::run_name(&sc.name, net.run_name.as_deref())
 }
 
 fn net_failure(e: skein_net::NetError) -> Failure {

@@ -63,6 +63,53 @@ impl NetConfig {
     }
 }
 
+/// Where a process's endpoints come from (the command-line flags of `skein agent`, `skein world`
+/// and `skein-agent`): a loopback mesh on `port_base`, explicit endpoints, or a Zenoh
+/// configuration file.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Endpoints {
+    /// Loopback mesh: the world listens on 127.0.0.1:`port_base`, agent i on `port_base` + i.
+    pub port_base: u16,
+    /// Listen on these instead of the mesh.
+    pub listen: Vec<String>,
+    /// Dial these instead of the mesh.
+    pub connect: Vec<String>,
+    /// A Zenoh configuration file (JSON5) to start from.
+    pub zenoh_config: Option<PathBuf>,
+    /// How long opening a session waits for its peers, ms.
+    pub connect_timeout_ms: u64,
+}
+
+impl Endpoints {
+    /// The configuration of process `me` (0: the world) of a team of `n` (`dial_all`: a
+    /// restarted agent dials everyone on the mesh).
+    pub fn config(&self, me: u32, n: u32, dial_all: bool) -> NetConfig {
+        let mut c = NetConfig::loopback(self.port_base, me, n, dial_all);
+        if !self.listen.is_empty() {
+            c.listen = self.listen.clone();
+        }
+        if !self.connect.is_empty() {
+            c.connect = self.connect.clone();
+        }
+        if self.zenoh_config.is_some() && self.listen.is_empty() && self.connect.is_empty() {
+            // The file says where to listen and whom to dial.
+            c.listen.clear();
+            c.connect.clear();
+        }
+        c.file = self.zenoh_config.clone();
+        c.connect_timeout_ms = self.connect_timeout_ms;
+        c
+    }
+}
+
+/// The run name (key prefix `skein/<run>/`): the one given, or the scenario's name with
+/// everything but letters, digits and `-` replaced by `_`.
+pub fn run_name(scenario_name: &str, given: Option<&str>) -> String {
+    given.map(str::to_string).unwrap_or_else(|| {
+        scenario_name.chars().map(|c| if c.is_alphanumeric() || c == '-' { c } else { '_' }).collect()
+    })
+}
+
 fn serde_json_list(v: &[String]) -> String {
     let items: Vec<String> = v.iter().map(|e| format!("\"{}\"", e.replace('"', ""))).collect();
     format!("[{}]", items.join(","))

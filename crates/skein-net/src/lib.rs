@@ -21,7 +21,7 @@ pub mod protocol;
 pub mod world_node;
 
 pub use agent_node::{run_agent, AgentExit, AgentNodeOptions};
-pub use config::NetConfig;
+pub use config::{run_name, Endpoints, NetConfig};
 pub use world_node::{run_world, NetworkSummary, RemoteFleet, WorldOptions};
 
 /// What can go wrong in a networked run.

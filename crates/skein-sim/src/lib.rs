@@ -3,16 +3,22 @@
 //! The simulator around the pure core: scenario files ([`scenario`]), the world with plants,
 //! sensing and the in-process network ([`world`]), continuous-time safety metrics ([`metrics`]),
 //! the transport seam ([`fleet`]) with the in-process network and its [`faults`],
-//! the [`sink`] through which results leave the engine, the run folder ([`output`]) and the
-//! pictures ([`plot`]).
+//! the [`sink`] through which results leave the engine; with the `report` feature (default) also
+//! the run folder (`output`), the pictures (`plot`), random batches (`batch`) and fault studies
+//! (`fault_study`). Without it this crate is the engine alone, which is what a vehicle's agent
+//! process links (skein-net's `skein-agent` binary has no plotting code).
 #![warn(missing_docs)]
 
+#[cfg(feature = "report")]
 pub mod batch;
+#[cfg(feature = "report")]
 pub mod fault_study;
 pub mod faults;
 pub mod fleet;
 pub mod metrics;
+#[cfg(feature = "report")]
 pub mod output;
+#[cfg(feature = "report")]
 pub mod plot;
 pub mod region_scene;
 pub mod scenario;
