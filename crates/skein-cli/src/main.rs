@@ -456,29 +456,9 @@ fn batch(
     let start = Instant::now();
     let rows = batch::run_batch(fam, runs, seed, &methods, max_agents, reproducible, || bar.inc(1)).map_err(failure)?;
     bar.finish_and_clear();
-    let reports = batch::report(&rows, &methods);
-    let mut csv = String::from(batch::CSV_HEADER);
-    csv.push('\n');
-    for r in &rows {
-        csv.push_str(&r.csv());
-        csv.push('\n');
-    }
-    let md = batch::report_markdown(fam, runs, seed, &reports);
-    let json = serde_json::to_string_pretty(&serde_json::json!({
-        "family": fam, "runs": runs, "seed": seed,
-        "wall_time": if reproducible { None } else { Some(start.elapsed().as_secs_f64()) },
-        "methods": reports,
-    }))
-    .map_err(failure)?;
-    let mut files =
-        vec![("runs.csv".into(), csv), ("report.json".into(), json + "\n"), ("report.md".into(), md.clone())];
-    // Every case as a scenario file, so any row can be re-run alone with `skein run`.
-    for i in 0..runs {
-        for m in &methods {
-            let case = batch::generate(fam, seed, i, *m, max_agents);
-            files.push((format!("case-{i:04}-{}.toml", m.as_str()), case.toml));
-        }
-    }
+    let wall = (!reproducible).then(|| start.elapsed().as_secs_f64());
+    let (files, reports, md) =
+        skein_sim::study_folder::batch_folder(fam, runs, seed, &methods, max_agents, &rows, wall);
     skein_sim::output::write_files(&out, &files).map_err(failure)?;
     if !quiet {
         println!("{md}");
@@ -525,6 +505,7 @@ fn faults_study(
     resume: bool,
 ) -> Result<(), Failure> {
     use skein_sim::fault_study::{self, Journal};
+    use skein_sim::study_folder::{CellProgress, Grid};
     let (sc, text) = load(scenario)?;
     let losses = list("--loss", loss, 0.0, 1.0)?;
     let delays = list("--delay", delay, 0.0, 60.0)?;
@@ -545,13 +526,8 @@ fn faults_study(
         fault_study::JournalError::Mismatch { .. } => bad_input(e),
         _ => failure(e),
     })?;
-    // Runs of this grid only (a journal may hold other cells or more runs; they stay in it).
-    let in_grid = |r: &fault_study::FaultRun| {
-        r.run < runs
-            && losses.iter().any(|l| l.to_bits() == r.loss.to_bits())
-            && delays.iter().any(|d| d.to_bits() == r.delay.to_bits())
-    };
-    done.retain(in_grid);
+    let grid = Grid { losses, delays, runs };
+    done.retain(|r| grid.holds(r));
     let jpath = journal.path().to_path_buf();
     if !quiet {
         let reused = done.len();
@@ -562,32 +538,20 @@ fn faults_study(
             if dropped > 0 { format!(", {dropped} unreadable lines dropped") } else { String::new() }
         );
     }
-    // Per cell: runs finished so far (journalled or flown), to print a cell's line when it is done.
-    let cell_of = |loss: f64, delay: f64| {
-        let i = losses.iter().position(|l| l.to_bits() == loss.to_bits()).unwrap_or(0);
-        let j = delays.iter().position(|d| d.to_bits() == delay.to_bits()).unwrap_or(0);
-        i * delays.len() + j
-    };
-    let mut per_cell: Vec<Vec<fault_study::FaultRun>> = vec![Vec::new(); losses.len() * delays.len()];
-    for r in &done {
-        per_cell[cell_of(r.loss, r.delay)].push(r.clone());
-    }
+    let progress = CellProgress::new(&grid, &done);
     bar.inc(done.len() as u64);
-    let state = std::sync::Mutex::new((journal, per_cell, None::<String>));
+    let state = std::sync::Mutex::new((journal, progress, None::<String>));
     let start = Instant::now();
-    let rows = fault_study::run_fault_study(&sc, &losses, &delays, runs, seed, &done, |r| {
+    let rows = fault_study::run_fault_study(&sc, &grid.losses, &grid.delays, runs, seed, &done, |r| {
         bar.inc(1);
         let mut st = state.lock().unwrap_or_else(|e| e.into_inner());
-        let (journal, per_cell, err) = &mut *st;
+        let (journal, progress, err) = &mut *st;
         if err.is_none() {
             if let Err(e) = journal.append(r) {
                 *err = Some(e.to_string());
             }
         }
-        let cell = &mut per_cell[cell_of(r.loss, r.delay)];
-        cell.push(r.clone());
-        if !quiet && cell.len() == runs {
-            let c = &fault_study::cells(cell, &[r.loss], &[r.delay])[0];
+        if let Some(c) = progress.add(r).filter(|_| !quiet) {
             bar.suspend(|| eprintln!(
                 "cell loss {:.0} %, delay {} s: success {:.0} %, {} runs with a contact, {} with a violation, closest pair {:.3} m",
                 100.0 * c.loss,
@@ -604,20 +568,8 @@ fn faults_study(
     if let Some(e) = err {
         return Err(failure(format!("journal: {e}")));
     }
-    let cells = fault_study::cells(&rows, &losses, &delays);
-    let mut csv = String::from(fault_study::CSV_HEADER);
-    csv.push('\n');
-    for r in &rows {
-        csv.push_str(&r.csv());
-        csv.push('\n');
-    }
-    let md = fault_study::report_markdown(&sc.name, runs, seed, &cells);
-    let json = serde_json::to_string_pretty(&serde_json::json!({
-        "scenario": sc.name, "runs": runs, "seed": seed, "cells": cells,
-        "wall_time": start.elapsed().as_secs_f64(),
-    }))
-    .map_err(failure)?;
-    let files = vec![("runs.csv".into(), csv), ("report.json".into(), json + "\n"), ("report.md".into(), md.clone())];
+    let (files, md) =
+        skein_sim::study_folder::fault_study_folder(&sc.name, seed, &grid, &rows, start.elapsed().as_secs_f64());
     skein_sim::output::write_files(&out, &files).map_err(failure)?;
     journal.remove().map_err(failure)?;
     if !quiet {

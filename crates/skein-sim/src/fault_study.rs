@@ -20,7 +20,7 @@ use crate::sink::{EventKind, EventRecord, Sink};
 use crate::world::Simulation;
 
 /// One run of the study.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct FaultRun {
     /// Loss probability.
     pub loss: f64,

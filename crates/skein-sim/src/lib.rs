@@ -24,6 +24,8 @@ pub mod region_scene;
 pub mod scenario;
 pub mod sink;
 pub mod study;
+#[cfg(feature = "report")]
+pub mod study_folder;
 pub mod world;
 
 pub use scenario::{Scenario, ScenarioError};
