@@ -36,7 +36,7 @@ use nalgebra::{Matrix3, Matrix4, SMatrix, SVector, Vector3, Vector4};
 use crate::dynamics::Vec3;
 
 /// A grid state (p, v, a) stacked, m, m/s, m/s².
-pub(crate) type V9 = SVector<f64, 9>;
+pub type V9 = SVector<f64, 9>;
 type M9 = SMatrix<f64, 9, 9>;
 type M39 = SMatrix<f64, 3, 9>;
 type M96 = SMatrix<f64, 9, 6>;
@@ -47,20 +47,44 @@ type V6 = SVector<f64, 6>;
 /// One constraint of the stage-wise problem. `k` is a grid index (states 0..=N, jerks 0..N);
 /// `c` the weights of (p, v, a) in the combination it constrains.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Con {
+pub enum Con {
     /// nᵀ(c₀p_k + c₁v_k + c₂a_k) ≤ b (n dimensionless or 1/m, b in n's units × m).
-    Le { k: usize, c: [f64; 3], n: Vec3, b: f64 },
+    Le {
+        /// Grid state 1..=N.
+        k: usize,
+        /// (c₀, c₁, c₂).
+        c: [f64; 3],
+        /// The normal.
+        n: Vec3,
+        /// The offset.
+        b: f64,
+    },
     /// ‖c₀p_k + c₁v_k + c₂a_k‖ ≤ bound.
-    SocX { k: usize, c: [f64; 3], bound: f64 },
+    SocX {
+        /// Grid state 1..=N.
+        k: usize,
+        /// (c₀, c₁, c₂).
+        c: [f64; 3],
+        /// The bound (m/s for a velocity point, m/s² for an acceleration).
+        bound: f64,
+    },
     /// ‖u_k‖ ≤ bound (m/s³).
-    SocU { k: usize, bound: f64 },
+    SocU {
+        /// Jerk 0..N.
+        k: usize,
+        /// The bound, m/s³.
+        bound: f64,
+    },
     /// c₀p_N + c₁v_N + c₂a_N = 0 at the last grid point (at most two of these).
-    EqEnd { c: [f64; 3] },
+    EqEnd {
+        /// (c₀, c₁, c₂).
+        c: [f64; 3],
+    },
 }
 
 /// The problem data. Cost arrays are indexed by grid point: `wx[k]`, `gx[k]` for k = 0..=N
 /// (index 0 unused, x_0 is fixed), `wu[k]`, `gu[k]` for k = 0..N.
-pub(crate) struct StageProblem<'a> {
+pub struct StageProblem<'a> {
     /// Grid steps N.
     pub steps: usize,
     /// Step h, s.
@@ -69,17 +93,23 @@ pub(crate) struct StageProblem<'a> {
     pub x0: V9,
     /// Constraints (constant ones, on x_0 only, must have been removed by the caller).
     pub cons: &'a [Con],
+    /// Diagonal state weights w_k, k = 0..=N (index 0 unused).
     pub wx: &'a [V9],
+    /// Linear state weights g_k, k = 0..=N (index 0 unused).
     pub gx: &'a [V9],
+    /// Diagonal jerk weights ω_k, k = 0..N.
     pub wu: &'a [Vector3<f64>],
+    /// Linear jerk weights γ_k, k = 0..N.
     pub gu: &'a [Vector3<f64>],
 }
 
 /// Settings: the stopping tolerances (as Clarabel's: absolute and relative gap, feasibility
 /// relative to 1 + the data's size) and the iteration limit.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct StageSettings {
+pub struct StageSettings {
+    /// Stopping tolerance (absolute and relative gap, relative feasibility).
     pub tol: f64,
+    /// Iteration limit.
     pub max_iter: u32,
 }
 
@@ -91,7 +121,7 @@ impl Default for StageSettings {
 
 /// Why the solver gave up (the caller then asks Clarabel).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum StageFailure {
+pub enum StageFailure {
     /// A constraint index outside the grid or more than two end constraints.
     BadInput,
     /// A Newton system could not be factorised (singular or non-finite).
@@ -103,9 +133,12 @@ pub(crate) enum StageFailure {
 /// The solution: the jerks u_0..u_{N−1} (the states follow from x_0 by the dynamics), the
 /// objective of the problem's cost (without constants) and the iterations.
 #[derive(Debug, Clone, Default)]
-pub(crate) struct StageSolution {
+pub struct StageSolution {
+    /// The jerks u_0..u_{N−1}, m/s³.
     pub u: Vec<Vector3<f64>>,
+    /// The objective without constants.
     pub objective: f64,
+    /// Interior-point iterations.
     pub iterations: u32,
 }
 
@@ -739,8 +772,36 @@ impl StageWorkspace {
     }
 }
 
-/// Solves the stage-wise problem (see the module docs).
-pub(crate) fn solve(
+/// Solves the stage-wise problem (see the module docs). A researcher's own stage-structured
+/// cone program of this shape can be solved with it directly; the workspace keeps buffers
+/// between solves (it changes no result).
+///
+/// ```
+/// use nalgebra::Vector3;
+/// use skein_core::planner::stagewise::{solve, Con, StageProblem, StageSettings, StageWorkspace, V9};
+///
+/// // From rest at the origin, 20 jerk pieces of 0.1 s, a terminal weight pulling p_N to
+/// // (1, 0, 0) and v_N, a_N to 0; ‖u‖ ≤ 5 m/s³, ‖v‖ ≤ 1 m/s at every grid point.
+/// let (n, h) = (20, 0.1);
+/// let mut wx = vec![V9::zeros(); n + 1];
+/// let mut gx = vec![V9::zeros(); n + 1];
+/// for i in 0..9 {
+///     wx[n][i] = 20.0;
+/// }
+/// gx[n][0] = -20.0; // ½·20‖p − (1, 0, 0)‖² up to a constant
+/// let wu = vec![Vector3::repeat(0.02); n];
+/// let gu = vec![Vector3::zeros(); n];
+/// let mut cons = Vec::new();
+/// for k in 0..n {
+///     cons.push(Con::SocU { k, bound: 5.0 });
+///     cons.push(Con::SocX { k: k + 1, c: [0.0, 1.0, 0.0], bound: 1.0 });
+/// }
+/// let pr = StageProblem { steps: n, h, x0: V9::zeros(), cons: &cons, wx: &wx, gx: &gx, wu: &wu, gu: &gu };
+/// let sol = solve(&pr, &StageSettings::default(), &mut StageWorkspace::default()).unwrap();
+/// assert_eq!(sol.u.len(), n);
+/// assert!(sol.u.iter().all(|u| u.norm() <= 5.0 + 1e-6));
+/// ```
+pub fn solve(
     pr: &StageProblem<'_>,
     st: &StageSettings,
     ws: &mut StageWorkspace,
