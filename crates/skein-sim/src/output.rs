@@ -65,7 +65,7 @@ pub fn trajectory_csv(rec: &MemorySink) -> String {
     s.push('\n');
     for r in &rec.samples {
         push_f64(&mut s, r.t);
-        let _ = write!(s, ",{},{}", r.agent, r.mode);
+        let _ = write!(s, ",{},{}", r.agent, r.mode.map_or("leader", |m| m.as_str()));
         for v in [&r.state.p, &r.state.v, &r.state.a, &r.jerk] {
             for c in v.iter() {
                 s.push(',');

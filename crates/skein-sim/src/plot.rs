@@ -15,6 +15,7 @@ use std::sync::OnceLock;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
+use skein_core::agent::Mode;
 
 use crate::scenario::{Obstacle, Scenario};
 use crate::sink::{EventKind, EventRecord, SampleRow, SimEvent};
@@ -350,44 +351,14 @@ fn draw_speeds<DB: DrawingBackend>(
     root.present()
 }
 
-/// Each follower's slot offset over time: the start formation, then every switch it began
-/// (the offset it flies from then on), from the events.
-fn offsets_over_time(sc: &Scenario, events: &[EventRecord]) -> BTreeMap<u32, Vec<(f64, skein_core::Vec3)>> {
-    let mut m: BTreeMap<u32, Vec<(f64, skein_core::Vec3)>> = BTreeMap::new();
-    let start = &sc.formations[sc.formation.0 as usize];
-    for i in 0..sc.n() {
-        m.insert(i as u32 + 1, vec![(0.0, start.offset(i))]);
-    }
-    for e in events {
-        if let EventKind::Agent(skein_core::AgentEvent::SwitchStarted { to, slot, .. }) = &e.event {
-            if let Some(f) = sc.formations.iter().find(|f| &f.name == to) {
-                m.entry(e.agent).or_default().push((e.t, f.offset(*slot)));
-            }
-        }
-        if let EventKind::Agent(skein_core::AgentEvent::GoalSeekingStarted { .. }) = &e.event {
-            // Goal seeking ends in the best template with the agent's own index.
-            let best = skein_core::cycle::best_template(&sc.formations);
-            let f = &sc.formations[best.0 as usize];
-            m.entry(e.agent).or_default().push((e.t, f.offset(e.agent as usize - 1)));
-        }
-    }
-    m
-}
-
-fn offset_at(list: &[(f64, skein_core::Vec3)], t: f64) -> skein_core::Vec3 {
-    list.iter().rev().find(|(t0, _)| *t0 <= t).or(list.first()).map_or(skein_core::Vec3::zeros(), |x| x.1)
-}
-
 fn draw_formation_error<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     sc: &Scenario,
     samples: &[SampleRow],
-    events: &[EventRecord],
 ) -> DrawResult<DB> {
     root.fill(&WHITE)?;
     let groups = by_agent(samples);
     let t_end = samples.iter().map(|s| s.t).fold(0.0, f64::max).max(1e-3);
-    let offsets = offsets_over_time(sc, events);
     let leader = groups.get(&0).cloned().unwrap_or_default();
     // Floor for the log axis: errors below it are drawn on it.
     const FLOOR: f64 = 1e-7;
@@ -399,12 +370,13 @@ fn draw_formation_error<DB: DrawingBackend>(
         if id == 0 {
             continue;
         }
-        let offs = offsets.get(&id).cloned().unwrap_or_default();
         // Only consensus flight has a formation error; breaks in the line mark the switches.
         let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
         for (r, l) in rows.iter().zip(&leader) {
-            if r.mode == "consensus" {
-                let e = (r.state.p - l.state.p - offset_at(&offs, r.t)).norm().max(FLOOR);
+            if r.mode == Some(Mode::Consensus) {
+                // The offset the agent recorded flying: after a switch with re-assigned slots
+                // (or goal seeking) it is not the template's index-th slot.
+                let e = (r.state.p - l.state.p - r.offset).norm().max(FLOOR);
                 top = top.max(e);
                 runs.last_mut().expect("one run").push((r.t, e));
             } else if !runs.last().expect("one run").is_empty() {
@@ -490,10 +462,10 @@ fn draw_side<DB: DrawingBackend>(
     root.present()
 }
 
-fn mode_color(mode: &str) -> RGBColor {
+fn mode_color(mode: Option<Mode>) -> RGBColor {
     match mode {
-        "consensus" => RGBColor(44, 160, 44),
-        "switching" => RGBColor(255, 127, 14),
+        Some(Mode::Consensus) => RGBColor(44, 160, 44),
+        Some(Mode::Switching) => RGBColor(255, 127, 14),
         _ => RGBColor(214, 39, 40),
     }
 }
@@ -544,11 +516,11 @@ fn draw_modes<DB: DrawingBackend>(
         }
     }
     for (mode, label) in [
-        ("consensus", "consensus (eq. 12)"),
-        ("switching", "switching (planner to T_i)"),
-        ("goal_seeking", "goal seeking"),
+        (Mode::Consensus, "consensus (eq. 12)"),
+        (Mode::Switching, "switching (planner to T_i)"),
+        (Mode::GoalSeeking, "goal seeking"),
     ] {
-        let c = mode_color(mode);
+        let c = mode_color(Some(mode));
         chart
             .draw_series(std::iter::once(Rectangle::new([(0.0, -1.0), (0.0, -1.0)], c.filled())))?
             .label(label)
@@ -724,11 +696,10 @@ pub fn write_plots(dir: &Path, sc: &Scenario, samples: &[SampleRow], events: &[E
     let f = dir.join("speeds.svg");
     draw_speeds(&SVGBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
     let f = dir.join("formation_error.png");
-    draw_formation_error(&BitMapBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples, events)
+    draw_formation_error(&BitMapBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples)
         .map_err(|e| err(&f, e))?;
     let f = dir.join("formation_error.svg");
-    draw_formation_error(&SVGBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples, events)
-        .map_err(|e| err(&f, e))?;
+    draw_formation_error(&SVGBackend::new(&f, (1100, 600)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
     let f = dir.join("side.png");
     draw_side(&BitMapBackend::new(&f, (1100, 500)).into_drawing_area(), sc, samples).map_err(|e| err(&f, e))?;
     let f = dir.join("side.svg");

@@ -2,7 +2,7 @@
 //! for every recorded sample and every event, and never formats output itself.
 
 use serde::Serialize;
-use skein_core::agent::{AgentEvent, AgentInput, AgentOutput};
+use skein_core::agent::{AgentEvent, AgentInput, AgentOutput, Mode};
 use skein_core::dynamics::{State, Vec3};
 use skein_core::graph::AgentId;
 
@@ -13,8 +13,11 @@ pub struct SampleRow {
     pub t: f64,
     /// Agent id (0 = virtual leader).
     pub agent: u32,
-    /// Mode name ("leader" for agent 0).
-    pub mode: &'static str,
+    /// The follower's mode (`None`: the virtual leader, agent 0; written "leader").
+    pub mode: Option<Mode>,
+    /// The slot offset Δp_i the agent flies (or heads for), as the agent reports it, m (zero for
+    /// the leader).
+    pub offset: Vec3,
     /// State.
     pub state: State,
     /// Jerk held from `t`, m/s³.

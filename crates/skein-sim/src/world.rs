@@ -429,12 +429,13 @@ impl<F: Fleet> Simulation<F> {
 
     fn record(&self, sink: &mut dyn Sink, t: f64) {
         let (x0, j0) = self.leader().sample(t);
-        sink.sample(&SampleRow { t, agent: 0, mode: "leader", state: x0, jerk: j0 });
+        sink.sample(&SampleRow { t, agent: 0, mode: None, offset: Vec3::zeros(), state: x0, jerk: j0 });
         for i in 0..self.fleet.len() {
             sink.sample(&SampleRow {
                 t,
                 agent: i as u32 + 1,
-                mode: self.fleet.mode(i).as_str(),
+                mode: Some(self.fleet.mode(i)),
+                offset: self.fleet.offset(i),
                 state: self.plants[i],
                 jerk: self.jerks[i],
             });

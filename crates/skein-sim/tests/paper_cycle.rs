@@ -49,7 +49,7 @@ fn paper_scenario_square_line_square_safely_to_the_last_target() {
         .samples
         .iter()
         .filter(|r| r.agent > 0 && r.t > line_at.0 && r.t < line_at.1)
-        .any(|r| (2.2..=3.8).contains(&r.state.p.x) && r.mode == "consensus");
+        .any(|r| (2.2..=3.8).contains(&r.state.p.x) && r.mode == Some(skein_core::Mode::Consensus));
     assert!(in_corridor, "no agent flew through the corridor in line");
     // Every cycle's decision is the same at every agent (checked per epoch, not only counted).
     let mut by_epoch = std::collections::BTreeMap::<u64, Vec<(skein_core::cycle::Commit, String)>>::new();
