@@ -98,6 +98,7 @@ struct RawPlanner {
     assign_slots: Option<bool>,
     deadlock_window: Option<f64>,
     baseline: Option<String>,
+    clearance: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -271,8 +272,44 @@ pub struct RegionsConfig {
     pub plot_at: Vec<f64>,
 }
 
-/// Extra obstacle clearance the planners keep beyond the vehicle radius, m.
-pub const PLANNING_CLEARANCE: f64 = 0.01;
+/// The defaults of the `[planner]` table — the one place they are set (docs/cycle.md's table of
+/// them is checked against this by a test).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannerDefaults {
+    /// MPC grid steps.
+    pub steps: usize,
+    /// Extra distance between vehicles while planning, beyond 2r, m.
+    pub margin: f64,
+    /// Extra distance between a slot's ball and the region's faces, m.
+    pub fit_margin: f64,
+    /// r_i (m), ρ_i (m/s), κ_i (m/s²) of the sets T_i.
+    pub target_set: [f64; 3],
+    /// Prediction epochs before moving up in priority.
+    pub hysteresis: u32,
+    /// Hungarian slot assignment at a switch.
+    pub assign_slots: bool,
+    /// No progress for this long starts a detour of the same length, s.
+    pub deadlock_window: f64,
+    /// Extra obstacle clearance the planners keep beyond the vehicle radius (obstacles are
+    /// inflated by r + this for the regions), m: keeps the measured clearance, a lower bound
+    /// between samples, off zero.
+    pub clearance: f64,
+}
+
+impl Default for PlannerDefaults {
+    fn default() -> Self {
+        Self {
+            steps: 20,
+            margin: 0.02,
+            fit_margin: 0.05,
+            target_set: [0.05, 0.02, 0.02],
+            hysteresis: 2,
+            assign_slots: false,
+            deadlock_window: 1.0,
+            clearance: 0.01,
+        }
+    }
+}
 
 /// One follower's initial condition.
 #[derive(Debug, Clone, PartialEq)]
@@ -361,6 +398,9 @@ pub struct Scenario {
     pub cycle: Option<CycleParams>,
     /// Network and agent faults (`[faults]`; none by default).
     pub faults: crate::faults::Faults,
+    /// Extra obstacle clearance of the planners beyond the vehicle radius (`planner.clearance`),
+    /// m; 0 without the cycle.
+    pub planning_clearance: f64,
 }
 
 struct Ctx<'a> {
@@ -847,6 +887,13 @@ impl Scenario {
             }
         };
         let mut regions = regions;
+        let defaults = PlannerDefaults::default();
+        let planning_clearance = match raw.planner.as_ref().and_then(|p| p.clearance) {
+            Some(v) if !(v.is_finite() && (0.0..=1.0).contains(&v)) => {
+                return Err(c.err("planner.clearance", format!("must be in [0, 1] m, got {v}")))
+            }
+            v => v.unwrap_or(defaults.clearance),
+        };
         let cycle = match &raw.planner {
             None => None,
             Some(pl) => match pl.leader.as_deref() {
@@ -881,7 +928,7 @@ impl Scenario {
                             ),
                         ));
                     }
-                    let steps = pl.steps.unwrap_or(20);
+                    let steps = pl.steps.unwrap_or(defaults.steps);
                     // The leader's plans start Δt1 into the epoch and span Δt3; switching plans
                     // span `steps` half-cycles from the commit instant.
                     if let RegionSpace::PositionTime { tau } = &mut rc.space {
@@ -894,19 +941,20 @@ impl Scenario {
                         Some(m) if !(m.is_finite() && m >= 0.0) => {
                             return Err(c.err("planner.margin", format!("must be >= 0 m, got {m}")))
                         }
-                        m => m.unwrap_or(0.02),
+                        m => m.unwrap_or(defaults.margin),
                     };
                     let fit_margin = match pl.fit_margin {
                         Some(m) if !(m.is_finite() && m >= 0.0) => {
                             return Err(c.err("planner.fit_margin", format!("must be >= 0 m, got {m}")))
                         }
-                        m => m.unwrap_or(0.05),
+                        m => m.unwrap_or(defaults.fit_margin),
                     };
-                    let ts = pl.target_set.unwrap_or([0.05, 0.02, 0.02]);
+                    let ts = pl.target_set.unwrap_or(defaults.target_set);
                     for (k, v) in ts.iter().enumerate() {
                         c.positive(&format!("planner.target_set[{k}]"), *v)?;
                     }
-                    let window = c.positive("planner.deadlock_window", pl.deadlock_window.unwrap_or(1.0))?;
+                    let window =
+                        c.positive("planner.deadlock_window", pl.deadlock_window.unwrap_or(defaults.deadlock_window))?;
                     let leader_mpc = MpcSettings { steps, horizon: timing.dt3, ..MpcSettings::default() };
                     let mut switch = SwitchSettings::default();
                     // Pieces of half a cycle: every re-plan starts on the previous plan's grid
@@ -936,8 +984,8 @@ impl Scenario {
                         commit_steps: commit,
                         control_period: h,
                         prediction_every: (timing.planner_rate / timing.prediction_rate).round().max(1.0) as u64,
-                        hysteresis: pl.hysteresis.unwrap_or(2).max(1),
-                        assign_slots: pl.assign_slots.unwrap_or(false),
+                        hysteresis: pl.hysteresis.unwrap_or(defaults.hysteresis).max(1),
+                        assign_slots: pl.assign_slots.unwrap_or(defaults.assign_slots),
                         deadlock: DeadlockMonitor::new(window, window, 1.0),
                         baseline: match pl.baseline.as_deref() {
                             None | Some("framework") => Baseline::Framework,
@@ -990,6 +1038,7 @@ impl Scenario {
             regions,
             cycle,
             faults,
+            planning_clearance: if cycle.is_some() { planning_clearance } else { 0.0 },
         })
     }
 
@@ -1061,7 +1110,7 @@ impl Scenario {
                     iris: IrisOptions::default(),
                     // The cycle's planners run at the region's faces; a centimetre more keeps the
                     // measured clearance (a lower bound between samples) off zero.
-                    inflate: self.vehicle_radius + self.cycle.map_or(0.0, |_| PLANNING_CLEARANCE),
+                    inflate: self.vehicle_radius + self.planning_clearance,
                 },
                 period: 1.0 / self.timing.planner_rate,
                 rounds: r.rounds,
@@ -1112,10 +1161,46 @@ mod tests {
         assert_eq!(p.neighbours, vec![AgentId(1), AgentId(3)], "the ring 1-2-3-4-1");
         let r = p.regions.clone().expect("regions");
         assert_eq!(r.period, p.planner_period, "one epoch per planner period");
-        assert_eq!(r.spec.inflate, sc.vehicle_radius + PLANNING_CLEARANCE);
+        assert_eq!(r.spec.inflate, sc.vehicle_radius + PlannerDefaults::default().clearance);
         let c = p.cycle.expect("cycle");
         assert_eq!(c.commit_steps as f64 * c.control_period, sc.timing.dt1, "the commit at Δt1");
         assert_eq!(p.validate(), Ok(()));
+    }
+
+    /// docs/cycle.md's table of `[planner]` defaults says what the code does.
+    #[test]
+    fn the_documented_planner_defaults_are_the_code_s() {
+        let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/cycle.md")).unwrap();
+        let row = |key: &str| -> String {
+            let line = doc.lines().find(|l| l.starts_with(&format!("| `{key}` |"))).unwrap_or_else(|| panic!("{key}"));
+            line.split('|').nth(2).unwrap().trim().to_string()
+        };
+        let d = PlannerDefaults::default();
+        assert_eq!(row("steps"), d.steps.to_string());
+        assert_eq!(row("margin"), format!("{} m", d.margin));
+        assert_eq!(row("fit_margin"), format!("{} m", d.fit_margin));
+        assert_eq!(row("target_set"), format!("{:?}", d.target_set));
+        assert_eq!(row("hysteresis"), d.hysteresis.to_string());
+        assert_eq!(row("assign_slots"), d.assign_slots.to_string());
+        assert_eq!(row("deadlock_window"), format!("{:.1} s", d.deadlock_window));
+        assert_eq!(row("clearance"), format!("{} m", d.clearance));
+    }
+
+    #[test]
+    fn the_planning_clearance_is_a_setting() {
+        let text =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper.toml")).unwrap();
+        let sc = Scenario::from_toml_str(
+            &text.replace("leader = \"mpc\"", "leader = \"mpc\"\nclearance = 0.03"),
+            Path::new("p.toml"),
+        )
+        .unwrap();
+        assert_eq!(sc.agent_params(AgentId(1)).regions.unwrap().spec.inflate, sc.vehicle_radius + 0.03);
+        let bad = Scenario::from_toml_str(
+            &text.replace("leader = \"mpc\"", "leader = \"mpc\"\nclearance = -1.0"),
+            Path::new("p.toml"),
+        );
+        assert!(bad.unwrap_err().to_string().contains("planner.clearance: must be in [0, 1] m, got -1"));
     }
 
     #[test]

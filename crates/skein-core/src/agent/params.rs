@@ -124,6 +124,9 @@ pub enum ParamsError {
         /// The value.
         value: Vec3,
     },
+    /// The cycle's settings are out of range.
+    #[error("cycle.{0}")]
+    Cycle(#[from] crate::planner::SettingsError),
     /// The cycle needs regions (its planners fly in them).
     #[error("cycle is set but regions is not: the planners need the common region")]
     CycleWithoutRegions,
@@ -206,10 +209,7 @@ impl AgentParams {
         match (&self.cycle, &self.regions) {
             (Some(_), None) => return Err(ParamsError::CycleWithoutRegions),
             (Some(c), Some(r)) => {
-                positive("cycle.control_period", c.control_period)?;
-                positive("cycle.radius", c.radius)?;
-                non_negative("cycle.margin", c.margin)?;
-                non_negative("cycle.fit_margin", c.fit_margin)?;
+                c.validate()?;
                 let commit = c.commit_steps as f64 * c.control_period;
                 if c.commit_steps == 0 || commit > r.period * (1.0 + 1e-9) {
                     return Err(ParamsError::CommitOutsideEpoch {

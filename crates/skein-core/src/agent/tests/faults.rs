@@ -283,4 +283,10 @@ fn params_validate_names_the_field() {
     let mut p = params(1, true, Baseline::Framework);
     p.cycle.as_mut().unwrap().commit_steps = 60;
     assert!(matches!(p.validate(), Err(crate::agent::ParamsError::CommitOutsideEpoch { .. })));
+    let mut p = params(1, true, Baseline::Framework);
+    p.cycle.as_mut().unwrap().switch.mpc.horizon = -1.0;
+    assert_eq!(p.validate().unwrap_err().to_string(), "cycle.switch.mpc.horizon = -1 must be > 0 s and finite");
+    let mut p = params(1, true, Baseline::Framework);
+    p.cycle.as_mut().unwrap().target_set.speed = 0.0;
+    assert_eq!(p.validate().unwrap_err().to_string(), "cycle.target_set.speed = 0 must be > 0 and finite");
 }
