@@ -10,13 +10,15 @@ fn repo() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// (name, edit of the free-space text, text the one-line error must contain)
+/// The edit that replaces the first `a` by `b`.
+fn rep(a: &'static str, b: &'static str) -> Box<dyn Fn(&str) -> String> {
+    Box::new(move |s: &str| s.replacen(a, b, 1))
+}
+
+/// (name, edit of the base text, text the one-line error must contain)
 type BadCase = (&'static str, Box<dyn Fn(&str) -> String>, &'static str);
 
 fn bad_cases() -> Vec<BadCase> {
-    let rep = |a: &'static str, b: &'static str| -> Box<dyn Fn(&str) -> String> {
-        Box::new(move |s: &str| s.replacen(a, b, 1))
-    };
     vec![
         ("malformed", Box::new(|s: &str| s.replacen("[vehicle]", "[vehicle", 1)), ":7:"),
         ("empty", Box::new(|_: &str| String::new()), "missing field `name`"),
@@ -101,9 +103,6 @@ fn bad_cases() -> Vec<BadCase> {
 
 /// Bad region settings, as edits of scenarios/regions.toml.
 fn bad_region_cases() -> Vec<BadCase> {
-    let rep = |a: &'static str, b: &'static str| -> Box<dyn Fn(&str) -> String> {
-        Box::new(move |s: &str| s.replacen(a, b, 1))
-    };
     vec![
         ("fov_zero", rep("field_of_view = 2.0", "field_of_view = 0.0"), "vehicle.field_of_view: must be > 0"),
         (
@@ -157,9 +156,6 @@ fn bad_region_cases() -> Vec<BadCase> {
 
 /// Bad `[planner]` settings and cycle timing, as edits of scenarios/paper.toml.
 fn bad_planner_cases() -> Vec<BadCase> {
-    let rep = |a: &'static str, b: &'static str| -> Box<dyn Fn(&str) -> String> {
-        Box::new(move |s: &str| s.replacen(a, b, 1))
-    };
     vec![
         ("leader", rep("leader = \"mpc\"", "leader = \"magic\""), "planner.leader: must be \"mpc\" or \"straight\""),
         (
