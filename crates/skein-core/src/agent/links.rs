@@ -76,23 +76,25 @@ impl NeighbourLinks {
         self.list.is_empty()
     }
 
-    /// Records that a message of neighbour `from` arrived at `t` (s): its silence ends. `None`
-    /// when `from` is not a neighbour.
-    pub fn arrive(&mut self, from: AgentId, t: f64) -> Option<()> {
-        let n = self.list.iter_mut().find(|n| n.id == from)?;
+    /// Records that a message of neighbour `from` arrived at `t` (s): its silence ends. Returns
+    /// its index among the neighbours, `None` when `from` is not one.
+    pub fn arrive(&mut self, from: AgentId, t: f64) -> Option<usize> {
+        let k = self.list.iter().position(|n| n.id == from)?;
+        let n = &mut self.list[k];
         n.arrived = t;
         n.silenced = false;
-        Some(())
+        Some(k)
     }
 
-    /// Takes a neighbour's state report: finite, and not older than the one held.
-    pub fn accept(&mut self, from: AgentId, r: &StateReport) -> Result<(), DropReason> {
+    /// Takes the state report of neighbour `k` (the index [`Self::arrive`] returned): finite, and
+    /// not older than the one held.
+    pub fn accept(&mut self, k: usize, r: &StateReport) -> Result<(), DropReason> {
         let finite =
             r.stamp.is_finite() && r.state.is_finite() && r.jerk.iter().chain(r.offset.iter()).all(|c| c.is_finite());
         if !finite {
             return Err(DropReason::NonFinite);
         }
-        let Some(n) = self.list.iter_mut().find(|n| n.id == from) else { return Err(DropReason::NotNeighbour) };
+        let Some(n) = self.list.get_mut(k) else { return Err(DropReason::NotNeighbour) };
         if n.report.as_ref().is_some_and(|old| r.stamp < old.stamp) {
             return Err(DropReason::OutOfOrder);
         }

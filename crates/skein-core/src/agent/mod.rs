@@ -273,13 +273,13 @@ impl<P: LeaderPlanner> Agent<P> {
             events.push(dropped(DropReason::WrongVersion { version: msg.version }));
             return;
         }
-        if self.links.arrive(msg.from, t).is_none() {
+        let Some(k) = self.links.arrive(msg.from, t) else {
             events.push(dropped(DropReason::NotNeighbour));
             return;
-        }
+        };
         self.liveness.hear(msg.from, t);
         match &msg.payload {
-            Payload::State(r) => match self.links.accept(msg.from, r) {
+            Payload::State(r) => match self.links.accept(k, r) {
                 Ok(()) => self.liveness.hear_alarm(r.alarm, t),
                 Err(reason) => events.push(dropped(reason)),
             },

@@ -192,10 +192,16 @@ impl RegionExchange {
         if let Some(stats) = stats {
             out.events.push(AgentEvent::round(r.exchange.epoch(), &stats, deliveries));
         }
-        if each!(&r.exchange, c => c.is_complete()) {
-            self.finish(rp, out);
-        } else {
-            self.send(id, out);
+        self.advance(id, rp, out);
+    }
+
+    /// After a round closed or an exchange started: finish once every round is done (at once
+    /// for 0 rounds), else send the next round.
+    fn advance(&mut self, id: AgentId, rp: &AgentRegionParams, out: &mut AgentOutput) {
+        match &self.running {
+            Some(r) if each!(&r.exchange, c => c.is_complete()) => self.finish(rp, out),
+            Some(_) => self.send(id, out),
+            None => {}
         }
     }
 
@@ -252,11 +258,7 @@ impl RegionExchange {
             LocalRegion::D4(r) => Exchange::D4(CommonRegion::new(epoch, id, &r.polytope, seeds.rounds)),
         };
         self.running = Some(Running { exchange, t0: t, seed: seeds.seed });
-        if seeds.rounds == 0 {
-            self.finish(rp, out);
-        } else {
-            self.send(id, out);
-        }
+        self.advance(id, rp, out);
     }
 
     /// Grows the agent's own region around `p` (m, towards `goal`) from the view at `t` (s) and
