@@ -32,7 +32,7 @@ use zenoh::Wait;
 
 use crate::config::NetConfig;
 use crate::inbox::{subscribe, subscribe_liveliness};
-use crate::protocol::{decode, encode, Bundle, Command, Keys, LeaderChange, Tick, NET_VERSION};
+use crate::protocol::{decode, encode, Bundle, Command, Keys, LeaderChange, Tick, WireEvent, NET_VERSION};
 use crate::{wall_seconds, NetError};
 
 /// How one agent process runs.
@@ -389,10 +389,12 @@ impl Node {
         agent.step(&input, &mut self.out);
         let compute = clock.elapsed().as_secs_f64();
         self.last_k = Some(tick.k);
-        let mut events: Vec<String> = Vec::new();
-        for e in std::mem::take(&mut self.start_events).iter().chain(&pending_events).chain(&self.out.events) {
-            events.push(serde_json::to_string(e).expect("events serialise"));
-        }
+        let events: Vec<WireEvent> = std::mem::take(&mut self.start_events)
+            .into_iter()
+            .chain(pending_events)
+            .chain(self.out.events.iter().cloned())
+            .map(WireEvent)
+            .collect();
         let bytes_sent = self.out.outbox.iter().map(|m| m.wire_len() as u64).sum();
         self.outbox = std::mem::take(&mut self.out.outbox);
         self.out.events.clear();

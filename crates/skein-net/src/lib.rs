@@ -18,6 +18,7 @@ pub mod agent_node;
 pub mod config;
 mod inbox;
 pub mod protocol;
+mod wire_event;
 pub mod world_node;
 
 pub use agent_node::{run_agent, AgentExit, AgentNodeOptions};

@@ -22,8 +22,10 @@ use skein_core::region::sensing::SensorView;
 use skein_core::trajectory::Segment;
 use skein_core::Mode;
 
+pub use crate::wire_event::WireEvent;
+
 /// Version of the world/agent schema; a receiver drops payloads of another version.
-pub const NET_VERSION: u16 = 1;
+pub const NET_VERSION: u16 = 2;
 
 /// The key expressions of one run.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -137,8 +139,8 @@ pub struct Command {
     pub k: u64,
     /// Jerk to hold until the next step, m/s³.
     pub jerk: Vec3,
-    /// The step's agent events, each as one JSON object (as in events.jsonl).
-    pub events: Vec<String>,
+    /// The step's agent events (postcard through [`WireEvent`]).
+    pub events: Vec<WireEvent>,
     /// Mode after the step.
     pub mode: Mode,
     /// Slot offset after the step, m.

@@ -360,7 +360,7 @@ impl Fleet for RemoteFleet {
                     let r = &mut results[i];
                     r.alive = true;
                     r.output.jerk = c.jerk;
-                    r.output.events = c.events.iter().filter_map(|e| serde_json::from_str(e).ok()).collect();
+                    r.output.events = c.events.into_iter().map(|e| e.0).collect();
                     r.compute = c.compute;
                     r.bytes_sent = c.bytes_sent;
                     self.modes[i] = c.mode;
