@@ -34,6 +34,15 @@ pub enum SettingsError {
         /// What it must be, e.g. "> 0 and finite".
         range: &'static str,
     },
+    /// A formulation this build has no solver for (the Clarabel ones without the `clarabel`
+    /// feature).
+    #[error("{field} = {value:?} needs skein-core's `clarabel` feature; use \"riccati\"")]
+    Unavailable {
+        /// The field, e.g. `leader_mpc.formulation`.
+        field: String,
+        /// The formulation.
+        value: leader::Formulation,
+    },
 }
 
 pub(crate) fn check(table: &str, field: &str, value: f64, ok: bool, range: &'static str) -> Result<(), SettingsError> {
@@ -45,8 +54,8 @@ pub(crate) fn check(table: &str, field: &str, value: f64, ok: bool, range: &'sta
 }
 
 impl leader::MpcSettings {
-    /// Checks the settings: 1..=200 steps, a positive finite horizon, weights ≥ 0, and a
-    /// tightening in [0, 0.1).
+    /// Checks the settings: 1..=200 steps, a positive finite horizon, weights ≥ 0, a
+    /// tightening in [0, 0.1), and a formulation this build can solve.
     pub fn validate(&self) -> Result<(), SettingsError> {
         self.validate_in("")
     }
@@ -58,7 +67,11 @@ impl leader::MpcSettings {
         for (field, w) in [("q_p", self.q_p), ("q_v", self.q_v), ("q_a", self.q_a), ("r", self.r)] {
             check(table, field, w, w >= 0.0, ">= 0 and finite")?;
         }
-        check(table, "tighten", self.tighten, (0.0..0.1).contains(&self.tighten), "in [0, 0.1)")
+        check(table, "tighten", self.tighten, (0.0..0.1).contains(&self.tighten), "in [0, 0.1)")?;
+        if !self.formulation.available() {
+            return Err(SettingsError::Unavailable { field: format!("{table}formulation"), value: self.formulation });
+        }
+        Ok(())
     }
 }
 

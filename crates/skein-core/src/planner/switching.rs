@@ -614,6 +614,7 @@ mod tests {
     /// The switching problem (separating planes, the end at rest, the running position weight)
     /// through the stage-wise solver and through Clarabel: the same status and cost (1e-6
     /// relative) on random team configurations, moving neighbours and regions.
+    #[cfg(feature = "clarabel")]
     #[test]
     fn stagewise_and_clarabel_give_the_same_switching_plans() {
         use crate::planner::leader::Formulation;

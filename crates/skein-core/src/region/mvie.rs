@@ -264,6 +264,7 @@ impl<const D: usize> Layout<D> {
     fn p(&self) -> usize {
         self.map.len()
     }
+    #[cfg(feature = "clarabel")]
     fn unpack(&self, z: &DVector<f64>) -> (SMatrix<f64, D, D>, Point<D>) {
         let mut arr = [0.0f64; PMAX];
         arr[..self.p()].copy_from_slice(&z.as_slice()[..self.p()]);
@@ -577,7 +578,8 @@ pub fn mvie<const D: usize>(
 }
 
 /// The MVIE solved by Clarabel (exponential cones for log Lⱼⱼ, second-order cones for the
-/// containment): the reference for [`mvie`].
+/// containment): the reference for [`mvie`]. Needs skein-core's `clarabel` feature (default).
+#[cfg(feature = "clarabel")]
 pub fn mvie_clarabel<const D: usize>(p: &HPolytope<D>) -> Result<Ellipsoid<D>, MvieError> {
     use clarabel::algebra::CscMatrix;
     use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT::*};
@@ -648,7 +650,9 @@ pub fn mvie_clarabel<const D: usize>(p: &HPolytope<D>) -> Result<Ellipsoid<D>, M
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Vector3, Vector4};
+    use nalgebra::Vector3;
+    #[cfg(feature = "clarabel")]
+    use nalgebra::Vector4;
 
     #[test]
     fn box_mvie_is_the_inscribed_axis_ellipsoid() {
@@ -659,6 +663,7 @@ mod tests {
         assert!((e.det() - 2.0 * 1.0 * 0.5).abs() < 1e-8, "{}", e.det());
     }
 
+    #[cfg(feature = "clarabel")]
     #[test]
     fn simplex_mvie_matches_closed_form() {
         // Regular-ish: the MVIE of the simplex {x ≥ 0, Σx ≤ 1} in 3-D is a ball? No: for the
@@ -671,6 +676,7 @@ mod tests {
         assert!((s.ellipsoid.det() / c.det() - 1.0).abs() < 1e-6);
     }
 
+    #[cfg(feature = "clarabel")]
     fn random_polytope<const D: usize>(seed: u64, m: usize) -> HPolytope<D> {
         let mut s = seed | 1;
         let mut rnd = || {
@@ -687,6 +693,7 @@ mod tests {
         p
     }
 
+    #[cfg(feature = "clarabel")]
     #[test]
     fn native_matches_clarabel_on_random_polytopes_3d_and_4d() {
         for seed in 1..=40u64 {
@@ -708,6 +715,7 @@ mod tests {
 
     /// IRIS's settings (gap 1e-7, warm start at t = 100 from the previous ellipsoid, here the
     /// MVIE of the polytope before its last few faces) still agree with Clarabel to 1e-6.
+    #[cfg(feature = "clarabel")]
     #[test]
     fn warm_started_iris_settings_match_clarabel() {
         let iris = crate::region::iris::IrisOptions::default().mvie;
@@ -754,6 +762,7 @@ mod tests {
 
     /// Prisms P × [0, τ] (faces exactly spatial or exactly temporal): the decoupled solve agrees
     /// with Clarabel.
+    #[cfg(feature = "clarabel")]
     #[test]
     fn prism_mvie_matches_clarabel() {
         for seed in 1..=20u64 {

@@ -9,7 +9,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
 use super::super::stagewise::{Con, V9};
-use super::{MpcCache, PlanStatus, Signature};
+use super::{MpcCache, PlanStatus};
 use crate::dynamics::{State, Vec3};
 
 /// An affine expression Σ cᵢ zᵢ + c₀ of the decision variables.
@@ -140,7 +140,40 @@ pub(super) fn upper_csc(pm: &[Vec<f64>]) -> CscMatrix<f64> {
     CscMatrix::new_from_triplets(n, n, r, c, vals)
 }
 
-/// The problem of [`solve_plan`] through Clarabel: sparse (states as variables tied by the
+/// Clarabel's part of [`MpcCache`]: the solver of the last problem and that problem's structure.
+#[derive(Default)]
+pub(super) struct ClarabelCache {
+    solver: Option<DefaultSolver<f64>>,
+    signature: Option<Signature>,
+}
+
+/// The structure of a conic problem: variables, sparsity of A and P, cones.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Signature {
+    nvar: usize,
+    a: (Vec<usize>, Vec<usize>),
+    p: (Vec<usize>, Vec<usize>),
+    cones: Vec<(u8, usize)>,
+}
+
+impl Signature {
+    fn of(nvar: usize, a: &CscMatrix<f64>, p: &CscMatrix<f64>, cones: &[SupportedConeT<f64>]) -> Self {
+        let cone = |c: &SupportedConeT<f64>| match c {
+            SupportedConeT::ZeroConeT(n) => (0, *n),
+            SupportedConeT::NonnegativeConeT(n) => (1, *n),
+            SupportedConeT::SecondOrderConeT(n) => (2, *n),
+            _ => (3, 0),
+        };
+        Self {
+            nvar,
+            a: (a.colptr.clone(), a.rowval.clone()),
+            p: (p.colptr.clone(), p.rowval.clone()),
+            cones: cones.iter().map(cone).collect(),
+        }
+    }
+}
+
+/// The problem of [`super::solve_plan`] through Clarabel: sparse (states as variables tied by the
 /// dynamics) or condensed (states affine in the jerks). Returns the jerks, ½zᵀPz + qᵀz and the
 /// iterations, or the status to report.
 #[allow(clippy::too_many_arguments)]
@@ -280,9 +313,10 @@ pub(super) fn solve_clarabel(
         };
         // The first attempt reuses the cached solver when the structure is unchanged.
         let signature = Signature::of(nvar, &a_csc, &p_csc, &rows.cones);
-        let reuse = tol == 1e-8 && cache.solver.is_some() && cache.signature.as_ref() == Some(&signature);
+        let reuse =
+            tol == 1e-8 && cache.clarabel.solver.is_some() && cache.clarabel.signature.as_ref() == Some(&signature);
         let updated = reuse
-            && cache.solver.as_mut().is_some_and(|sv| {
+            && cache.clarabel.solver.as_mut().is_some_and(|sv| {
                 sv.update_P(&p_csc).is_ok()
                     && sv.update_A(&a_csc).is_ok()
                     && sv.update_q(&q).is_ok()
@@ -293,14 +327,14 @@ pub(super) fn solve_clarabel(
         } else {
             match DefaultSolver::new(&p_csc, &q, &a_csc, &rows.b, &rows.cones, st) {
                 Ok(sv) => {
-                    cache.solver = Some(sv);
-                    cache.signature = Some(signature);
+                    cache.clarabel.solver = Some(sv);
+                    cache.clarabel.signature = Some(signature);
                     cache.rebuilt += 1;
                 }
                 Err(e) => return Err(PlanStatus::Failed { reason: e.to_string() }),
             }
         }
-        let Some(solver) = cache.solver.as_mut() else { unreachable!("set above") };
+        let Some(solver) = cache.clarabel.solver.as_mut() else { unreachable!("set above") };
         solver.solve();
         let sol = &solver.solution;
         match sol.status {
@@ -315,7 +349,7 @@ pub(super) fn solve_clarabel(
             s => {
                 last = format!("{s:?}");
                 // The looser retry must not be mistaken for this structure's solver later.
-                cache.signature = None;
+                cache.clarabel.signature = None;
             }
         }
     }

@@ -23,6 +23,7 @@
 //! limits as soft constraints so that even a start that violates them gets the closest motion).
 
 mod braking;
+#[cfg(feature = "clarabel")]
 mod clarabel;
 mod problem;
 #[cfg(test)]
@@ -32,8 +33,6 @@ pub use braking::braking;
 pub use problem::check_plan;
 pub(crate) use problem::control_points;
 
-use ::clarabel::algebra::CscMatrix;
-use ::clarabel::solver::{DefaultSolver, SupportedConeT};
 use serde::{Deserialize, Serialize};
 
 use super::stagewise::{self, StageProblem, StageSettings, StageWorkspace};
@@ -216,47 +215,22 @@ pub fn plan_leader_cached(problem: &LeaderProblem<'_>, settings: &MpcSettings, c
     solve_plan(problem, settings, &Extra::default(), cache)
 }
 
-/// The structure of a conic problem: variables, sparsity of A and P, cones.
-#[derive(Debug, Clone, PartialEq)]
-struct Signature {
-    nvar: usize,
-    a: (Vec<usize>, Vec<usize>),
-    p: (Vec<usize>, Vec<usize>),
-    cones: Vec<(u8, usize)>,
-}
-
-impl Signature {
-    fn of(nvar: usize, a: &CscMatrix<f64>, p: &CscMatrix<f64>, cones: &[SupportedConeT<f64>]) -> Self {
-        let cone = |c: &SupportedConeT<f64>| match c {
-            SupportedConeT::ZeroConeT(n) => (0, *n),
-            SupportedConeT::NonnegativeConeT(n) => (1, *n),
-            SupportedConeT::SecondOrderConeT(n) => (2, *n),
-            _ => (3, 0),
-        };
-        Self {
-            nvar,
-            a: (a.colptr.clone(), a.rowval.clone()),
-            p: (p.colptr.clone(), p.rowval.clone()),
-            cones: cones.iter().map(cone).collect(),
-        }
-    }
-}
-
-/// A solver kept between cycles (the OpEn-style cache): when the next problem has the same
-/// structure (variables, sparsity of A and P, cones — e.g. the same neighbours and no change in
-/// the set of region faces that can be reached), Clarabel's data are updated in place instead
-/// of building a new solver, which saves the ordering and symbolic factorisation.
+/// A solver workspace kept between cycles (the OpEn-style cache): the stage-wise solver's
+/// buffers and, when the next problem has the same structure (variables, sparsity of A and P,
+/// cones — e.g. the same neighbours and no change in the set of region faces that can be
+/// reached), Clarabel's solver, whose data are then updated in place instead of building a new
+/// one, which saves the ordering and symbolic factorisation.
 #[derive(Default)]
 pub struct MpcCache {
-    solver: Option<DefaultSolver<f64>>,
-    signature: Option<Signature>,
-    /// Solves that reused the kept solver.
+    #[cfg(feature = "clarabel")]
+    clarabel: clarabel::ClarabelCache,
+    /// Solves that reused the kept Clarabel solver.
     pub reused: u64,
     /// Solves that built a new one.
     pub rebuilt: u64,
     /// Solves by the stage-wise interior point.
     pub stagewise: u64,
-    /// Problems it handed to Clarabel (not converged: e.g. infeasible).
+    /// Problems it handed on down the chain (not converged: e.g. infeasible).
     pub fallbacks: u64,
     stage: StageWorkspace,
 }
@@ -274,21 +248,41 @@ impl std::fmt::Debug for MpcCache {
 
 /// The solvers of a formulation, tried in order until one returns a plan (a dispatcher chain):
 /// the stage-wise interior point first, then Clarabel, which also tells infeasibility apart.
+/// Without skein-core's `clarabel` feature the chain is the stage-wise solver alone, and the
+/// Clarabel formulations have no solver ([`MpcSettings::validate`] says so).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Solver {
     /// [`stagewise::solve`] (Riccati recursion).
     Stagewise,
     /// Clarabel, sparse or condensed.
+    #[cfg(feature = "clarabel")]
     Clarabel { condensed: bool },
 }
 
 impl Solver {
+    #[cfg(feature = "clarabel")]
     fn chain(f: Formulation) -> &'static [Solver] {
         match f {
             Formulation::Riccati => &[Solver::Stagewise, Solver::Clarabel { condensed: false }],
             Formulation::Sparse => &[Solver::Clarabel { condensed: false }],
             Formulation::Condensed => &[Solver::Clarabel { condensed: true }],
         }
+    }
+
+    #[cfg(not(feature = "clarabel"))]
+    fn chain(f: Formulation) -> &'static [Solver] {
+        match f {
+            Formulation::Riccati => &[Solver::Stagewise],
+            Formulation::Sparse | Formulation::Condensed => &[],
+        }
+    }
+}
+
+impl Formulation {
+    /// Whether this build has a solver for the formulation (the Clarabel ones need skein-core's
+    /// `clarabel` feature, on by default).
+    pub fn available(&self) -> bool {
+        !Solver::chain(*self).is_empty()
     }
 }
 
@@ -322,6 +316,7 @@ pub(crate) fn solve_plan(
                     Err(_) => cache.fallbacks += 1,
                 }
             }
+            #[cfg(feature = "clarabel")]
             Solver::Clarabel { condensed } => {
                 match clarabel::solve_clarabel(n, h, &x0, &cons, &wx, &gx, &wu, &gu, *condensed, cache) {
                     Ok(s) => solved = Some(s),

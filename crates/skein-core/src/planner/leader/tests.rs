@@ -27,6 +27,7 @@ fn free_space_plan_heads_for_the_target_within_limits() {
     assert!(c.speed_ratio > 0.99, "{c:?}");
 }
 
+#[cfg(feature = "clarabel")]
 fn rnd(s: &mut u64) -> f64 {
     *s ^= *s << 13;
     *s ^= *s >> 7;
@@ -35,6 +36,7 @@ fn rnd(s: &mut u64) -> f64 {
 }
 
 /// A region around the origin: a box with random cuts that keep the ball of radius 0.3.
+#[cfg(feature = "clarabel")]
 fn random_region(s: &mut u64, faces: usize) -> HPolytope<3> {
     let mut p = HPolytope::<3>::from_box(&Vec3::new(-3.0, -3.0, 0.0), &Vec3::new(3.0, 3.0, 2.0));
     for _ in 0..faces.saturating_sub(6) {
@@ -48,6 +50,7 @@ fn random_region(s: &mut u64, faces: usize) -> HPolytope<3> {
 /// (continuous-time check, 1e-7), and the three ways to solve it — the stage-wise interior
 /// point, Clarabel on the sparse and on the condensed formulation — agree in cost to 1e-6
 /// relative. The stage-wise solver solves every one of them itself (no fallback).
+#[cfg(feature = "clarabel")]
 #[test]
 fn stagewise_sparse_and_condensed_agree_and_plans_satisfy_every_constraint() {
     let mut s = 0x2545_f491_4f6c_dd1du64;
