@@ -12,8 +12,9 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use skein_sim::output::{check_out_path, OutputError};
-use skein_sim::{MemorySink, Scenario};
+use skein_sim::folder::{folder_name, OwnedFolder};
+use skein_sim::output::{check_out_path, OutputError, RunWriter};
+use skein_sim::Scenario;
 
 mod check;
 #[cfg(feature = "zenoh")]
@@ -306,7 +307,7 @@ fn run(
 ) -> Result<(), Failure> {
     let (mut sc, text) = load(scenario)?;
     faults.apply(&mut sc)?;
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sc.name));
+    let out = out.unwrap_or_else(|| default_out(&sc.name, ""));
     check_out_path(&out).map_err(bad_input)?;
     match transport {
         "inproc" => {}
@@ -320,9 +321,9 @@ fn run(
         }
     }
     let _ = net;
+    let (folder, mut sink) = open_run_folder(&out, quiet)?;
     let bar = progress_bar(&sc, quiet)?;
     let period = sc.control_period();
-    let mut sink = MemorySink::default();
     let start = Instant::now();
     let summary = skein_sim::run(&sc, &mut sink, |done, _total| {
         bar.set_position(done as u64);
@@ -330,7 +331,36 @@ fn run(
     });
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    report_run(&sc, &text, &out, &sink, summary, wall, reproducible, quiet, &[])
+    report_run(&sc, &text, folder, sink, summary, wall, reproducible, quiet, &[])
+}
+
+/// `runs/<prefix><scenario name as a folder name>`: a scenario's name never makes a path.
+pub fn default_out(name: &str, prefix: &str) -> PathBuf {
+    PathBuf::from("runs").join(folder_name(&format!("{prefix}{name}")))
+}
+
+fn output_error(e: OutputError) -> Failure {
+    match e {
+        OutputError::NotOurs { .. } | OutputError::BadPath(_) => bad_input(e),
+        _ => failure(e),
+    }
+}
+
+/// Starts writing the run folder `out` (before the run, so that a folder that may not be
+/// replaced is refused before any time is spent) with its streaming writer.
+pub fn open_run_folder(out: &Path, quiet: bool) -> Result<(OwnedFolder, RunWriter), Failure> {
+    let folder = OwnedFolder::create(out, "run").map_err(output_error)?;
+    note_cleaned(&folder, quiet);
+    let writer = RunWriter::new(&folder).map_err(failure)?;
+    Ok((folder, writer))
+}
+
+fn note_cleaned(folder: &OwnedFolder, quiet: bool) {
+    if !quiet {
+        for p in folder.cleaned() {
+            eprintln!("removed {}, the temporary folder of a skein run that did not finish", p.display());
+        }
+    }
 }
 
 /// Writes the run folder (plus `extra` files) and prints the run's numbers.
@@ -338,8 +368,8 @@ fn run(
 pub fn report_run(
     sc: &Scenario,
     text: &str,
-    out: &Path,
-    sink: &MemorySink,
+    folder: OwnedFolder,
+    sink: RunWriter,
     mut summary: skein_sim::RunSummary,
     wall: f64,
     reproducible: bool,
@@ -351,10 +381,9 @@ pub fn report_run(
         summary.cycle_compute_ms = None;
         summary.cycle_compute_mean_ms = None;
     }
-    skein_sim::output::write_run_folder_with(out, text, sc, sink, &summary, extra).map_err(|e| match e {
-        OutputError::NotARunFolder(_) | OutputError::BadPath(_) => bad_input(e),
-        _ => failure(e),
-    })?;
+    let out = folder.out().to_path_buf();
+    sink.finish(&folder, text, sc, &summary, extra).map_err(failure)?;
+    folder.commit().map_err(output_error)?;
     if !quiet {
         println!(
             "{}: {:.1} s simulated in {:.3} s ({:.0}x real time)",
@@ -443,7 +472,7 @@ fn batch(
     if runs == 0 || methods.is_empty() {
         return Err(Failure { code: 2, message: "--runs and --methods must not be empty".into() });
     }
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("batch-{family}-{seed}")));
+    let out = out.unwrap_or_else(|| default_out(&format!("{family}-{seed}"), "batch-"));
     check_out_path(&out).map_err(bad_input)?;
     let total = (runs * methods.len()) as u64;
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
@@ -459,7 +488,7 @@ fn batch(
     let wall = (!reproducible).then(|| start.elapsed().as_secs_f64());
     let (files, reports, md) =
         skein_sim::study_folder::batch_folder(fam, runs, seed, &methods, max_agents, &rows, wall);
-    skein_sim::output::write_files(&out, &files).map_err(failure)?;
+    skein_sim::output::write_files(&out, "batch", &files).map_err(output_error)?;
     if !quiet {
         println!("{md}");
         println!("{} runs in {:.1} s; wrote {}", rows.len(), start.elapsed().as_secs_f64(), out.display());
@@ -512,7 +541,7 @@ fn faults_study(
     if runs == 0 {
         return Err(bad_input("--runs must be at least 1"));
     }
-    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("faults-{}", sc.name)));
+    let out = out.unwrap_or_else(|| default_out(&sc.name, "faults-"));
     check_out_path(&out).map_err(bad_input)?;
     let total = (runs * losses.len() * delays.len()) as u64;
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
@@ -570,7 +599,7 @@ fn faults_study(
     }
     let (files, md) =
         skein_sim::study_folder::fault_study_folder(&sc.name, seed, &grid, &rows, start.elapsed().as_secs_f64());
-    skein_sim::output::write_files(&out, &files).map_err(failure)?;
+    skein_sim::output::write_files(&out, "faults", &files).map_err(output_error)?;
     journal.remove().map_err(failure)?;
     if !quiet {
         println!("{md}");
@@ -605,7 +634,7 @@ fn main() -> ExitCode {
         Command::World { scenario, out, reproducible, quiet, faults, net } => {
             load(&scenario).and_then(|(mut sc, text)| {
                 faults.apply(&mut sc)?;
-                let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&sc.name));
+                let out = out.unwrap_or_else(|| default_out(&sc.name, ""));
                 check_out_path(&out).map_err(bad_input)?;
                 net::world(&sc, &text, &out, reproducible, quiet, &net, None)
             })

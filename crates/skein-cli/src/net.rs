@@ -7,9 +7,9 @@ use std::time::{Duration, Instant};
 use skein_core::graph::AgentId;
 use skein_net::{AgentExit, AgentNodeOptions, Endpoints, NetConfig, WorldOptions};
 use skein_sim::faults::AgentFaultKind;
-use skein_sim::{MemorySink, Scenario};
+use skein_sim::Scenario;
 
-use crate::{bad_input, failure, progress_bar, report_run, Failure, FaultFlags, NetFlags};
+use crate::{bad_input, failure, open_run_folder, progress_bar, report_run, Failure, FaultFlags, NetFlags};
 
 /// Exit code of an agent process that crashed on purpose (an injected fault).
 pub const CRASH_EXIT: u8 = 3;
@@ -80,9 +80,9 @@ pub fn world(
         command_timeout: Duration::from_millis(net.command_timeout_ms),
         startup_timeout: Duration::from_millis(net.connect_timeout_ms.max(5000) * 2),
     };
+    let (folder, mut sink) = open_run_folder(out, quiet)?;
     let bar = progress_bar(sc, quiet)?;
     let period = sc.control_period();
-    let mut sink = MemorySink::default();
     let start = Instant::now();
     let result = skein_net::run_world(&opts, &mut sink, |done, _| {
         bar.set_position(done as u64);
@@ -122,7 +122,7 @@ pub fn world(
             netsum.agents_lost
         );
     }
-    report_run(sc, text, out, &sink, summary, wall, reproducible, quiet, &extra)
+    report_run(sc, text, folder, sink, summary, wall, reproducible, quiet, &extra)
 }
 
 /// `skein run --transport zenoh`: this process is the world; one child process per agent.

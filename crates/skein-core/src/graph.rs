@@ -111,13 +111,28 @@ pub enum GraphError {
     #[error("no follower has a link to the virtual leader (leader_links is empty)")]
     NoLeaderLink,
     /// μ violates Theorem 1's condition.
-    #[error("mu = {mu} is below the smallest admissible value 1/(2*lambda_min(L)) = {mu_min}")]
+    #[error("mu = {mu} is below the smallest admissible value 1/(2*lambda_min(L)) = {}; use mu >= {}", round_up(*mu_min), round_up(*mu_min))]
     MuTooSmall {
         /// The given μ.
         mu: f64,
         /// 1 / (2 λ_min(𝓛)).
         mu_min: f64,
     },
+}
+
+/// `x` rounded *up* to 4 significant digits (a bound printed this way is safe to copy).
+fn round_up(x: f64) -> f64 {
+    if !x.is_finite() || x <= 0.0 {
+        return x;
+    }
+    let scale = 10f64.powi(3 - x.log10().floor() as i32);
+    let r = (x * scale - 1e-9).ceil() / scale;
+    // Division may land a hair below x; the bound must not.
+    if r < x {
+        x
+    } else {
+        r
+    }
 }
 
 /// Undirected follower graph plus leader links (unit weights, as in the paper).
@@ -313,6 +328,14 @@ mod tests {
         assert!(lm > 0.0 && lm < 1.0);
         assert!(g.check_mu(g.mu_min()).is_ok());
         assert!(matches!(g.check_mu(g.mu_min() * 0.99), Err(GraphError::MuTooSmall { .. })));
+        let e = GraphError::MuTooSmall { mu: 0.3, mu_min: 0.49999999999999944 };
+        assert_eq!(
+            e.to_string(),
+            "mu = 0.3 is below the smallest admissible value 1/(2*lambda_min(L)) = 0.5; use mu >= 0.5"
+        );
+        let e = GraphError::MuTooSmall { mu: 0.3, mu_min: 0.41421356 };
+        assert!(e.to_string().ends_with("use mu >= 0.4143"), "{e}");
+        assert!(g.check_mu(round_up(g.mu_min())).is_ok(), "the printed bound is accepted");
     }
 
     #[test]

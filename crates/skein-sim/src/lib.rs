@@ -15,6 +15,8 @@ pub mod batch;
 pub mod fault_study;
 pub mod faults;
 pub mod fleet;
+#[cfg(feature = "report")]
+pub mod folder;
 pub mod metrics;
 #[cfg(feature = "report")]
 pub mod output;

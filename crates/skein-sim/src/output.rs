@@ -1,18 +1,26 @@
 //! The run folder: trajectory.csv, events.jsonl, summary.json, scenario.toml and the pictures.
 //!
-//! Everything is written into a temporary sibling folder which is renamed into place only when
-//! every file is complete, so a failed run never leaves a half-written folder (an existing folder
-//! of the same name is replaced only after the new one is complete).
+//! A run streams trajectory.csv and events.jsonl into the folder as it goes ([`RunWriter`], a
+//! [`Sink`]), so memory stays bounded for any duration; the pictures are drawn at the end from
+//! what the writer kept for them ([`PlotData`]: every sample up to [`PLOT_SAMPLES`] rows, then
+//! every 2nd, 4th, … record instant, and the events the pictures draw). The folder is written
+//! and committed through [`crate::folder::OwnedFolder`]: atomic, and only ever replacing a
+//! folder skein wrote.
 
 use std::fmt::Write as _;
 use std::fs;
+use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
 
+use skein_core::agent::{AgentEvent, AgentInput, AgentOutput};
+use skein_core::graph::AgentId;
 use thiserror::Error;
 
+pub use crate::folder::check_out_path;
+use crate::folder::{finish_file, OwnedFolder};
 use crate::plot::{self, PlotError};
 use crate::scenario::Scenario;
-use crate::sink::MemorySink;
+use crate::sink::{EventKind, EventRecord, MemorySink, SampleRow, SimEvent, Sink};
 use crate::world::RunSummary;
 
 /// The header of trajectory.csv (columns may be appended later, never renamed).
@@ -35,9 +43,15 @@ pub enum OutputError {
     /// The output path has no file name (e.g. `/` or `..`).
     #[error("{0}: not a usable output folder name")]
     BadPath(PathBuf),
-    /// The output path exists and is not a skein run folder, so it is not replaced.
-    #[error("{0}: exists and is not a skein run folder (no summary.json and trajectory.csv); refusing to replace it")]
-    NotARunFolder(PathBuf),
+    /// The output path exists and is not a folder skein wrote (or holds files skein did not
+    /// write), so it is not replaced.
+    #[error("{}: {why}; refusing to replace it (choose another --out or remove it)", path.display())]
+    NotOurs {
+        /// The path.
+        path: PathBuf,
+        /// What makes it not skein's.
+        why: String,
+    },
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
@@ -58,31 +72,53 @@ fn push_f64(s: &mut String, x: f64) {
     });
 }
 
-/// trajectory.csv as text (deterministic: shortest round-trip float formatting).
+/// One line of trajectory.csv (deterministic: shortest round-trip float formatting).
+pub fn push_sample_line(s: &mut String, r: &SampleRow) {
+    push_f64(s, r.t);
+    let _ = write!(s, ",{},{}", r.agent, r.mode.map_or("leader", |m| m.as_str()));
+    for v in [&r.state.p, &r.state.v, &r.state.a, &r.jerk] {
+        for c in v.iter() {
+            s.push(',');
+            push_f64(s, *c);
+        }
+    }
+    s.push('\n');
+}
+
+/// One line of events.jsonl: a JSON object with at least `t`, `agent` and `kind`.
+pub fn push_event_line(s: &mut String, e: &EventRecord) {
+    // Plain data with finite-or-null floats: serialising cannot fail; were it to, the line says so.
+    match serde_json::to_string(e) {
+        Ok(j) => s.push_str(&j),
+        Err(err) => {
+            let _ = write!(
+                s,
+                "{{\"t\":{},\"agent\":{},\"kind\":\"unserialisable\",\"error\":{:?}}}",
+                e.t,
+                e.agent,
+                err.to_string()
+            );
+        }
+    }
+    s.push('\n');
+}
+
+/// trajectory.csv as text.
 pub fn trajectory_csv(rec: &MemorySink) -> String {
     let mut s = String::with_capacity(rec.samples.len() * 160);
     s.push_str(TRAJECTORY_HEADER);
     s.push('\n');
     for r in &rec.samples {
-        push_f64(&mut s, r.t);
-        let _ = write!(s, ",{},{}", r.agent, r.mode.map_or("leader", |m| m.as_str()));
-        for v in [&r.state.p, &r.state.v, &r.state.a, &r.jerk] {
-            for c in v.iter() {
-                s.push(',');
-                push_f64(&mut s, *c);
-            }
-        }
-        s.push('\n');
+        push_sample_line(&mut s, r);
     }
     s
 }
 
-/// events.jsonl as text: one JSON object per line with at least `t`, `agent` and `kind`.
+/// events.jsonl as text.
 pub fn events_jsonl(rec: &MemorySink) -> String {
     let mut s = String::new();
     for e in &rec.events {
-        s.push_str(&serde_json::to_string(e).expect("events serialise: plain data, finite-or-null floats"));
-        s.push('\n');
+        push_event_line(&mut s, e);
     }
     s
 }
@@ -94,31 +130,169 @@ pub fn summary_json(summary: &RunSummary) -> String {
     s
 }
 
-/// An existing path may be replaced only if it is an empty folder or an earlier run folder, so
-/// that `--out ~` or `--out src` never deletes anything of the user's.
-fn is_replaceable(out: &Path) -> bool {
-    if !out.is_dir() {
-        return false;
-    }
-    let empty = fs::read_dir(out).map(|mut d| d.next().is_none()).unwrap_or(false);
-    empty
-        || (out.join("summary.json").is_file() && out.join("trajectory.csv").is_file())
-        || (out.join("report.json").is_file() && out.join("runs.csv").is_file())
+/// Most sample rows kept for the pictures (about 40 MB); beyond it every other record instant
+/// is dropped, repeatedly, so a run of any length keeps between half and all of this.
+pub const PLOT_SAMPLES: usize = 300_000;
+
+/// Most events of one kind kept for the pictures.
+pub const PLOT_EVENTS: usize = 20_000;
+
+/// What the pictures need of a run, bounded (see the module docs).
+#[derive(Debug, Default, Clone)]
+pub struct PlotData {
+    /// Kept samples, in order.
+    pub samples: Vec<SampleRow>,
+    /// Record instant of each kept sample.
+    instants: Vec<u64>,
+    /// Kept events (those the pictures draw), in order.
+    pub events: Vec<EventRecord>,
+    /// Every `stride`-th record instant is kept.
+    pub stride: u64,
+    instant: u64,
+    last_t: Option<f64>,
+    kept_per_kind: [usize; 3],
+    /// Samples and events not kept (the files have them all).
+    pub dropped: u64,
 }
 
-/// Checks, before a run, that `out` can receive a run folder: it has a name and is either absent,
-/// an empty folder, or an earlier run folder.
-pub fn check_out_path(out: &Path) -> Result<(), OutputError> {
-    if out.file_name().is_none() {
-        return Err(OutputError::BadPath(out.to_path_buf()));
+impl PlotData {
+    fn new() -> Self {
+        Self { stride: 1, ..Default::default() }
     }
-    if out.exists() && !is_replaceable(out) {
-        return Err(OutputError::NotARunFolder(out.to_path_buf()));
+
+    fn sample(&mut self, r: &SampleRow) {
+        if self.last_t.is_some_and(|t| t != r.t) {
+            self.instant += 1;
+        }
+        self.last_t = Some(r.t);
+        if self.instant % self.stride != 0 {
+            self.dropped += 1;
+            return;
+        }
+        self.samples.push(*r);
+        self.instants.push(self.instant);
+        if self.samples.len() > PLOT_SAMPLES {
+            self.stride *= 2;
+            let stride = self.stride;
+            let before = self.samples.len();
+            let mut k = 0;
+            let instants = &self.instants;
+            self.samples.retain(|_| {
+                k += 1;
+                instants[k - 1] % stride == 0
+            });
+            self.instants.retain(|i| i % stride == 0);
+            self.dropped += (before - self.samples.len()) as u64;
+        }
     }
-    Ok(())
+
+    fn event(&mut self, e: &EventRecord) {
+        let kind = match &e.event {
+            EventKind::Sim(SimEvent::RegionSnapshot { .. }) => 0,
+            EventKind::Agent(AgentEvent::SwitchStarted { .. }) => 1,
+            EventKind::Agent(AgentEvent::GoalSeekingStarted { .. }) => 2,
+            _ => return,
+        };
+        if self.kept_per_kind[kind] < PLOT_EVENTS {
+            self.kept_per_kind[kind] += 1;
+            self.events.push(e.clone());
+        } else {
+            self.dropped += 1;
+        }
+    }
 }
 
-/// Writes the complete run folder at `out` (atomically replaced).
+/// A [`Sink`] that streams trajectory.csv and events.jsonl into a folder being written and keeps
+/// the [`PlotData`]. Write errors are kept and returned by [`RunWriter::finish`] (a sink cannot
+/// fail mid-run); after one, nothing more is written.
+pub struct RunWriter {
+    traj: Option<BufWriter<fs::File>>,
+    events: Option<BufWriter<fs::File>>,
+    line: String,
+    error: Option<OutputError>,
+    plot: PlotData,
+    dir: PathBuf,
+}
+
+impl RunWriter {
+    /// Opens trajectory.csv (with its header) and events.jsonl in `folder`.
+    pub fn new(folder: &OwnedFolder) -> Result<Self, OutputError> {
+        let mut traj = folder.create_file("trajectory.csv")?;
+        let path = folder.dir().join("trajectory.csv");
+        writeln!(traj, "{TRAJECTORY_HEADER}").map_err(io(&path))?;
+        let events = folder.create_file("events.jsonl")?;
+        Ok(Self {
+            traj: Some(traj),
+            events: Some(events),
+            line: String::with_capacity(256),
+            error: None,
+            plot: PlotData::new(),
+            dir: folder.dir().to_path_buf(),
+        })
+    }
+
+    fn put(&mut self, events: bool) {
+        if self.error.is_some() {
+            return;
+        }
+        let (w, name) = if events { (&mut self.events, "events.jsonl") } else { (&mut self.traj, "trajectory.csv") };
+        if let Some(w) = w.as_mut() {
+            if let Err(source) = w.write_all(self.line.as_bytes()) {
+                self.error = Some(OutputError::Io { path: self.dir.join(name), source });
+            }
+        }
+    }
+
+    /// What was kept for the pictures so far.
+    pub fn plot_data(&self) -> &PlotData {
+        &self.plot
+    }
+
+    /// Flushes both files and writes summary.json, scenario.toml, the `extra` files (name,
+    /// text) and the pictures; the folder is then ready to commit.
+    pub fn finish(
+        mut self,
+        folder: &OwnedFolder,
+        scenario_text: &str,
+        sc: &Scenario,
+        summary: &RunSummary,
+        extra: &[(String, String)],
+    ) -> Result<(), OutputError> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        for (w, name) in [(self.traj.take(), "trajectory.csv"), (self.events.take(), "events.jsonl")] {
+            if let Some(w) = w {
+                finish_file(w, &folder.dir().join(name))?;
+            }
+        }
+        for (name, text) in extra {
+            folder.write(name, text)?;
+        }
+        folder.write("summary.json", &summary_json(summary))?;
+        folder.write("scenario.toml", scenario_text)?;
+        plot::write_plots(folder.dir(), sc, &self.plot.samples, &self.plot.events)?;
+        Ok(())
+    }
+}
+
+impl Sink for RunWriter {
+    fn sample(&mut self, row: &SampleRow) {
+        self.line.clear();
+        push_sample_line(&mut self.line, row);
+        self.put(false);
+        self.plot.sample(row);
+    }
+    fn event(&mut self, event: &EventRecord) {
+        self.line.clear();
+        push_event_line(&mut self.line, event);
+        self.put(true);
+        self.plot.event(event);
+    }
+    fn agent_step(&mut self, _id: AgentId, _input: &AgentInput<'_>, _output: &AgentOutput) {}
+}
+
+/// Writes the complete run folder at `out` from a run kept in memory (atomically replaced).
 pub fn write_run_folder(
     out: &Path,
     scenario_text: &str,
@@ -126,73 +300,23 @@ pub fn write_run_folder(
     rec: &MemorySink,
     summary: &RunSummary,
 ) -> Result<(), OutputError> {
-    write_run_folder_with(out, scenario_text, sc, rec, summary, &[])
+    let folder = OwnedFolder::create(out, "run")?;
+    let mut w = RunWriter::new(&folder)?;
+    for r in &rec.samples {
+        w.sample(r);
+    }
+    for e in &rec.events {
+        w.event(e);
+    }
+    w.finish(&folder, scenario_text, sc, summary, &[])?;
+    folder.commit()
 }
 
-/// [`write_run_folder`] with further files (name, text), e.g. a networked run's network.json.
-pub fn write_run_folder_with(
-    out: &Path,
-    scenario_text: &str,
-    sc: &Scenario,
-    rec: &MemorySink,
-    summary: &RunSummary,
-    extra: &[(String, String)],
-) -> Result<(), OutputError> {
-    replace_folder(out, |tmp| {
-        for (name, text) in extra {
-            let p = tmp.join(name);
-            fs::write(&p, text).map_err(io(&p))?;
-        }
-        let w = |file: &str, text: &str| {
-            let p = tmp.join(file);
-            fs::write(&p, text).map_err(io(&p))
-        };
-        w("trajectory.csv", &trajectory_csv(rec))?;
-        w("events.jsonl", &events_jsonl(rec))?;
-        w("summary.json", &summary_json(summary))?;
-        w("scenario.toml", scenario_text)?;
-        plot::write_plots(tmp, sc, &rec.samples, &rec.events)?;
-        Ok(())
-    })
-}
-
-/// Writes a folder of text files at `out` (atomically replaced; `out` must be absent, empty, or
-/// an earlier run or batch folder).
-pub fn write_files(out: &Path, files: &[(String, String)]) -> Result<(), OutputError> {
-    replace_folder(out, |tmp| {
-        for (name, text) in files {
-            let p = tmp.join(name);
-            fs::write(&p, text).map_err(io(&p))?;
-        }
-        Ok(())
-    })
-}
-
-fn replace_folder(out: &Path, fill: impl FnOnce(&Path) -> Result<(), OutputError>) -> Result<(), OutputError> {
-    check_out_path(out)?;
-    let name = out.file_name().ok_or_else(|| OutputError::BadPath(out.to_path_buf()))?.to_string_lossy().into_owned();
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    fs::create_dir_all(&parent).map_err(io(&parent))?;
-    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-    if tmp.exists() {
-        fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
+/// Writes a folder of text files at `out` of `kind` ("batch", "faults"), atomically replaced.
+pub fn write_files(out: &Path, kind: &str, files: &[(String, String)]) -> Result<(), OutputError> {
+    let folder = OwnedFolder::create(out, kind)?;
+    for (name, text) in files {
+        folder.write(name, text)?;
     }
-    fs::create_dir(&tmp).map_err(io(&tmp))?;
-    let result = fill(&tmp);
-    if let Err(e) = result {
-        let _ = fs::remove_dir_all(&tmp);
-        return Err(e);
-    }
-    if out.exists() {
-        let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-        fs::rename(out, &old).map_err(io(out))?;
-        fs::rename(&tmp, out).map_err(io(out))?;
-        let _ = fs::remove_dir_all(&old);
-    } else {
-        fs::rename(&tmp, out).map_err(io(out))?;
-    }
-    Ok(())
+    folder.commit()
 }

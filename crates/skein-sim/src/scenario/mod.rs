@@ -5,6 +5,8 @@
 //! rejected, numbers must be finite, and each problem is reported as one [`ScenarioError`] that
 //! names the file, the field and the value.
 
+mod checks;
+pub use checks::{num, COORD_MAX, NAME_MAX};
 mod validate;
 
 use validate::Ctx;
@@ -97,6 +99,7 @@ struct RawPlanner {
     steps: Option<usize>,
     margin: Option<f64>,
     fit_margin: Option<f64>,
+    #[serde(default, deserialize_with = "exact::v3_opt")]
     target_set: Option<[f64; 3]>,
     hysteresis: Option<u32>,
     assign_slots: Option<bool>,
@@ -108,7 +111,9 @@ struct RawPlanner {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawWorld {
+    #[serde(deserialize_with = "exact::v3")]
     min: [f64; 3],
+    #[serde(deserialize_with = "exact::v3")]
     max: [f64; 3],
 }
 
@@ -135,6 +140,7 @@ struct RawVehicle {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawLeader {
+    #[serde(deserialize_with = "exact::v3")]
     start: [f64; 3],
     v_max: f64,
     a_max: f64,
@@ -145,10 +151,11 @@ struct RawLeader {
 #[serde(deny_unknown_fields)]
 struct RawAgent {
     id: u32,
+    #[serde(deserialize_with = "exact::v3")]
     position: [f64; 3],
-    #[serde(default)]
+    #[serde(default, deserialize_with = "exact::v3")]
     velocity: [f64; 3],
-    #[serde(default)]
+    #[serde(default, deserialize_with = "exact::v3")]
     acceleration: [f64; 3],
     field_of_view: Option<f64>,
 }
@@ -166,12 +173,14 @@ struct RawGraph {
 struct RawFormation {
     name: String,
     priority: i32,
+    #[serde(deserialize_with = "exact::v3_list")]
     offsets: Vec<[f64; 3]>,
 }
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawTargets {
+    #[serde(deserialize_with = "exact::v3_list")]
     points: Vec<[f64; 3]>,
     reach_radius: f64,
 }
@@ -210,19 +219,51 @@ struct RawSimulation {
 #[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
 enum RawObstacle {
     Box {
+        #[serde(deserialize_with = "exact::v3")]
         min: [f64; 3],
+        #[serde(deserialize_with = "exact::v3")]
         max: [f64; 3],
-        #[serde(default)]
+        #[serde(default, deserialize_with = "exact::v3")]
         velocity: [f64; 3],
     },
     Polytope {
+        #[serde(deserialize_with = "exact::v3_list")]
         vertices: Vec<[f64; 3]>,
-        #[serde(default)]
+        #[serde(default, deserialize_with = "exact::v3")]
         velocity: [f64; 3],
     },
     Points {
+        #[serde(deserialize_with = "exact::v3_list")]
         points: Vec<[f64; 3]>,
     },
+}
+
+// ---------------------------------------------------------------------------------------------
+/// Vectors with exactly three numbers: TOML arrays of another length are errors, not truncated.
+mod exact {
+    use serde::de::Error as _;
+    use serde::{Deserialize, Deserializer};
+
+    fn three<E: serde::de::Error>(v: Vec<f64>) -> Result<[f64; 3], E> {
+        <[f64; 3]>::try_from(v.as_slice())
+            .map_err(|_| E::custom(format!("expected exactly 3 numbers [x, y, z], got {} ({v:?})", v.len())))
+    }
+
+    pub(super) fn v3<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+        three(Vec::<f64>::deserialize(d)?)
+    }
+
+    pub(super) fn v3_opt<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]>, D::Error> {
+        Option::<Vec<f64>>::deserialize(d)?.map(three).transpose()
+    }
+
+    pub(super) fn v3_list<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 3]>, D::Error> {
+        Vec::<Vec<f64>>::deserialize(d)?
+            .into_iter()
+            .enumerate()
+            .map(|(i, v)| three::<D::Error>(v).map_err(|e| D::Error::custom(format!("element {i}: {e}"))))
+            .collect()
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

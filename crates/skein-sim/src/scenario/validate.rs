@@ -2,6 +2,7 @@
 //! function on the context (which names the file in every error), in the order of the file, and
 //! `Scenario::validate` ties the tables together (timing, the cycle and regions depend on several).
 
+use super::checks::{num, point, StartClear, COORD_MAX};
 use super::*;
 
 /// What `[vehicle]` and `[leader]` give.
@@ -120,10 +121,11 @@ impl Ctx<'_> {
                     return Err(c.err(
                         "agents",
                         format!(
-                            "agents {} and {} start {d} m apart, closer than 2 * vehicle.radius = {}",
+                            "agents {} and {} start {} m apart, closer than 2 * vehicle.radius = {} m",
                             i + 1,
                             j + 1,
-                            2.0 * vehicle_radius
+                            num(d),
+                            num(2.0 * vehicle_radius)
                         ),
                     ));
                 }
@@ -184,9 +186,7 @@ impl Ctx<'_> {
         let mut formations = Vec::new();
         for (k, f) in raw.iter().enumerate() {
             let field = format!("formations[{k}]");
-            if f.name.trim().is_empty() {
-                return Err(c.err(format!("{field}.name"), "must not be empty"));
-            }
+            c.name(&format!("{field}.name"), &f.name)?;
             if formations.iter().any(|o: &FormationTemplate| o.name == f.name) {
                 return Err(c.err(format!("{field}.name"), format!("duplicate formation name {:?}", f.name)));
             }
@@ -198,11 +198,22 @@ impl Ctx<'_> {
             }
             let offsets = c.vec3s(&format!("{field}.offsets"), &f.offsets)?;
             let t = FormationTemplate { name: f.name.clone(), priority: f.priority, offsets };
-            let spacing = t.min_slot_spacing();
-            if spacing < 2.0 * vehicle_radius {
+            if t.min_slot_spacing() < 2.0 * vehicle_radius {
+                // Name the closest pair (slot i is agent i + 1's).
+                let (i, j, d) = (0..n)
+                    .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+                    .map(|(i, j)| (i, j, (t.offsets[i] - t.offsets[j]).norm()))
+                    .min_by(|a, b| a.2.total_cmp(&b.2))
+                    .unwrap_or((0, 0, 0.0));
                 return Err(c.err(
                     format!("{field}.offsets"),
-                    format!("slots {spacing} m apart are closer than 2 * vehicle.radius = {}", 2.0 * vehicle_radius),
+                    format!(
+                        "slots {i} and {j} (agents {} and {}) are {} m apart, closer than 2 * vehicle.radius = {} m",
+                        i + 1,
+                        j + 1,
+                        num(d),
+                        num(2.0 * vehicle_radius)
+                    ),
                 ));
             }
             formations.push(t);
@@ -277,17 +288,28 @@ impl Ctx<'_> {
                     }
                 }
                 let inside = |p: &Vec3| (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k]);
+                let outside = |field: String, p: &Vec3| {
+                    c.err(
+                        field,
+                        format!(
+                            "{} must lie inside the world bounds min {} .. max {}",
+                            point(p),
+                            point(&lo),
+                            point(&hi)
+                        ),
+                    )
+                };
                 if !inside(leader_start) {
-                    return Err(c.err("leader.start", "must lie inside the world bounds"));
+                    return Err(outside("leader.start".into(), leader_start));
                 }
                 for (k, tp) in targets.iter().enumerate() {
                     if !inside(tp) {
-                        return Err(c.err(format!("targets.points[{k}]"), "must lie inside the world bounds"));
+                        return Err(outside(format!("targets.points[{k}]"), tp));
                     }
                 }
                 for (k, a) in agents.iter().enumerate() {
                     if !inside(&a.initial.p) {
-                        return Err(c.err(format!("agents[{k}].position"), "must lie inside the world bounds"));
+                        return Err(outside(format!("agents[{k}].position"), &a.initial.p));
                     }
                 }
                 Some(WorldBounds { min: lo, max: hi })
@@ -319,6 +341,10 @@ impl Ctx<'_> {
             if !c.is_finite() {
                 return Err(self.err(format!("{field}[{k}]"), format!("must be a finite number, got {c}")));
             }
+            if c.abs() > COORD_MAX {
+                return Err(self
+                    .err(format!("{field}[{k}]"), format!("must be within ±{} (1000 km), got {c:e}", num(COORD_MAX))));
+            }
         }
         Ok(Vec3::new(v[0], v[1], v[2]))
     }
@@ -330,8 +356,9 @@ impl Ctx<'_> {
 
 impl Scenario {
     pub(super) fn validate(raw: RawScenario, c: &Ctx<'_>) -> Result<Self, ScenarioError> {
-        if raw.name.trim().is_empty() {
-            return Err(c.err("name", "must not be empty"));
+        c.name("name", &raw.name)?;
+        if raw.description.len() > 1 << 16 {
+            return Err(c.err("description", format!("is {} bytes long; at most 65536", raw.description.len())));
         }
         // Vehicle and leader limits.
         let VehicleTable { vehicle_radius, limits, field_of_view, leader_limits, leader_start } =
@@ -456,8 +483,17 @@ impl Scenario {
             return Err(c.err("simulation.duration", format!("{duration} s is more than 1e8 control periods")));
         }
 
-        // Obstacles.
+        // Obstacles, and what must start clear of them.
         let obstacles = c.obstacles_table(&raw.obstacles)?;
+        c.start_clear(&StartClear {
+            obstacles: &obstacles,
+            agents: &agents,
+            targets: &targets,
+            formation: &formations[formation.0 as usize],
+            formation_index: formation.0 as usize,
+            leader_start,
+            radius: vehicle_radius,
+        })?;
 
         // World bounds and regions.
         let world = c.world_table(raw.world.as_ref(), &leader_start, &targets, &agents)?;
