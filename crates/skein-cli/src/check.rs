@@ -33,17 +33,21 @@ pub fn check(sc: &Scenario, as_json: bool) -> Result<(), String> {
             "leader_links": (1..=sc.n() as u32).filter(|&i| sc.graph.has_leader_link(skein_core::AgentId(i))).collect::<Vec<_>>(),
             "targets": sc.targets.len(),
             "obstacles": sc.obstacles.len(),
+            "output_estimate_bytes": sc.output_estimate(),
+            "memory_estimate_bytes": sc.memory_estimate(),
+            "agreement_delay_limit_s": sc.cycle.as_ref().map(|_| sc.timing.dt1),
+            "templates": guidance(sc).iter().map(|g| g.json()).collect::<Vec<_>>(),
             "warnings": warnings,
         });
         println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
     } else {
         println!(
-            "{}: ok ({} agents, {} targets, {} obstacles, {} formations)",
+            "{}: ok ({}, {}, {}, {})",
             sc.name,
-            sc.n(),
-            sc.targets.len(),
-            sc.obstacles.len(),
-            sc.formations.len()
+            count(sc.n(), "agent"),
+            count(sc.targets.len(), "target"),
+            count(sc.obstacles.len(), "obstacle"),
+            count(sc.formations.len(), "formation")
         );
         println!(
             "  consensus gain B'P per axis (eps = {}): [{:.12}, {:.12}, {:.12}]",
@@ -53,6 +57,20 @@ pub fn check(sc: &Scenario, as_json: bool) -> Result<(), String> {
         println!("  lambda_min(L) = {lambda_min:.12}  smallest admissible mu = {mu_min:.12}  (mu = {})", sc.mu);
         println!("  delta_v = {dv} m/s  delta_a = {da} m/s^2  jerk headroom j_max - j0_max = {headroom} m/s^3");
         println!("  start-up jerk demand mu*|B'P zeta_i(0)| = {worst:.4} m/s^3 (must be <= headroom); largest epsilon for this start: {}", eps_start.map_or("none".to_string(), |e| format!("{e:.3}")));
+        println!(
+            "  output about {} (trajectory.csv), memory about {}",
+            skein_sim::scenario::bytes(sc.output_estimate()),
+            skein_sim::scenario::bytes(sc.memory_estimate())
+        );
+        if sc.cycle.is_some() {
+            println!(
+                "  network: the cycle's agreement needs every message within dt1 = {} s; a link delay at or beyond it holds every commit",
+                skein_sim::scenario::num(sc.timing.dt1)
+            );
+        }
+        for g in guidance(sc) {
+            println!("  {}", g.text());
+        }
         for w in &warnings {
             println!("  warning: {w}");
         }
@@ -78,5 +96,155 @@ pub fn warnings(sc: &Scenario, worst_demand: f64, headroom: f64, eps_start: Opti
             sc.epsilon
         ));
     }
+    let out = sc.output_estimate();
+    if out > 1e9 {
+        w.push(format!(
+            "trajectory.csv will be about {} ({} agents, {} s at {} Hz); simulation.record_rate sets its size",
+            skein_sim::scenario::bytes(out),
+            sc.n(),
+            skein_sim::scenario::num(sc.duration),
+            skein_sim::scenario::num(sc.record_rate)
+        ));
+    }
+    let mem = sc.memory_estimate();
+    if mem > 4e9 {
+        w.push(format!(
+            "{} agents need about {} of memory (estimated from measured cluttered runs)",
+            sc.n(),
+            skein_sim::scenario::bytes(mem)
+        ));
+    }
     w
+}
+
+/// "1 target", "2 targets".
+pub fn count(n: usize, noun: &str) -> String {
+    format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
+}
+
+/// What `check` says about one formation template: its size across and along the direction of
+/// flight, the narrowest passage it fits, and whether the field of view holds it.
+pub struct Guidance {
+    name: String,
+    priority: i64,
+    /// Extents of the slot centres across (horizontal, ⊥ flight), along and vertically, m.
+    across: f64,
+    along: f64,
+    height: f64,
+    /// Extents along the world's x and y axes, m (templates are not rotated).
+    extent_x: f64,
+    extent_y: f64,
+    /// r + planning clearance + fit_margin, m: the room each outer slot needs beyond its centre.
+    margin: f64,
+    /// The narrowest passage (wall to wall) the template fits through, m.
+    passage: f64,
+    /// The largest distance between two slots, m.
+    diameter: f64,
+    /// The field of view, m (None: no regions).
+    fov: Option<f64>,
+}
+
+impl Guidance {
+    fn text(&self) -> String {
+        use skein_sim::scenario::num;
+        let mut s = format!(
+            "template {:?} (priority {}): slot centres {} m across x {} m along the first leg (leader's start to target 1), {} m high; \
+             fits a passage on that leg at least {} m wide, one along x {} m, along y {} m (slot extent + 2 x {} m: radius, planning clearance, fit_margin)",
+            self.name,
+            self.priority,
+            num(self.across),
+            num(self.along),
+            num(self.height),
+            num(self.passage),
+            num(self.extent_y + 2.0 * self.margin),
+            num(self.extent_x + 2.0 * self.margin),
+            num(self.margin)
+        );
+        if let Some(fov) = self.fov {
+            let spare = fov - self.diameter - self.margin;
+            s += &if spare > 0.0 {
+                format!(
+                    "; its farthest slots are {} m apart: every member sees the whole formation (field of view {} m, {} m to spare ahead)",
+                    num(self.diameter),
+                    num(fov),
+                    num(spare)
+                )
+            } else {
+                format!(
+                    "; its farthest slots are {} m apart, beyond the field of view {} m less {} m: the common region cannot hold it and it never keeps up",
+                    num(self.diameter),
+                    num(fov),
+                    num(self.margin)
+                )
+            };
+        }
+        s
+    }
+
+    fn json(&self) -> serde_json::Value {
+        json!({
+            "name": self.name,
+            "priority": self.priority,
+            "across_m": self.across,
+            "along_m": self.along,
+            "height_m": self.height,
+            "slot_margin_m": self.margin,
+            "narrowest_passage_m": self.passage,
+            "passage_along_x_m": self.extent_y + 2.0 * self.margin,
+            "passage_along_y_m": self.extent_x + 2.0 * self.margin,
+            "diameter_m": self.diameter,
+            "field_of_view_m": self.fov,
+            "fits_field_of_view": self.fov.map(|f| f - self.diameter - self.margin > 0.0),
+        })
+    }
+}
+
+/// [`Guidance`] for every template of the scenario.
+pub fn guidance(sc: &Scenario) -> Vec<Guidance> {
+    use skein_core::Vec3;
+    let d = sc.targets.first().map_or(Vec3::x(), |t| t - sc.leader_start);
+    let flat = Vec3::new(d.x, d.y, 0.0);
+    let along_dir = if flat.norm() > 1e-9 { flat / flat.norm() } else { Vec3::x() };
+    let across_dir = Vec3::new(-along_dir.y, along_dir.x, 0.0);
+    let fit_margin = sc.cycle.as_ref().map_or(0.0, |c| c.fit_margin);
+    let margin = sc.vehicle_radius + sc.planning_clearance + fit_margin;
+    // The narrowest field of view of the team (agents may have their own).
+    let fov = sc.regions.as_ref().map(|_| sc.agents.iter().map(|a| sc.fov_of(a.id)).fold(f64::INFINITY, f64::min));
+    sc.formations
+        .iter()
+        .map(|f| {
+            let extent = |dir: &Vec3| {
+                let (lo, hi) = f
+                    .offsets
+                    .iter()
+                    .map(|o| o.dot(dir))
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+                if lo.is_finite() {
+                    hi - lo
+                } else {
+                    0.0
+                }
+            };
+            let across = extent(&across_dir);
+            let mut diameter: f64 = 0.0;
+            for (i, a) in f.offsets.iter().enumerate() {
+                for b in &f.offsets[i + 1..] {
+                    diameter = diameter.max((a - b).norm());
+                }
+            }
+            Guidance {
+                name: f.name.clone(),
+                priority: f.priority as i64,
+                across,
+                along: extent(&along_dir),
+                height: extent(&Vec3::z()),
+                extent_x: extent(&Vec3::x()),
+                extent_y: extent(&Vec3::y()),
+                margin,
+                passage: across + 2.0 * margin,
+                diameter,
+                fov,
+            }
+        })
+        .collect()
 }

@@ -19,6 +19,7 @@ use skein_sim::Scenario;
 mod check;
 #[cfg(feature = "zenoh")]
 mod net;
+mod progress;
 mod region;
 
 #[derive(Parser)]
@@ -31,6 +32,9 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Simulate a scenario and write a run folder (trajectory.csv, events.jsonl, summary.json, pictures).
+    #[command(
+        after_help = "Examples:\n  skein run scenarios/paper.toml                      # the paper's experiment, into runs/paper\n  skein run scenarios/forest16.toml --loss 0.1 --out runs/lossy\n  skein run scenarios/paper.toml --transport zenoh    # one process per agent over Zenoh"
+    )]
     Run {
         /// Scenario file (TOML).
         scenario: PathBuf,
@@ -49,11 +53,18 @@ enum Command {
         transport: String,
         #[command(flatten)]
         faults: FaultFlags,
-        #[command(flatten)]
-        net: NetFlags,
+        #[command(flatten, next_help_heading = "Zenoh transport (only with --transport zenoh)")]
+        zenoh: ZenohFlags,
+        #[command(flatten, next_help_heading = "Zenoh transport (only with --transport zenoh)")]
+        world: WorldFlags,
+        #[command(flatten, next_help_heading = "Zenoh transport (only with --transport zenoh)")]
+        agent: AgentFlags,
     },
     /// Run one agent as its own process over Zenoh (one per drone computer).
     #[cfg(feature = "zenoh")]
+    #[command(
+        after_help = "Examples:\n  skein agent --scenario scenarios/paper.toml --id 2                 # loopback mesh from port 7600\n  skein agent --scenario scenarios/paper.toml --id 2 --connect tcp/192.168.1.10:7447"
+    )]
     Agent {
         /// Scenario file (TOML), the same for every process.
         #[arg(long)]
@@ -63,8 +74,10 @@ enum Command {
         id: u32,
         #[command(flatten)]
         faults: FaultFlags,
-        #[command(flatten)]
-        net: NetFlags,
+        #[command(flatten, next_help_heading = "Zenoh")]
+        zenoh: ZenohFlags,
+        #[command(flatten, next_help_heading = "Zenoh")]
+        agent: AgentFlags,
         /// A restarted process: join at the first world step at or after this time (s).
         #[arg(long)]
         rejoin_at: Option<f64>,
@@ -72,6 +85,9 @@ enum Command {
     /// Run the simulated plant and sensors for agent processes over Zenoh (software in the
     /// loop) and write the run folder.
     #[cfg(feature = "zenoh")]
+    #[command(
+        after_help = "Examples:\n  skein world --scenario scenarios/paper.toml                # then one `skein agent` per id\n  skein world --scenario scenarios/paper.toml --listen tcp/0.0.0.0:7447 --speed 0"
+    )]
     World {
         /// Scenario file (TOML).
         #[arg(long)]
@@ -87,10 +103,15 @@ enum Command {
         quiet: bool,
         #[command(flatten)]
         faults: FaultFlags,
-        #[command(flatten)]
-        net: NetFlags,
+        #[command(flatten, next_help_heading = "Zenoh")]
+        zenoh: ZenohFlags,
+        #[command(flatten, next_help_heading = "Zenoh")]
+        world: WorldFlags,
     },
     /// Grow one obstacle-free convex region (IRIS) per seed of a region scene (convex-region-boxes/v1 JSON).
+    #[command(
+        after_help = "Examples:\n  skein region scenarios/regions/box6_3d.json\n  skein region scenarios/regions/box50_4d.json --json regions.json --repeats 1"
+    )]
     Region {
         /// Scene file (JSON).
         scene: PathBuf,
@@ -103,6 +124,9 @@ enum Command {
     },
     /// Run many random scenarios of a family in parallel and write runs.csv, report.json and
     /// report.md (methods side by side).
+    #[command(
+        after_help = "Examples:\n  skein batch mixed --runs 20 --seed 7               # 20 cases x 3 methods, a few minutes on 2 cores\n  skein batch corridor --runs 50 --methods framework,mpc --out runs/corridors"
+    )]
     Batch {
         /// Family: forest, corridor or mixed.
         family: String,
@@ -133,6 +157,9 @@ enum Command {
     },
     /// Safety under network faults: seeded runs of one scenario over a grid of message loss ×
     /// delay (in-process); writes runs.csv, report.json and report.md.
+    #[command(
+        after_help = "Examples:\n  skein faults scenarios/paper.toml --runs 10        # 10 runs per cell of the default grid\n  skein faults scenarios/forest16.toml --loss 0,0.2 --delay 0,0.02 --runs 20 --resume"
+    )]
     Faults {
         /// Scenario file (TOML).
         scenario: PathBuf,
@@ -142,9 +169,10 @@ enum Command {
         /// Loss probabilities, comma-separated.
         #[arg(long, default_value = "0.1,0.2,0.3")]
         loss: String,
-        /// Delays (s), comma-separated.
-        #[arg(long, default_value = "0,0.1,0.3")]
-        delay: String,
+        /// Delays (s), comma-separated (default: 0, Δt1/4 and Δt1/2 for a scenario with the
+        /// MPC cycle, whose agreement needs every message within Δt1; else 0, 0.1, 0.3).
+        #[arg(long)]
+        delay: Option<String>,
         /// Base seed of the fault draws.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -163,6 +191,9 @@ enum Command {
         resume: bool,
     },
     /// Validate a scenario and print what the controller will use.
+    #[command(
+        after_help = "Examples:\n  skein check scenarios/paper.toml\n  skein check scenarios/forest16.toml --json | python3 -m json.tool"
+    )]
     Check {
         /// Scenario file (TOML).
         scenario: PathBuf,
@@ -192,15 +223,17 @@ pub struct FaultFlags {
     pub silent: Vec<String>,
 }
 
-/// Where the Zenoh processes meet.
+/// Where the Zenoh processes meet (every Zenoh subcommand).
 #[derive(clap::Args, Debug, Clone)]
-pub struct NetFlags {
+pub struct ZenohFlags {
     /// Run name: the key prefix skein/<run>/ (default: the scenario's name).
     #[arg(long)]
     pub run_name: Option<String>,
-    /// Loopback mesh: the world listens on 127.0.0.1:<port-base>, agent i on <port-base>+i.
-    #[arg(long, default_value_t = 7600)]
-    pub port_base: u16,
+    /// Loopback mesh: the world listens on 127.0.0.1:<port-base>, agent i on <port-base>+i
+    /// (default: `run` picks free ports and prints them; `world` and `agent` use 7600, so that
+    /// processes started apart agree).
+    #[arg(long)]
+    pub port_base: Option<u16>,
     /// Listen on these endpoints instead of the loopback mesh (e.g. tcp/0.0.0.0:7447). Repeatable.
     #[arg(long)]
     pub listen: Vec<String>,
@@ -213,15 +246,68 @@ pub struct NetFlags {
     /// How long opening a session waits for its peers, ms.
     #[arg(long, default_value_t = 15000)]
     pub connect_timeout_ms: u64,
-    /// World: simulated seconds per wall-clock second (1 = real time, 0 = unpaced).
-    #[arg(long, default_value_t = 1.0)]
-    pub speed: f64,
-    /// World: how long a step waits for an agent's command before the failsafe flies it, ms.
+    /// How long the world waits for an agent's command before the failsafe flies it (and, ×5,
+    /// how long an agent waits for the world), ms.
     #[arg(long, default_value_t = 2000)]
     pub command_timeout_ms: u64,
-    /// Agent: how long a step waits for the neighbours' messages of the step before, ms.
+}
+
+/// The world process's own flags.
+#[derive(clap::Args, Debug, Clone)]
+pub struct WorldFlags {
+    /// Simulated seconds per wall-clock second (1 = real time, 0 = unpaced).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+}
+
+/// An agent process's own flags.
+#[derive(clap::Args, Debug, Clone)]
+pub struct AgentFlags {
+    /// How long a step waits for the neighbours' messages of the step before, ms.
     #[arg(long, default_value_t = 100)]
     pub message_deadline_ms: u64,
+}
+
+/// Everything the Zenoh code needs, assembled from the subcommand's flags.
+#[derive(Debug, Clone)]
+pub struct NetFlags {
+    /// See [`ZenohFlags`].
+    pub run_name: Option<String>,
+    /// 0: pick free ports (`run` only).
+    pub port_base: u16,
+    /// See [`ZenohFlags`].
+    pub listen: Vec<String>,
+    /// See [`ZenohFlags`].
+    pub connect: Vec<String>,
+    /// See [`ZenohFlags`].
+    pub zenoh_config: Option<PathBuf>,
+    /// See [`ZenohFlags`].
+    pub connect_timeout_ms: u64,
+    /// See [`WorldFlags`].
+    pub speed: f64,
+    /// See [`ZenohFlags`].
+    pub command_timeout_ms: u64,
+    /// See [`AgentFlags`].
+    pub message_deadline_ms: u64,
+}
+
+/// The loopback port base of processes started apart.
+pub const DEFAULT_PORT_BASE: u16 = 7600;
+
+impl NetFlags {
+    fn new(z: ZenohFlags, world: Option<WorldFlags>, agent: Option<AgentFlags>, default_port: u16) -> Self {
+        Self {
+            run_name: z.run_name,
+            port_base: z.port_base.unwrap_or(default_port),
+            listen: z.listen,
+            connect: z.connect,
+            zenoh_config: z.zenoh_config,
+            connect_timeout_ms: z.connect_timeout_ms,
+            speed: world.map_or(1.0, |w| w.speed),
+            command_timeout_ms: z.command_timeout_ms,
+            message_deadline_ms: agent.map_or(100, |a| a.message_deadline_ms),
+        }
+    }
 }
 
 impl FaultFlags {
@@ -475,16 +561,11 @@ fn batch(
     let out = out.unwrap_or_else(|| default_out(&format!("{family}-{seed}"), "batch-"));
     check_out_path(&out).map_err(bad_input)?;
     let total = (runs * methods.len()) as u64;
-    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} batch {msg} [{bar:40}] {pos}/{len} runs, eta {eta}")
-            .map_err(failure)?
-            .progress_chars("=> "),
-    );
-    bar.set_message(family.to_string());
+    let progress = progress::Progress::new(&format!("batch {family}"), total, 0, quiet)?;
     let start = Instant::now();
-    let rows = batch::run_batch(fam, runs, seed, &methods, max_agents, reproducible, || bar.inc(1)).map_err(failure)?;
-    bar.finish_and_clear();
+    let rows = batch::run_batch(fam, runs, seed, &methods, max_agents, reproducible, || progress.run_done(String::new))
+        .map_err(failure)?;
+    progress.finish();
     let wall = (!reproducible).then(|| start.elapsed().as_secs_f64());
     let (files, reports, md) =
         skein_sim::study_folder::batch_folder(fam, runs, seed, &methods, max_agents, &rows, wall);
@@ -526,7 +607,7 @@ fn faults_study(
     scenario: &Path,
     runs: usize,
     loss: &str,
-    delay: &str,
+    delay: Option<&str>,
     seed: u64,
     out: Option<PathBuf>,
     quiet: bool,
@@ -537,20 +618,26 @@ fn faults_study(
     use skein_sim::study_folder::{CellProgress, Grid};
     let (sc, text) = load(scenario)?;
     let losses = list("--loss", loss, 0.0, 1.0)?;
-    let delays = list("--delay", delay, 0.0, 60.0)?;
+    let dt1 = sc.timing.dt1;
+    let delays = match delay {
+        Some(d) => list("--delay", d, 0.0, 60.0)?,
+        None if sc.cycle.is_some() => vec![0.0, dt1 / 4.0, dt1 / 2.0],
+        None => vec![0.0, 0.1, 0.3],
+    };
+    if sc.cycle.is_some() && !quiet {
+        for d in delays.iter().filter(|d| **d >= dt1) {
+            eprintln!(
+                "warning: --delay {d}: at or beyond the cycle's communication part dt1 = {dt1} s no agreement completes \
+                 and every commit is held (docs/cycle.md); expect 0 % success in that column"
+            );
+        }
+    }
     if runs == 0 {
         return Err(bad_input("--runs must be at least 1"));
     }
     let out = out.unwrap_or_else(|| default_out(&sc.name, "faults-"));
     check_out_path(&out).map_err(bad_input)?;
     let total = (runs * losses.len() * delays.len()) as u64;
-    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} faults {msg} [{bar:40}] {pos}/{len} runs, eta {eta}")
-            .map_err(failure)?
-            .progress_chars("=> "),
-    );
-    bar.set_message(sc.name.clone());
     let (journal, mut done, dropped) = Journal::open(&out, &text, seed, resume).map_err(|e| match e {
         fault_study::JournalError::Mismatch { .. } => bad_input(e),
         _ => failure(e),
@@ -562,17 +649,17 @@ fn faults_study(
         let reused = done.len();
         // On stderr and also when the bar is hidden (no terminal, e.g. a study under nohup).
         eprintln!(
-            "journal {} ({reused} runs taken from it{}); after an interruption, add --resume",
+            "journal {} ({reused} runs taken from it{}); if this study is interrupted, run the same command with --resume",
             jpath.display(),
             if dropped > 0 { format!(", {dropped} unreadable lines dropped") } else { String::new() }
         );
     }
     let progress = CellProgress::new(&grid, &done);
-    bar.inc(done.len() as u64);
+    let bar = progress::Progress::new(&format!("faults {}", sc.name), total, done.len() as u64, quiet)?;
     let state = std::sync::Mutex::new((journal, progress, None::<String>));
     let start = Instant::now();
     let rows = fault_study::run_fault_study(&sc, &grid.losses, &grid.delays, runs, seed, &done, |r| {
-        bar.inc(1);
+        bar.run_done(|| format!("loss {}, delay {} s, run {}", r.loss, r.delay, r.run));
         let mut st = state.lock().unwrap_or_else(|e| e.into_inner());
         let (journal, progress, err) = &mut *st;
         if err.is_none() {
@@ -581,7 +668,7 @@ fn faults_study(
             }
         }
         if let Some(c) = progress.add(r).filter(|_| !quiet) {
-            bar.suspend(|| eprintln!(
+            bar.line(&format!(
                 "cell loss {:.0} %, delay {} s: success {:.0} %, {} runs with a contact, {} with a violation, closest pair {:.3} m",
                 100.0 * c.loss,
                 c.delay,
@@ -592,7 +679,7 @@ fn faults_study(
             ));
         }
     });
-    bar.finish_and_clear();
+    bar.finish();
     let (journal, _, err) = state.into_inner().unwrap_or_else(|e| e.into_inner());
     if let Some(e) = err {
         return Err(failure(format!("journal: {e}")));
@@ -602,6 +689,7 @@ fn faults_study(
     skein_sim::output::write_files(&out, "faults", &files).map_err(output_error)?;
     journal.remove().map_err(failure)?;
     if !quiet {
+        eprintln!("journal {} removed: the study is complete", jpath.display());
         println!("{md}");
         println!("{} runs in {:.1} s; wrote {}", rows.len(), start.elapsed().as_secs_f64(), out.display());
     }
@@ -613,6 +701,13 @@ fn faults_study(
 }
 
 fn main() -> ExitCode {
+    // `skein check x | head`: a closed pipe ends the process quietly, as for any Unix tool,
+    // instead of a panic in println!.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -622,16 +717,19 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Command::Run { scenario, out, reproducible, quiet, transport, faults, net } => {
+        Command::Run { scenario, out, reproducible, quiet, transport, faults, zenoh, world, agent } => {
+            let net = NetFlags::new(zenoh, Some(world), Some(agent), 0);
             run(&scenario, out, reproducible, quiet, &transport, &faults, &net)
         }
         #[cfg(feature = "zenoh")]
-        Command::Agent { scenario, id, faults, net, rejoin_at } => load(&scenario).and_then(|(mut sc, _)| {
+        Command::Agent { scenario, id, faults, zenoh, agent, rejoin_at } => load(&scenario).and_then(|(mut sc, _)| {
             faults.apply(&mut sc)?;
+            let net = NetFlags::new(zenoh, None, Some(agent), DEFAULT_PORT_BASE);
             net::agent(&sc, id, &net, rejoin_at)
         }),
         #[cfg(feature = "zenoh")]
-        Command::World { scenario, out, reproducible, quiet, faults, net } => {
+        Command::World { scenario, out, reproducible, quiet, faults, zenoh, world } => {
+            let net = NetFlags::new(zenoh, Some(world), None, DEFAULT_PORT_BASE);
             load(&scenario).and_then(|(mut sc, text)| {
                 faults.apply(&mut sc)?;
                 let out = out.unwrap_or_else(|| default_out(&sc.name, ""));
@@ -646,7 +744,7 @@ fn main() -> ExitCode {
             batch(&family, runs, seed, &methods, out, reproducible, quiet, max_agents, require_safe)
         }
         Command::Faults { scenario, runs, loss, delay, seed, out, quiet, require_safe, resume } => {
-            faults_study(&scenario, runs, &loss, &delay, seed, out, quiet, require_safe, resume)
+            faults_study(&scenario, runs, &loss, delay.as_deref(), seed, out, quiet, require_safe, resume)
         }
         Command::Check { scenario, json } => {
             load(&scenario).and_then(|(sc, _)| check::check(&sc, json).map_err(failure))

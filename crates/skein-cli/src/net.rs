@@ -138,6 +138,18 @@ pub fn run_zenoh(
     net: &NetFlags,
 ) -> Result<(), Failure> {
     let n = sc.n() as u32;
+    let mut net = net.clone();
+    if net.port_base == 0 {
+        net.port_base = free_port_base(n + 1)?;
+        if !quiet {
+            eprintln!(
+                "zenoh: loopback ports {}..={} (--port-base to choose)",
+                net.port_base,
+                u32::from(net.port_base) + n
+            );
+        }
+    }
+    let net = &net;
     for p in 0..=n {
         let port = u32::from(net.port_base) + p;
         if port > 65535 || std::net::TcpListener::bind(("127.0.0.1", port as u16)).is_err() {
@@ -254,4 +266,20 @@ pub fn run_zenoh(
         return Err(failure(failed.join("; ")));
     }
     Ok(())
+}
+
+/// A base port from which `count` consecutive loopback ports are free now (tried from a
+/// PID-dependent start in 20000..60000, so that runs side by side pick different ranges).
+fn free_port_base(count: u32) -> Result<u16, Failure> {
+    let start = std::process::id().wrapping_mul(7919);
+    for attempt in 0..200u32 {
+        let base = 20_000 + (start.wrapping_add(attempt.wrapping_mul(613)) % 40_000);
+        if base + count > 65_535 {
+            continue;
+        }
+        if (0..count).all(|p| std::net::TcpListener::bind(("127.0.0.1", (base + p) as u16)).is_ok()) {
+            return Ok(base as u16);
+        }
+    }
+    Err(failure(format!("no {count} consecutive free loopback ports found in 20000..65535; give --port-base")))
 }

@@ -233,7 +233,7 @@ fn an_existing_folder_that_is_not_a_run_is_never_replaced() {
     let scenario = free_space();
     let o = skein(&["run", scenario.to_str().unwrap(), "--out", precious.to_str().unwrap(), "--quiet"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("is not a skein run folder"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is not a folder skein wrote"));
     assert_eq!(std::fs::read_to_string(precious.join("thesis.tex")).unwrap(), "years of work");
     let file = dir.join("file.txt");
     std::fs::write(&file, "x").unwrap();

@@ -92,12 +92,18 @@ fn the_paper_over_zenoh_with_four_agent_processes_is_the_in_process_run() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // No --port-base: `run` picks free loopback ports and says which (issue 15).
     let o = Command::new(bin())
-        .args(["run", paper.to_str().unwrap(), "--out", dir.join("zenoh").to_str().unwrap(), "--quiet"])
-        .args(["--reproducible", "--transport", "zenoh", "--speed", "0", "--port-base", "17300"])
+        .args(["run", paper.to_str().unwrap(), "--out", dir.join("zenoh").to_str().unwrap()])
+        .args(["--reproducible", "--transport", "zenoh", "--speed", "0"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("zenoh: loopback ports "),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let s = json(&dir.join("zenoh/summary.json"));
     assert_safe(&s);
     let names: Vec<&str> =

@@ -120,6 +120,10 @@ pub enum GraphError {
     },
 }
 
+/// Largest team whose λ_min is computed by a dense eigen-decomposition (bit for bit what the
+/// shipped scenarios have always used); beyond it the sparse method.
+pub const DENSE_LAMBDA_MAX_N: usize = 400;
+
 /// `x` rounded *up* to 4 significant digits (a bound printed this way is safe to copy).
 fn round_up(x: f64) -> f64 {
     if !x.is_finite() || x <= 0.0 {
@@ -289,9 +293,92 @@ impl CommGraph {
         l
     }
 
-    /// λ_min(𝓛) (> 0 for a validated graph).
+    /// λ_min(𝓛) (> 0 for a validated graph): a dense eigen-decomposition up to
+    /// [`DENSE_LAMBDA_MAX_N`] followers, the sparse [`Self::lambda_min_sparse`] beyond (a dense
+    /// one of 10 000 followers takes minutes and 1.6 GB).
     pub fn lambda_min(&self) -> f64 {
-        self.laplacian().symmetric_eigenvalues().min()
+        if self.n <= DENSE_LAMBDA_MAX_N {
+            self.laplacian().symmetric_eigenvalues().min()
+        } else {
+            self.lambda_min_sparse()
+        }
+    }
+
+    /// y = 𝓛 x without forming 𝓛 (O(edges)).
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        for i in 0..self.n {
+            let mut v = if self.leader_link[i] { x[i] } else { 0.0 };
+            for nb in &self.neighbours[i] {
+                v += x[i] - x[nb.index()];
+            }
+            y[i] = v;
+        }
+    }
+
+    /// λ_min(𝓛) by inverse iteration with conjugate-gradient solves, in O(edges) memory. 𝓛 of
+    /// a graph connected to the leader is an irreducible non-singular M-matrix, so 𝓛⁻¹ is
+    /// positive and its dominant eigenvector (λ_min's) is positive: the iteration starts from
+    /// the all-ones vector and converges at the rate λ₁/λ₂; the Rayleigh quotient doubles the
+    /// digits. Stops when it changes by less than 1e-13 relative (at most 500 iterations).
+    /// Returns 0 for a graph that is not connected to the leader (𝓛 singular).
+    pub fn lambda_min_sparse(&self) -> f64 {
+        let n = self.n;
+        if n == 0 {
+            return f64::INFINITY;
+        }
+        let mut x = vec![1.0 / (n as f64).sqrt(); n];
+        let mut ax = vec![0.0; n];
+        let mut lambda = f64::INFINITY;
+        for _ in 0..500 {
+            let Some(z) = self.solve_cg(&x) else { return 0.0 };
+            let norm = z.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if !(norm.is_finite() && norm > 0.0) {
+                return 0.0;
+            }
+            x.iter_mut().zip(&z).for_each(|(xi, zi)| *xi = zi / norm);
+            self.apply(&x, &mut ax);
+            let rq: f64 = x.iter().zip(&ax).map(|(a, b)| a * b).sum();
+            let done = (lambda - rq).abs() <= 1e-13 * rq.abs();
+            lambda = rq;
+            if done {
+                break;
+            }
+        }
+        lambda
+    }
+
+    /// 𝓛 z = b by conjugate gradients to 1e-12 relative residual; `None` if it breaks down.
+    fn solve_cg(&self, b: &[f64]) -> Option<Vec<f64>> {
+        let n = self.n;
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let mut z = vec![0.0; n];
+        let mut r = b.to_vec();
+        let mut p = r.clone();
+        let mut ap = vec![0.0; n];
+        let b2 = dot(b, b);
+        let mut rr = b2;
+        for _ in 0..(20 * n).max(1000) {
+            if rr <= 1e-24 * b2 {
+                return Some(z);
+            }
+            self.apply(&p, &mut ap);
+            let pap = dot(&p, &ap);
+            if pap.is_nan() || pap <= 0.0 {
+                return None;
+            }
+            let alpha = rr / pap;
+            for i in 0..n {
+                z[i] += alpha * p[i];
+                r[i] -= alpha * ap[i];
+            }
+            let rr_new = dot(&r, &r);
+            let beta = rr_new / rr;
+            rr = rr_new;
+            for i in 0..n {
+                p[i] = r[i] + beta * p[i];
+            }
+        }
+        Some(z)
     }
 
     /// The smallest admissible μ of Theorem 1: 1 / (2 λ_min(𝓛)).
@@ -336,6 +423,57 @@ mod tests {
         let e = GraphError::MuTooSmall { mu: 0.3, mu_min: 0.41421356 };
         assert!(e.to_string().ends_with("use mu >= 0.4143"), "{e}");
         assert!(g.check_mu(round_up(g.mu_min())).is_ok(), "the printed bound is accepted");
+    }
+
+    /// The sparse λ_min agrees with the dense eigen-decomposition on random connected graphs
+    /// (rings with chords, few leader links: small, clustered spectra are the hard case).
+    #[test]
+    fn sparse_lambda_min_matches_the_dense_one() {
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut rnd = |m: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % m
+        };
+        for n in [5usize, 40, 150, 300] {
+            let mut edges: Vec<(u32, u32)> = (1..n as u32).map(|i| (i, i + 1)).collect();
+            for _ in 0..n / 3 {
+                let (a, b) = (1 + rnd(n as u64) as u32, 1 + rnd(n as u64) as u32);
+                if a != b && !edges.contains(&(a, b)) && !edges.contains(&(b, a)) {
+                    edges.push((a, b));
+                }
+            }
+            let links: Vec<u32> = vec![1, 1 + rnd(n as u64) as u32];
+            let g = CommGraph::from_edges(n, &edges, &links).unwrap();
+            let dense = g.laplacian().symmetric_eigenvalues().min();
+            let sparse = g.lambda_min_sparse();
+            assert!((dense - sparse).abs() <= 1e-9 * dense, "n = {n}: dense {dense}, sparse {sparse}");
+        }
+    }
+
+    /// 10 000 followers on a 100 × 100 grid: λ_min in well under a second of work and O(edges)
+    /// memory (a dense decomposition takes minutes and 1.6 GB).
+    #[test]
+    fn lambda_min_of_ten_thousand_followers_is_sparse_and_fast() {
+        let side = 100u32;
+        let id = |r: u32, c: u32| r * side + c + 1;
+        let mut edges = Vec::new();
+        for r in 0..side {
+            for c in 0..side {
+                if c + 1 < side {
+                    edges.push((id(r, c), id(r, c + 1)));
+                }
+                if r + 1 < side {
+                    edges.push((id(r, c), id(r + 1, c)));
+                }
+            }
+        }
+        let g = CommGraph::from_edges((side * side) as usize, &edges, &[1]).unwrap();
+        let t = std::time::Instant::now();
+        let l = g.lambda_min();
+        assert!(l > 0.0 && l < 1e-2, "{l}");
+        assert!(t.elapsed().as_secs_f64() < 30.0, "{:?}", t.elapsed());
     }
 
     #[test]

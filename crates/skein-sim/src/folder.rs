@@ -379,7 +379,7 @@ mod tests {
         let mine = Marker { pid: std::process::id(), ..m.clone() };
         fs::write(alive.join(MARKER), serde_json::to_string(&mine).unwrap()).unwrap();
         let f = OwnedFolder::create(&d.join("paper"), "run").unwrap();
-        assert_eq!(f.cleaned(), [dead.clone()]);
+        assert_eq!(f.cleaned(), std::slice::from_ref(&dead));
         drop(f);
         assert!(!dead.exists() && foreign.join("x").exists() && other.exists() && alive.exists());
         let _ = fs::remove_dir_all(&d);

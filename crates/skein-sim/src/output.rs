@@ -165,7 +165,7 @@ impl PlotData {
             self.instant += 1;
         }
         self.last_t = Some(r.t);
-        if self.instant % self.stride != 0 {
+        if !self.instant.is_multiple_of(self.stride) {
             self.dropped += 1;
             return;
         }
@@ -179,9 +179,9 @@ impl PlotData {
             let instants = &self.instants;
             self.samples.retain(|_| {
                 k += 1;
-                instants[k - 1] % stride == 0
+                instants[k - 1].is_multiple_of(stride)
             });
-            self.instants.retain(|i| i % stride == 0);
+            self.instants.retain(|i| i.is_multiple_of(stride));
             self.dropped += (before - self.samples.len()) as u64;
         }
     }

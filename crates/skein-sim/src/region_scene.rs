@@ -172,11 +172,20 @@ fn build<const D: usize>(path: &Path, raw: &RawScene) -> Result<Scene<D>, SceneE
 
 /// Parses a scene from JSON text; `path` is used in messages.
 pub fn parse_scene(text: &str, path: &Path) -> Result<AnyScene, SceneError> {
-    let raw: RawScene = serde_json::from_str(text).map_err(|e| ScenarioError::Parse {
-        path: path.into(),
-        line: e.line(),
-        column: e.column(),
-        message: e.to_string().split(" at line").next().unwrap_or_default().to_string(),
+    let raw: RawScene = serde_json::from_str(text).map_err(|e| {
+        let what = e.to_string().split(" at line").next().unwrap_or_default().to_string();
+        // A file that is not JSON at all (e.g. a scenario's TOML) gets told what is expected.
+        let not_json = e.is_syntax() && !text.trim_start().starts_with('{');
+        ScenarioError::Parse {
+            path: path.into(),
+            line: e.line(),
+            column: e.column(),
+            message: if not_json {
+                format!("{what}: a region scene is a JSON object (format {SCENE_FORMAT:?}, see docs/regions.md); scenario TOML files go to `skein run` or `skein check`")
+            } else {
+                what
+            },
+        }
     })?;
     let _ = (&raw.rng_seed, &raw.notes);
     if raw.format != SCENE_FORMAT {

@@ -60,7 +60,7 @@ fn bad_cases() -> Vec<BadCase> {
         ),
         ("no_leader_link", rep("leader_links = [1, 2, 3, 4]", "leader_links = []"), "graph.leader_links"),
         ("edge_unknown_agent", rep("[4, 1]]", "[4, 7]]"), "graph.edges"),
-        ("mu_below_bound", rep("mu = 2.0", "mu = 0.1"), "control.mu: mu = 0.1 is below the smallest admissible value"),
+        ("mu_below_bound", rep("mu = 2.0", "mu = 0.1"), "control.mu: mu = 0.1 is below the smallest admissible value 1/(2*lambda_min(L)) = 0.5; use mu >= 0.5"),
         (
             "unknown_formation",
             rep("formation = \"square\"", "formation = \"circle\""),
@@ -74,7 +74,7 @@ fn bad_cases() -> Vec<BadCase> {
         (
             "slots_too_close",
             rep("[[0.0, 0.6, 0.0], [0.0, 0.2, 0.0]", "[[0.0, 0.3, 0.0], [0.0, 0.2, 0.0]"),
-            "formations[1].offsets: slots",
+            "formations[1].offsets: slots 0 and 1 (agents 1 and 2) are 0.1 m apart, closer than 2 * vehicle.radius = 0.2 m",
         ),
         (
             "wrong_type",
@@ -93,6 +93,49 @@ fn bad_cases() -> Vec<BadCase> {
             Box::new(|s: &str| format!("{s}\n[[obstacles]]\nkind = \"sphere\"\n")),
             "unknown variant `sphere`",
         ),
+        // Issue 15: the first hour's validation gaps.
+        (
+            "agent_inside_obstacle",
+            Box::new(|s: &str| format!("{s}\n[[obstacles]]\nkind = \"box\"\nmin = [0.3, 0.3, 0.9]\nmax = [0.5, 0.5, 1.1]\n")),
+            "agents[0].position: agent 1 starts at [0.4, 0.4, 1], inside obstacles[0]",
+        ),
+        (
+            "agent_within_r_of_obstacle",
+            Box::new(|s: &str| format!("{s}\n[[obstacles]]\nkind = \"box\"\nmin = [0.45, 0.3, 0.9]\nmax = [0.6, 0.5, 1.1]\n")),
+            "agent 1 starts at [0.4, 0.4, 1], 0.05 m from obstacles[0], closer than vehicle.radius = 0.1 m",
+        ),
+        (
+            "target_inside_obstacle",
+            Box::new(|s: &str| format!("{s}\n[[obstacles]]\nkind = \"points\"\npoints = [[4.0, 3.0, 1.5]]\n")),
+            "targets.points[1]: target 2 at [4, 3, 1.5] lies inside obstacles[0]",
+        ),
+        (
+            "slot_inside_obstacle",
+            // The leader starts 1 m ahead of the team: agent 1's slot is at (1.4, 0.4, 1), clear
+            // of every agent's start.
+            Box::new(|s: &str| {
+                format!(
+                    "{}\n[[obstacles]]\nkind = \"polytope\"\nvertices = [[1.35, 0.35, 0.95], [1.45, 0.35, 0.95], [1.35, 0.45, 0.95], [1.35, 0.35, 1.05]]\n",
+                    s.replacen("start = [0.0, 0.0, 1.0]", "start = [1.0, 0.0, 1.0]", 1)
+                )
+            }),
+            "formations[0].offsets[0]: agent 1's slot in the starting formation \"square\" around the leader's start is at",
+        ),
+        (
+            "vector_too_long",
+            rep("position = [0.4, 0.4, 1.0]", "position = [0.4, 0.4, 1.0, 5.0]"),
+            "agents.position: expected exactly 3 numbers [x, y, z], got 4 ([0.4, 0.4, 1.0, 5.0])",
+        ),
+        ("vector_too_short", rep("points = [[4.0, 0.0, 1.0],", "points = [[4.0, 0.0],"), "element 0: expected exactly 3 numbers"),
+        (
+            "huge_coordinate",
+            rep("position = [0.4, 0.4, 1.0]", "position = [1e308, 0.4, 1.0]"),
+            "agents[0].position[0]: must be within ±1000000 (1000 km), got 1e308",
+        ),
+        ("huge_offset", rep("[[0.4, 0.4, 0.0]", "[[-1e300, 0.4, 0.0]"), "formations[0].offsets[0][0]: must be within"),
+        ("long_name", Box::new(|s: &str| s.replacen("name = \"free-space\"", &format!("name = \"{}\"", "n".repeat(10_000_000)), 1)), "name: is 10000000 characters long; at most 256"),
+        ("long_formation_name", rep("name = \"square\"", "name = \"sssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssssss\""), "formations[0].name: is 257 characters long; at most 256"),
+        ("control_in_name", rep("name = \"free-space\"", "name = \"free\\nspace\""), "name: must not contain control characters"),
         (
             "too_fast_start",
             rep("position = [0.4, 0.4, 1.0]", "position = [0.4, 0.4, 1.0]\nvelocity = [3.0, 0.0, 0.0]"),
@@ -126,7 +169,7 @@ fn bad_region_cases() -> Vec<BadCase> {
         (
             "target_outside",
             rep("max = [6.5, 4.5, 3.0]", "max = [3.5, 4.5, 3.0]"),
-            "targets.points[0]: must lie inside the world bounds",
+            "targets.points[0]: [4, 0, 1] must lie inside the world bounds min [-1.5, -1.5, 0] .. max [3.5, 4.5, 3]",
         ),
         (
             "space",
@@ -207,6 +250,7 @@ fn assert_one_line_errors(base_file: &str, cases: Vec<BadCase>) {
             Ok(_) => panic!("case {name}: accepted"),
             Err(e) => e.to_string(),
         };
+        assert!(err.len() < 1000, "case {name}: a message of {} bytes", err.len());
         assert_eq!(err.lines().count(), 1, "case {name}: not one line: {err}");
         assert!(err.starts_with(&file), "case {name}: must name the file: {err}");
         assert!(err.contains(expect), "case {name}: expected {expect:?} in {err}");
@@ -226,4 +270,37 @@ fn bad_region_settings_give_one_line_errors() {
 #[test]
 fn bad_planner_settings_give_one_line_errors() {
     assert_one_line_errors("scenarios/paper.toml", bad_planner_cases());
+}
+
+/// 10 000 agents (a 100 × 100 grid, 8-neighbour radius graph): the file is validated in
+/// seconds, not the minutes and 1.6 GB of a dense eigen-decomposition for λ_min (issue 15).
+#[test]
+fn ten_thousand_agents_are_checked_in_seconds() {
+    use std::fmt::Write as _;
+    let base = std::fs::read_to_string(repo().join("scenarios/free-space.toml")).unwrap();
+    let head = &base[..base.find("[[agents]]").unwrap()];
+    let side = 100;
+    let mut s = head.to_string();
+    let mut offsets = Vec::new();
+    for k in 0..side * side {
+        let (x, y) = ((k % side) as f64, (k / side) as f64);
+        let _ = write!(s, "[[agents]]\nid = {}\nposition = [{x}, {y}, 1.0]\n\n", k + 1);
+        offsets.push(format!("[{x}, {y}, 0.0]"));
+    }
+    let links: Vec<String> = (1..=side * side).map(|i| i.to_string()).collect();
+    let _ = write!(
+        s,
+        "[graph]\ncomm_radius = 1.5\nleader_links = [{}]\n\n[[formations]]\nname = \"grid\"\npriority = 1\noffsets = [{}]\n\n",
+        links.join(", "),
+        offsets.join(", ")
+    );
+    let tail = &base[base.find("[targets]").unwrap()..];
+    s.push_str(&tail.replacen("formation = \"square\"", "formation = \"grid\"", 1));
+    let t = std::time::Instant::now();
+    let sc = Scenario::from_toml_str(&s, Path::new("big.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let took = t.elapsed().as_secs_f64();
+    assert_eq!(sc.n(), 10_000);
+    assert!(sc.graph.lambda_min() >= 1.0 - 1e-9);
+    assert!(took < 60.0, "validation took {took:.1} s");
+    eprintln!("10 000 agents validated in {took:.2} s");
 }

@@ -8,7 +8,64 @@ use skein_core::formation::FormationTemplate;
 use skein_core::geometry::minnorm::min_norm_point;
 
 use super::validate::Ctx;
-use super::{AgentSpec, Obstacle, ScenarioError};
+use super::{AgentSpec, Obstacle, Scenario, ScenarioError};
+
+/// Bytes per trajectory.csv row (measured: 254 on the paper's run).
+const BYTES_PER_ROW: f64 = 260.0;
+
+/// Peak resident memory measured for forest16 scaled to N agents in clutter with the cycle
+/// (N, MB; issue 21's table, 2-core machine): the basis of [`Scenario::memory_estimate`].
+const MEASURED_RSS_MB: [(f64, f64); 6] =
+    [(4.0, 14.0), (16.0, 52.0), (32.0, 116.0), (64.0, 414.0), (128.0, 1400.0), (256.0, 3200.0)];
+
+/// Estimates above these are errors (the run could not finish on any workstation).
+pub const MAX_OUTPUT_BYTES: f64 = 1e12;
+/// See [`MAX_OUTPUT_BYTES`].
+pub const MAX_MEMORY_BYTES: f64 = 256e9;
+
+impl Scenario {
+    /// Estimated size of trajectory.csv, bytes: (N + 1) rows per record instant.
+    pub fn output_estimate(&self) -> f64 {
+        (self.n() as f64 + 1.0) * (self.duration * self.record_rate + 1.0) * BYTES_PER_ROW
+    }
+
+    /// Estimated peak memory of a run, bytes. Output is streamed, so the duration does not
+    /// enter. With regions or the cycle: interpolated (log-log) in the measured peak memory of
+    /// cluttered runs, extrapolated as N² beyond 256 agents. Consensus only: every agent keeps
+    /// the templates (N offsets each) and its neighbours' reports, 24 B per offset and ~50 kB
+    /// per agent besides.
+    pub fn memory_estimate(&self) -> f64 {
+        let n = (self.n() as f64).max(1.0);
+        if self.cycle.is_none() && self.regions.is_none() {
+            let templates = self.formations.len() as f64;
+            return 20e6 + n * n * templates * 24.0 + n * 50e3 + 40e6;
+        }
+        let pts = &MEASURED_RSS_MB;
+        let mb = if n <= pts[0].0 {
+            pts[0].1
+        } else if let Some(w) = pts.windows(2).find(|w| n <= w[1].0) {
+            let (a, b) = (w[0], w[1]);
+            let f = (n.ln() - a.0.ln()) / (b.0.ln() - a.0.ln());
+            (a.1.ln() + f * (b.1.ln() - a.1.ln())).exp()
+        } else {
+            let last = pts[pts.len() - 1];
+            last.1 * (n / last.0).powi(2)
+        };
+        // The pictures' samples are capped (output::PLOT_SAMPLES, about 40 MB).
+        mb * 1e6 + 40e6
+    }
+}
+
+/// Bytes as "12 MB", "3.4 GB".
+pub fn bytes(b: f64) -> String {
+    if b < 1e6 {
+        format!("{} kB", num(b / 1e3))
+    } else if b < 1e9 {
+        format!("{} MB", num(b / 1e6))
+    } else {
+        format!("{} GB", num(b / 1e9))
+    }
+}
 
 /// Largest coordinate magnitude accepted anywhere in a scenario, m (and m/s, m/s² for the
 /// initial velocities and accelerations): 1 000 km, far beyond any flight area, far below where
@@ -144,6 +201,32 @@ impl Ctx<'_> {
         Ok(())
     }
 
+    /// The run's size: errors when the output or memory estimate is beyond any workstation.
+    pub(super) fn size(&self, sc: &Scenario) -> Result<(), ScenarioError> {
+        let out = sc.output_estimate();
+        if out > MAX_OUTPUT_BYTES {
+            return Err(self.err(
+                "simulation.duration",
+                format!(
+                    "{} s with {} agents at record_rate {} Hz writes about {} of trajectory.csv (at most {}); shorten the run or lower simulation.record_rate",
+                    num(sc.duration),
+                    sc.n(),
+                    num(sc.record_rate),
+                    bytes(out),
+                    bytes(MAX_OUTPUT_BYTES)
+                ),
+            ));
+        }
+        let mem = sc.memory_estimate();
+        if mem > MAX_MEMORY_BYTES {
+            return Err(self.err(
+                "agents",
+                format!("{} agents need about {} of memory (at most {})", sc.n(), bytes(mem), bytes(MAX_MEMORY_BYTES)),
+            ));
+        }
+        Ok(())
+    }
+
     /// A name: not empty, at most [`NAME_MAX`] characters, no control characters.
     pub(super) fn name(&self, field: &str, name: &str) -> Result<(), ScenarioError> {
         if name.trim().is_empty() {
@@ -176,6 +259,13 @@ mod tests {
         assert_eq!(num(1.5e12), "1.5e12");
         assert_eq!(num(f64::INFINITY), "inf");
         assert_eq!(point(&Vec3::new(0.1 + 0.2, 1.0, -2.0)), "[0.3, 1, -2]");
+    }
+
+    #[test]
+    fn sizes_are_printed_in_units() {
+        assert_eq!(bytes(2_024_791.0), "2.025 MB");
+        assert_eq!(bytes(3.75e9), "3.75 GB");
+        assert_eq!(bytes(512.0), "0.512 kB");
     }
 
     #[test]

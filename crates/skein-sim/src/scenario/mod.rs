@@ -6,7 +6,7 @@
 //! names the file, the field and the value.
 
 mod checks;
-pub use checks::{num, COORD_MAX, NAME_MAX};
+pub use checks::{bytes, num, COORD_MAX, MAX_MEMORY_BYTES, MAX_OUTPUT_BYTES, NAME_MAX};
 mod validate;
 
 use validate::Ctx;
@@ -495,6 +495,7 @@ impl Scenario {
         })?;
         let c = Ctx { path };
         let sc = Self::validate(raw, &c)?;
+        c.size(&sc)?;
         // What every agent will run on passes the core's own check too (the library's rules,
         // not a second copy of them here).
         for a in &sc.agents {
