@@ -572,7 +572,12 @@ fn batch(
     skein_sim::output::write_files(&out, "batch", &files).map_err(output_error)?;
     if !quiet {
         println!("{md}");
-        println!("{} runs in {:.1} s; wrote {}", rows.len(), start.elapsed().as_secs_f64(), out.display());
+        println!(
+            "{} in {:.1} s; wrote {}",
+            check::count(rows.len(), "run"),
+            start.elapsed().as_secs_f64(),
+            out.display()
+        );
     }
     if require_safe {
         if let Some(r) = reports.iter().find(|r| r.method == Method::Framework) {
@@ -639,7 +644,7 @@ fn faults_study(
     check_out_path(&out).map_err(bad_input)?;
     let total = (runs * losses.len() * delays.len()) as u64;
     let (journal, mut done, dropped) = Journal::open(&out, &text, seed, resume).map_err(|e| match e {
-        fault_study::JournalError::Mismatch { .. } => bad_input(e),
+        fault_study::JournalError::Mismatch { .. } | fault_study::JournalError::Foreign { .. } => bad_input(e),
         _ => failure(e),
     })?;
     let grid = Grid { losses, delays, runs };
@@ -669,11 +674,11 @@ fn faults_study(
         }
         if let Some(c) = progress.add(r).filter(|_| !quiet) {
             bar.line(&format!(
-                "cell loss {:.0} %, delay {} s: success {:.0} %, {} runs with a contact, {} with a violation, closest pair {:.3} m",
+                "cell loss {:.0} %, delay {} s: success {:.0} %, {} with a contact, {} with a violation, closest pair {:.3} m",
                 100.0 * c.loss,
                 c.delay,
                 c.success_percent,
-                c.runs_with_contact,
+                check::count(c.runs_with_contact, "run"),
                 c.runs_with_violation,
                 c.min_pair_distance
             ));
@@ -691,7 +696,12 @@ fn faults_study(
     if !quiet {
         eprintln!("journal {} removed: the study is complete", jpath.display());
         println!("{md}");
-        println!("{} runs in {:.1} s; wrote {}", rows.len(), start.elapsed().as_secs_f64(), out.display());
+        println!(
+            "{} in {:.1} s; wrote {}",
+            check::count(rows.len(), "run"),
+            start.elapsed().as_secs_f64(),
+            out.display()
+        );
     }
     let unsafe_runs = rows.iter().filter(|r| r.agent_collisions + r.obstacle_contacts + r.limit_violations > 0).count();
     if require_safe && unsafe_runs > 0 {

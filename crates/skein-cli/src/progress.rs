@@ -90,9 +90,9 @@ impl Progress {
             let per_run = elapsed / st.done as f64;
             let left = per_run * (self.total - st.done.min(self.total)) as f64;
             self.line(&format!(
-                "{}: {} runs take about {} in all (about {} left, from the first {})",
+                "{}: {} take about {} in all (about {} left, from the first {})",
                 self.label,
-                self.total,
+                crate::check::count(self.total as usize, "run"),
                 duration(elapsed + left),
                 duration(left),
                 st.done

@@ -170,7 +170,10 @@ fn check_counts_with_the_right_plural_and_guides_each_template() {
     assert!(v["memory_estimate_bytes"].as_f64().unwrap() > 1e6);
     assert_eq!(v["agreement_delay_limit_s"].as_f64(), Some(0.05));
     let text = String::from_utf8_lossy(&skein(&["check", &scenario("paper.toml")]).stdout).into_owned();
-    assert!(text.contains("fits passages at least") && text.contains("network: the cycle's agreement"), "{text}");
+    assert!(
+        text.contains("fits a passage on that leg at least") && text.contains("network: the cycle's agreement"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -234,4 +237,42 @@ fn a_delay_beyond_the_cycles_communication_part_is_warned_about() {
         "{}",
         stderr(&o)
     );
+}
+
+#[test]
+fn a_batch_without_a_terminal_reports_each_run_and_an_estimate() {
+    let dir = tmp("batch");
+    let out = dir.join("b");
+    let o = skein(&[
+        "batch",
+        "forest",
+        "--runs",
+        "2",
+        "--max-agents",
+        "4",
+        "--methods",
+        "consensus",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("batch forest: 1/2 runs done") && e.contains("batch forest: 2/2 runs done"), "{e}");
+    assert!(e.contains("batch forest: 2 runs take about"), "{e}");
+    assert!(out.join("report.md").is_file() && out.join(".skein-folder").is_file());
+}
+
+#[test]
+fn a_file_where_the_journal_would_go_is_never_overwritten() {
+    let dir = tmp("journal");
+    let mine = dir.join("study.journal.jsonl");
+    std::fs::write(&mine, "my notes\n").unwrap();
+    let out = dir.join("study");
+    let o =
+        skein(&["faults", &scenario("free-space.toml"), "--runs", "1", "--loss", "0", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is not a skein fault-study journal"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&mine).unwrap(), "my notes\n");
 }

@@ -8,7 +8,7 @@
 //! bytes as an uninterrupted one.
 
 use std::fs;
-use std::io::Write as _;
+use std::io::{Read as _, Write as _};
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
@@ -182,6 +182,12 @@ pub enum JournalError {
         /// `scenario`, `seed`, `skein version` or `header`.
         what: &'static str,
     },
+    /// A file at the journal's path that is not a skein journal: never overwritten.
+    #[error("{path}: exists and is not a skein fault-study journal; refusing to overwrite it (choose another --out)")]
+    Foreign {
+        /// Where.
+        path: PathBuf,
+    },
 }
 
 /// The first line of a journal: what the runs in it are runs of.
@@ -236,6 +242,20 @@ impl Journal {
         };
         let mut rows = Vec::new();
         let mut dropped = 0;
+        if path.exists() {
+            // Only a journal skein wrote is read or replaced: its first line is a header.
+            let ours = fs::File::open(&path)
+                .ok()
+                .and_then(|f| {
+                    let mut first = String::new();
+                    std::io::BufRead::read_line(&mut std::io::BufReader::new(f).take(1 << 20), &mut first).ok()?;
+                    serde_json::from_str::<JournalHeader>(&first).ok()
+                })
+                .is_some();
+            if !ours {
+                return Err(JournalError::Foreign { path });
+            }
+        }
         if resume && path.exists() {
             let text = fs::read_to_string(&path).map_err(io)?;
             let mut lines = text.lines();
