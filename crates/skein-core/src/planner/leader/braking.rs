@@ -189,7 +189,8 @@ mod tests {
         let starts = [
             State { p: Vec3::zeros(), v: Vec3::new(0.9, 0.2, 0.0), a: Vec3::new(0.5, -1.0, 0.3) },
             State { p: Vec3::new(1.0, 2.0, 1.0), v: Vec3::new(-0.5, 0.5, 0.1), a: Vec3::zeros() },
-            State { p: Vec3::zeros(), v: Vec3::new(0.0, 0.0, 0.99), a: Vec3::new(0.0, 0.0, 1.9) },
+            // Speeding up: peak speed 0.5 + 1.5² / (2 j_max) = 0.78 m/s, within v_max.
+            State { p: Vec3::zeros(), v: Vec3::new(0.0, 0.0, 0.5), a: Vec3::new(0.0, 0.0, 1.5) },
         ];
         for x0 in starts {
             let soft = soft_jerks(n, h, &x0, &limits(), &st).expect("clarabel brakes");
