@@ -11,7 +11,7 @@ use skein_core::cycle::Commit;
 use skein_core::graph::AgentId;
 use skein_core::Mode;
 
-/// One agent event, encoded through [`AgentEventDef`].
+/// One agent event, encoded through the remote mirror (see the module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WireEvent(#[serde(with = "AgentEventDef")] pub AgentEvent);
 

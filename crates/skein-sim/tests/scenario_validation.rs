@@ -126,6 +126,7 @@ fn bad_cases() -> Vec<BadCase> {
             rep("position = [0.4, 0.4, 1.0]", "position = [0.4, 0.4, 1.0, 5.0]"),
             "agents.position: expected exactly 3 numbers [x, y, z], got 4 ([0.4, 0.4, 1.0, 5.0])",
         ),
+        ("edge_of_three", rep("[4, 1]]", "[4, 1, 2]]"), "element 3: an edge is two agent ids [i, j], got 3 ([4, 1, 2])"),
         ("vector_too_short", rep("points = [[4.0, 0.0, 1.0],", "points = [[4.0, 0.0],"), "element 0: expected exactly 3 numbers"),
         (
             "huge_coordinate",

@@ -163,6 +163,7 @@ struct RawAgent {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawGraph {
+    #[serde(default, deserialize_with = "exact::edges")]
     edges: Option<Vec<[u32; 2]>>,
     comm_radius: Option<f64>,
     leader_links: Vec<u32>,
@@ -255,6 +256,20 @@ mod exact {
 
     pub(super) fn v3_opt<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]>, D::Error> {
         Option::<Vec<f64>>::deserialize(d)?.map(three).transpose()
+    }
+
+    /// `[[i, j], …]`: every edge exactly two ids.
+    pub(super) fn edges<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[u32; 2]>>, D::Error> {
+        let Some(list) = Option::<Vec<Vec<u32>>>::deserialize(d)? else { return Ok(None) };
+        list.into_iter()
+            .enumerate()
+            .map(|(k, e)| {
+                <[u32; 2]>::try_from(e.as_slice()).map_err(|_| {
+                    D::Error::custom(format!("element {k}: an edge is two agent ids [i, j], got {} ({e:?})", e.len()))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
     }
 
     pub(super) fn v3_list<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 3]>, D::Error> {
