@@ -106,6 +106,23 @@ pub fn warnings(sc: &Scenario, worst_demand: f64, headroom: f64, eps_start: Opti
             skein_sim::scenario::num(sc.record_rate)
         ));
     }
+    for f in &sc.formations {
+        let o = &f.offsets;
+        let closest = (0..o.len())
+            .flat_map(|i| ((i + 1)..o.len()).map(move |k| (i, k)))
+            .map(|(i, k)| ((o[i] - o[k]).norm(), i, k))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((d, i, k)) = closest.filter(|c| c.0 <= sc.team_tolerance) {
+            w.push(format!(
+                "formation {:?}: slots {} and {} are {} m apart, within targets.team_tolerance = {} m: a follower at the other's                  slot would count as arrived",
+                f.name,
+                i + 1,
+                k + 1,
+                skein_sim::scenario::num(d),
+                skein_sim::scenario::num(sc.team_tolerance)
+            ));
+        }
+    }
     let mem = sc.memory_estimate();
     if mem > 4e9 {
         w.push(format!(

@@ -125,10 +125,10 @@ enum Command {
     /// Run many random scenarios of a family in parallel and write runs.csv, report.json and
     /// report.md (methods side by side).
     #[command(
-        after_help = "Examples:\n  skein batch mixed --runs 20 --seed 7               # 20 cases x 3 methods, a few minutes on 2 cores\n  skein batch corridor --runs 50 --methods framework,mpc --out runs/corridors"
+        after_help = "Examples:\n  skein batch mixed --runs 20 --seed 7               # 20 cases x 3 methods, a few minutes on 2 cores\n  skein batch doorway --runs 50 --methods framework,mpc --out runs/doors\n  skein batch rooms --runs 100 --methods framework --clearance 0.05"
     )]
     Batch {
-        /// Family: forest, corridor or mixed.
+        /// Family: forest, corridor, mixed, trap, doorway, rooms or large.
         family: String,
         /// Number of random cases.
         #[arg(long, default_value_t = 100)]
@@ -148,9 +148,13 @@ enum Command {
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
-        /// Largest team drawn (cases have 4–16 followers).
-        #[arg(long, default_value_t = 16)]
-        max_agents: usize,
+        /// Largest team drawn (cases have 4–16 followers; `large` 24–64) [default: 16; 64 for large].
+        #[arg(long)]
+        max_agents: Option<usize>,
+        /// The planners' obstacle clearance beyond the vehicle radius, m, in [0, 1] (every
+        /// case's `planner.clearance`) [default: the scenario default, 0.01].
+        #[arg(long)]
+        clearance: Option<f64>,
         /// Exit with status 1 if the framework had a collision or a limit violation.
         #[arg(long)]
         require_safe: bool,
@@ -478,10 +482,20 @@ pub fn report_run(
             wall,
             summary.sim_time / wall.max(1e-9)
         );
+        let leader = if summary.leader_targets_reached != summary.targets_reached {
+            format!(" (the virtual leader {}/{})", summary.leader_targets_reached, summary.targets_total)
+        } else {
+            String::new()
+        };
         println!(
-            "  targets {}/{}  min pair distance {:.3} m (2r = {:.3})  max |v|/v_max {:.3}  |a|/a_max {:.3}  |j|/j_max {:.3}",
+            "  {}: the team reached targets {}/{}{leader}{}",
+            if summary.success { "success" } else { "no success" },
             summary.targets_reached,
             summary.targets_total,
+            summary.time_to_goal.map_or(String::new(), |t| format!(", the last at {t:.2} s")),
+        );
+        println!(
+            "  min pair distance {:.3} m (2r = {:.3})  max |v|/v_max {:.3}  |a|/a_max {:.3}  |j|/j_max {:.3}",
             summary.min_pair_distance,
             summary.collision_distance,
             summary.max_speed_ratio,
@@ -542,19 +556,28 @@ fn batch(
     out: Option<PathBuf>,
     reproducible: bool,
     quiet: bool,
-    max_agents: usize,
+    max_agents: Option<usize>,
+    clearance: Option<f64>,
     require_safe: bool,
 ) -> Result<(), Failure> {
-    use skein_sim::batch::{self, Family, Method};
+    use skein_sim::batch::{self, CaseOptions, Family, Method};
     let fam: Family = family.parse().map_err(|m: String| Failure { code: 2, message: m })?;
     let methods: Vec<Method> = methods
         .split(',')
         .map(|m| m.trim().parse())
         .collect::<Result<_, String>>()
         .map_err(|m| Failure { code: 2, message: m })?;
-    if !(4..=16).contains(&max_agents) {
-        return Err(Failure { code: 2, message: format!("--max-agents must be in 4..=16, got {max_agents}") });
+    let (lo, hi) = if fam == Family::Large { (24, 64) } else { (4, 16) };
+    if let Some(m) = max_agents.filter(|m| !(lo..=hi).contains(m)) {
+        return Err(Failure {
+            code: 2,
+            message: format!("--max-agents must be in {lo}..={hi} for family {}, got {m}", fam.as_str()),
+        });
     }
+    if let Some(c) = clearance.filter(|c| !(0.0..=1.0).contains(c)) {
+        return Err(Failure { code: 2, message: format!("--clearance must be in [0, 1] m, got {c}") });
+    }
+    let options = CaseOptions { max_agents, agents: None, clearance };
     if runs == 0 || methods.is_empty() {
         return Err(Failure { code: 2, message: "--runs and --methods must not be empty".into() });
     }
@@ -563,12 +586,11 @@ fn batch(
     let total = (runs * methods.len()) as u64;
     let progress = progress::Progress::new(&format!("batch {family}"), total, 0, quiet)?;
     let start = Instant::now();
-    let rows = batch::run_batch(fam, runs, seed, &methods, max_agents, reproducible, || progress.run_done(String::new))
+    let rows = batch::run_batch(fam, runs, seed, &methods, &options, reproducible, || progress.run_done(String::new))
         .map_err(failure)?;
     progress.finish();
     let wall = (!reproducible).then(|| start.elapsed().as_secs_f64());
-    let (files, reports, md) =
-        skein_sim::study_folder::batch_folder(fam, runs, seed, &methods, max_agents, &rows, wall);
+    let (files, reports, md) = skein_sim::study_folder::batch_folder(fam, runs, seed, &methods, &options, &rows, wall);
     skein_sim::output::write_files(&out, "batch", &files).map_err(output_error)?;
     if !quiet {
         println!("{md}");
@@ -750,9 +772,18 @@ fn main() -> ExitCode {
         Command::Region { scene, json, repeats } => {
             region::region(&scene, json.as_deref(), repeats).map_err(|(code, message)| Failure { code, message })
         }
-        Command::Batch { family, runs, seed, methods, out, reproducible, quiet, max_agents, require_safe } => {
-            batch(&family, runs, seed, &methods, out, reproducible, quiet, max_agents, require_safe)
-        }
+        Command::Batch {
+            family,
+            runs,
+            seed,
+            methods,
+            out,
+            reproducible,
+            quiet,
+            max_agents,
+            clearance,
+            require_safe,
+        } => batch(&family, runs, seed, &methods, out, reproducible, quiet, max_agents, clearance, require_safe),
         Command::Faults { scenario, runs, loss, delay, seed, out, quiet, require_safe, resume } => {
             faults_study(&scenario, runs, &loss, delay.as_deref(), seed, out, quiet, require_safe, resume)
         }

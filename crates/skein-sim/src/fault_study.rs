@@ -145,7 +145,7 @@ pub fn run_fault_study(
                 delay,
                 run,
                 seed: s,
-                success: r.targets_reached == r.targets_total && r.collisions == 0 && r.limit_violations == 0,
+                success: r.success,
                 targets_reached: r.targets_reached,
                 agent_collisions: r.agent_collisions,
                 obstacle_contacts: r.obstacle_contacts,

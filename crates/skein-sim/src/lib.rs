@@ -2,6 +2,7 @@
 //!
 //! The simulator around the pure core: scenario files ([`scenario`]), the world with plants,
 //! sensing and the in-process network ([`world`]), continuous-time safety metrics ([`metrics`]),
+//! the team's arrival at the targets ([`arrival`]),
 //! the transport seam ([`fleet`]) with the in-process network and its [`faults`],
 //! the [`sink`] through which results leave the engine; with the `report` feature (default) also
 //! the run folder (`output`), the pictures (`plot`), random batches (`batch`) and fault studies
@@ -9,6 +10,7 @@
 //! process links (skein-net's `skein-agent` binary has no plotting code).
 #![warn(missing_docs)]
 
+pub mod arrival;
 #[cfg(feature = "report")]
 pub mod batch;
 #[cfg(feature = "report")]

@@ -75,7 +75,8 @@ fn push_f64(s: &mut String, x: f64) {
 /// One line of trajectory.csv (deterministic: shortest round-trip float formatting).
 pub fn push_sample_line(s: &mut String, r: &SampleRow) {
     push_f64(s, r.t);
-    let _ = write!(s, ",{},{}", r.agent, r.mode.map_or("leader", |m| m.as_str()));
+    let _ =
+        write!(s, ",{},{}", r.agent, r.mode.map_or(if r.jumped { "leader_jump" } else { "leader" }, |m| m.as_str()));
     for v in [&r.state.p, &r.state.v, &r.state.a, &r.jerk] {
         for c in v.iter() {
             s.push(',');

@@ -123,12 +123,28 @@ type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::Er
 
 type Chart<'a, DB, X, Y> = ChartContext<'a, DB, Cartesian2d<X, Y>>;
 
-/// Draws one run line: the virtual leader (id 0) dashed black, follower `id` in its colour, each
-/// with its legend entry.
+/// The rows of one agent as pieces of flight: a new piece starts at every row the virtual
+/// leader reached by a jump (it is parked or placed, not flown), so no line is drawn through
+/// walls between where it was and where it was put.
+fn flight_pieces<T>(rows: &[&SampleRow], f: impl Fn(&SampleRow) -> T) -> Vec<Vec<T>> {
+    let mut pieces: Vec<Vec<T>> = vec![Vec::new()];
+    for r in rows {
+        if r.jumped && pieces.last().is_some_and(|p| !p.is_empty()) {
+            pieces.push(Vec::new());
+        }
+        if let Some(p) = pieces.last_mut() {
+            p.push(f(r));
+        }
+    }
+    pieces
+}
+
+/// Draws one run line in pieces (see [`flight_pieces`]): the virtual leader (id 0) dashed
+/// black, follower `id` in its colour, with one legend entry.
 fn agent_line<'a, DB, X, Y>(
     chart: &mut Chart<'a, DB, X, Y>,
     id: u32,
-    pts: Vec<(X::ValueType, Y::ValueType)>,
+    pieces: Vec<Vec<(X::ValueType, Y::ValueType)>>,
 ) -> DrawResult<DB>
 where
     DB: DrawingBackend + 'a,
@@ -137,17 +153,23 @@ where
     X::ValueType: Clone + 'static,
     Y::ValueType: Clone + 'static,
 {
-    if id == 0 {
-        chart
-            .draw_series(DashedLineSeries::new(pts, 6, 4, BLACK.stroke_width(2)))?
-            .label("virtual leader")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    } else {
-        let c = agent_color(id);
-        chart
-            .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
-            .label(format!("agent {id}"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    for (k, pts) in pieces.into_iter().enumerate() {
+        if id == 0 {
+            let drawn = chart.draw_series(DashedLineSeries::new(pts, 6, 4, BLACK.stroke_width(2)))?;
+            if k == 0 {
+                drawn
+                    .label("virtual leader")
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+            }
+        } else {
+            let c = agent_color(id);
+            let drawn = chart.draw_series(LineSeries::new(pts, c.stroke_width(2)))?;
+            if k == 0 {
+                drawn
+                    .label(format!("agent {id}"))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            }
+        }
     }
     Ok(())
 }
@@ -316,8 +338,7 @@ fn draw_topview<DB: DrawingBackend>(
     }
     // Trajectories.
     for (&id, rows) in &groups {
-        let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.state.p.x, r.state.p.y)).collect();
-        agent_line(&mut chart, id, pts)?;
+        agent_line(&mut chart, id, flight_pieces(rows, |r| (r.state.p.x, r.state.p.y)))?;
     }
     legend(&mut chart)?;
     root.present()
@@ -344,8 +365,7 @@ fn draw_speeds<DB: DrawingBackend>(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
     }
     for (&id, rows) in &groups {
-        let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.state.v.norm())).collect();
-        agent_line(&mut chart, id, pts)?;
+        agent_line(&mut chart, id, flight_pieces(rows, |r| (r.t, r.state.v.norm())))?;
     }
     legend(&mut chart)?;
     root.present()
@@ -400,15 +420,7 @@ fn draw_formation_error<DB: DrawingBackend>(
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
     for (id, runs) in series {
-        let mut first = true;
-        for pts in runs.into_iter().filter(|r| !r.is_empty()) {
-            if first {
-                agent_line(&mut chart, id, pts)?;
-                first = false;
-            } else {
-                chart.draw_series(LineSeries::new(pts, agent_color(id).stroke_width(2)))?;
-            }
-        }
+        agent_line(&mut chart, id, runs.into_iter().filter(|r| !r.is_empty()).collect())?;
     }
     legend(&mut chart)?;
     root.present()
@@ -455,8 +467,7 @@ fn draw_side<DB: DrawingBackend>(
         )))?;
     }
     for (&id, rows) in &groups {
-        let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.state.p.x, r.state.p.z)).collect();
-        agent_line(&mut chart, id, pts)?;
+        agent_line(&mut chart, id, flight_pieces(rows, |r| (r.state.p.x, r.state.p.z)))?;
     }
     legend(&mut chart)?;
     root.present()

@@ -13,8 +13,13 @@ pub struct SampleRow {
     pub t: f64,
     /// Agent id (0 = virtual leader).
     pub agent: u32,
-    /// The follower's mode (`None`: the virtual leader, agent 0; written "leader").
+    /// The follower's mode (`None`: the virtual leader, agent 0; written "leader", or
+    /// "leader_jump" when [`Self::jumped`]).
     pub mode: Option<Mode>,
+    /// The virtual leader reached this row by a jump, not by flight, since its previous row
+    /// (it was parked at a switch's reference point or placed on a target): pictures do not
+    /// draw a line from the previous row. Always false for followers.
+    pub jumped: bool,
     /// The slot offset Δp_i the agent flies (or heads for), as the agent reports it, m (zero for
     /// the leader).
     pub offset: Vec3,
@@ -89,6 +94,29 @@ pub enum SimEvent {
     /// The vehicle's computer is down: its flight controller brakes it to hover within its
     /// limits (the world's stand-in for an autopilot failsafe).
     FailsafeBraking,
+    /// The virtual leader moved faster than twice its speed limit between two control steps:
+    /// it was parked at a switch's reference point or placed on a target (it is virtual). Not
+    /// flight; trajectory.csv marks the next leader row `leader_jump`.
+    LeaderJump {
+        /// Position before, m.
+        from: [f64; 3],
+        /// Position after, m.
+        to: [f64; 3],
+        /// Distance, m.
+        distance: f64,
+    },
+    /// The team reached target `index`: every live follower was within `tolerance` of its
+    /// slot around it (`crate::arrival`).
+    TeamReachedTarget {
+        /// 0-based target index.
+        index: usize,
+        /// The largest live follower's distance from its slot around the target, m.
+        worst_error: f64,
+        /// The tolerance, m.
+        tolerance: f64,
+        /// Live followers.
+        live_followers: usize,
+    },
     /// A run ended.
     RunFinished {
         /// Simulated time, s.

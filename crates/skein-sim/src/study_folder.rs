@@ -2,7 +2,7 @@
 //! files of the output folder, and — for a fault study — which journalled runs belong to the
 //! grid and when a cell of the grid is complete.
 
-use crate::batch::{self, BatchRow, Family, Method, MethodReport};
+use crate::batch::{self, BatchRow, CaseOptions, Family, Method, MethodReport};
 use crate::fault_study::{self, FaultCell, FaultRun};
 
 /// A folder's files, (name, contents).
@@ -16,7 +16,7 @@ pub fn batch_folder(
     runs: usize,
     seed: u64,
     methods: &[Method],
-    max_agents: usize,
+    options: &CaseOptions,
     rows: &[BatchRow],
     wall: Option<f64>,
 ) -> (Files, Vec<MethodReport>, String) {
@@ -30,13 +30,14 @@ pub fn batch_folder(
     let md = batch::report_markdown(family, runs, seed, &reports);
     let json = serde_json::to_string_pretty(&serde_json::json!({
         "family": family, "runs": runs, "seed": seed, "wall_time": wall, "methods": reports,
+        "max_agents": options.max_agents, "agents": options.agents, "clearance": options.clearance,
     }))
     .unwrap_or_default();
     let mut files =
         vec![("runs.csv".into(), csv), ("report.json".into(), json + "\n"), ("report.md".into(), md.clone())];
     for i in 0..runs {
         for m in methods {
-            let case = batch::generate(family, seed, i, *m, max_agents);
+            let case = batch::generate_with(family, seed, i, *m, options);
             files.push((format!("case-{i:04}-{}.toml", m.as_str()), case.toml));
         }
     }

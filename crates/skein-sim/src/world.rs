@@ -23,6 +23,7 @@ use skein_core::region::local::RegionSpace;
 use skein_core::region::sensing::{sense, MovingObstacle, SensorView};
 use skein_core::{AgentEvent, Mode};
 
+use crate::arrival::{FollowerAt, TeamArrival, TeamTarget};
 use crate::fleet::{Failsafe, Fleet, FleetNote, LocalFleet, StepResult};
 
 use crate::metrics::{AgentMetrics, Metrics};
@@ -38,8 +39,14 @@ pub struct TargetSummary {
     pub index: usize,
     /// Target position, m.
     pub position: [f64; 3],
-    /// Time the leader reached it, s (null if it did not).
+    /// Time the team reached it, s (null if it did not): every live follower within
+    /// `team_tolerance` of its slot around it.
     pub reached_at: Option<f64>,
+    /// The team's measurement in full (live followers, how close it came).
+    pub team: TeamTarget,
+    /// Time the virtual leader reached it, s (null if it did not). The leader is virtual: it
+    /// is placed on the target when goal seeking starts, so this says little about the team.
+    pub leader_reached_at: Option<f64>,
 }
 
 /// Per-follower part of the summary.
@@ -83,10 +90,21 @@ pub struct RunSummary {
     pub leader_ratios: [f64; 3],
     /// max over followers of ‖p_i − p₀ − Δp_i‖ at the end, m.
     pub final_formation_error: f64,
-    /// Targets the leader reached.
+    /// Targets the team reached, in order: every live follower within `team_tolerance` of its
+    /// slot around the target (`crate::arrival`).
     pub targets_reached: usize,
     /// Targets in the scenario.
     pub targets_total: usize,
+    /// The team reached every target, with no contact and no limit violation.
+    pub success: bool,
+    /// Targets the virtual leader reached (it jumps onto a target when goal seeking starts).
+    pub leader_targets_reached: usize,
+    /// The team tolerance, m.
+    pub team_tolerance: f64,
+    /// Live followers at the end.
+    pub live_followers: usize,
+    /// Jumps of the virtual leader (parked at a switch's reference point, placed on a target).
+    pub leader_jumps: u64,
     /// Uses of the jerk guard, all followers.
     pub jerk_guard_uses: u64,
     /// Limit-violation episodes (continuous-time check).
@@ -139,8 +157,10 @@ pub struct RunSummary {
     pub bytes_per_agent_per_cycle: f64,
     /// RMS of ‖p_i − p₀ − Δp_i‖ over the agent-steps flown with the consensus law, m.
     pub formation_error_rms: f64,
-    /// Time the last target was reached, s (null if not all were).
+    /// Time the team reached the last target, s (null if it did not reach them all).
     pub time_to_goal: Option<f64>,
+    /// Time the virtual leader reached the last target, s (null if it did not).
+    pub leader_time_to_goal: Option<f64>,
     /// Mean compute time of one agent's cycle, ms (null in reproducible runs).
     pub cycle_compute_mean_ms: Option<f64>,
     /// Compute time of one agent's cycle (all its steps in one epoch), ms: [median, p99, max]
@@ -192,8 +212,16 @@ pub struct Simulation<F: Fleet = LocalFleet<PerfectLinks>> {
     epoch_time: Vec<f64>,
     /// Σ‖p_i − p₀ − Δp_i‖² over consensus-mode agent-steps, and their count.
     formation_sq: (f64, u64),
-    /// Since when every target is reached and every agent flies the consensus law, s.
+    /// Since when the team has reached every target and every agent flies the consensus law, s.
     complete_since: Option<f64>,
+    /// The team's arrival at the targets.
+    arrival: TeamArrival,
+    /// The leader's position at the previous control step, m.
+    leader_prev: Option<Vec3>,
+    /// A leader jump happened since the last recorded row.
+    leader_jumped: bool,
+    leader_jumps: u64,
+    followers_at: Vec<FollowerAt>,
 }
 
 #[derive(Debug, Default, Clone)]
@@ -359,6 +387,11 @@ impl<F: Fleet> Simulation<F> {
             epoch_time: vec![0.0; n],
             formation_sq: (0.0, 0),
             complete_since: None,
+            arrival: TeamArrival::new(scenario.targets.clone(), scenario.team_tolerance),
+            leader_prev: None,
+            leader_jumped: false,
+            leader_jumps: 0,
+            followers_at: Vec::with_capacity(n),
         };
         sim.emit(
             sink,
@@ -427,14 +460,16 @@ impl<F: Fleet> Simulation<F> {
         &self.cycle_times
     }
 
-    fn record(&self, sink: &mut dyn Sink, t: f64) {
+    fn record(&mut self, sink: &mut dyn Sink, t: f64) {
         let (x0, j0) = self.leader().sample(t);
-        sink.sample(&SampleRow { t, agent: 0, mode: None, offset: Vec3::zeros(), state: x0, jerk: j0 });
+        let jumped = std::mem::take(&mut self.leader_jumped);
+        sink.sample(&SampleRow { t, agent: 0, mode: None, jumped, offset: Vec3::zeros(), state: x0, jerk: j0 });
         for i in 0..self.fleet.len() {
             sink.sample(&SampleRow {
                 t,
                 agent: i as u32 + 1,
                 mode: Some(self.fleet.mode(i)),
+                jumped: false,
                 offset: self.fleet.offset(i),
                 state: self.plants[i],
                 jerk: self.jerks[i],
@@ -485,7 +520,7 @@ impl<F: Fleet> Simulation<F> {
                 all_consensus = false;
             }
         }
-        let done = self.leader().reached_at().iter().all(|r| r.is_some()) && all_consensus;
+        let done = self.arrival.all_reached() && all_consensus;
         self.complete_since = if done { self.complete_since.or(Some(t)) } else { None };
         for i in 0..n {
             // The sensor: what agent i sees now, only when its state machine asks for it.
@@ -577,6 +612,7 @@ impl<F: Fleet> Simulation<F> {
             }
             self.results[i].output = out;
         }
+        self.watch_leader_and_team(sink, t);
         self.snapshot(sink, t);
         if self.k.is_multiple_of(self.scenario.record_every()) {
             self.record(sink, t);
@@ -594,6 +630,37 @@ impl<F: Fleet> Simulation<F> {
             self.metrics.observe_obstacles(ts, dt, &self.substates, &self.jerks, &self.plants, sink);
         }
         self.k += 1;
+    }
+
+    /// After the agents' steps at `t`: the leader's jumps (not flight) and the team's arrival
+    /// (every live follower at its slot around the target; `crate::arrival`).
+    fn watch_leader_and_team(&mut self, sink: &mut dyn Sink, t: f64) {
+        let p0 = self.leader().sample(t).0.p;
+        if let Some(prev) = self.leader_prev {
+            let d = (p0 - prev).norm();
+            if d > 2.0 * self.scenario.leader_limits.v_max * self.scenario.control_period() + 1e-9 {
+                self.leader_jumped = true;
+                self.leader_jumps += 1;
+                let ev = SimEvent::LeaderJump { from: [prev.x, prev.y, prev.z], to: [p0.x, p0.y, p0.z], distance: d };
+                self.emit(sink, t, 0, EventKind::Sim(ev));
+            }
+        }
+        self.leader_prev = Some(p0);
+        let mut at = std::mem::take(&mut self.followers_at);
+        at.clear();
+        at.extend((0..self.fleet.len()).map(|i| FollowerAt {
+            position: self.plants[i].p,
+            offset: self.fleet.offset(i),
+            live: self.results[i].alive,
+        }));
+        let given = self.leader().current_target();
+        if let Some((index, worst_error)) = self.arrival.observe(t, given, &at) {
+            let live_followers = at.iter().filter(|f| f.live).count();
+            let tolerance = self.arrival.tolerance();
+            let ev = SimEvent::TeamReachedTarget { index, worst_error, tolerance, live_followers };
+            self.emit(sink, t, 0, EventKind::Sim(ev));
+        }
+        self.followers_at = at;
     }
 
     /// Records the common region for the picture once agent 1 has finished an epoch that
@@ -664,6 +731,8 @@ impl<F: Fleet> Simulation<F> {
         let (min_pair, min_pair_at) = self.metrics.min_pair();
         let (rv, ra, rj) = self.metrics.max_ratios();
         let reached = self.leader().reached_at().to_vec();
+        let team = self.arrival.results().to_vec();
+        let collisions = self.metrics.collisions() + self.metrics.obstacle_contacts();
         let cycles = (t * sc.timing.planner_rate).max(1.0) * sc.n() as f64;
         let summary = RunSummary {
             scenario: sc.name.clone(),
@@ -679,11 +748,16 @@ impl<F: Fleet> Simulation<F> {
             max_jerk_ratio: rj,
             leader_ratios: lr,
             final_formation_error: errors.iter().copied().fold(0.0, f64::max),
-            targets_reached: reached.iter().filter(|r| r.is_some()).count(),
+            targets_reached: self.arrival.reached(),
             targets_total: sc.targets.len(),
+            success: self.arrival.all_reached() && collisions == 0 && self.metrics.limit_violations() == 0,
+            leader_targets_reached: reached.iter().filter(|r| r.is_some()).count(),
+            team_tolerance: sc.team_tolerance,
+            live_followers: self.results.iter().filter(|r| r.alive).count(),
+            leader_jumps: self.leader_jumps,
             jerk_guard_uses: self.guard_uses.iter().sum(),
             limit_violations: self.metrics.limit_violations(),
-            collisions: self.metrics.collisions() + self.metrics.obstacle_contacts(),
+            collisions,
             agent_collisions: self.metrics.collisions(),
             formation_timeline: self.timeline.clone(),
             switches: self.switches.clone(),
@@ -694,7 +768,8 @@ impl<F: Fleet> Simulation<F> {
             time_in_mode: self.mode_times,
             bytes_per_agent_per_cycle: self.bytes_sent as f64 / cycles,
             formation_error_rms: (self.formation_sq.0 / self.formation_sq.1.max(1) as f64).sqrt(),
-            time_to_goal: reached.iter().copied().collect::<Option<Vec<f64>>>().and_then(|v| v.last().copied()),
+            time_to_goal: self.arrival.time_to_goal(),
+            leader_time_to_goal: reached.iter().copied().collect::<Option<Vec<f64>>>().and_then(|v| v.last().copied()),
             cycle_compute_mean_ms: {
                 let all: Vec<f64> = self.cycle_times.iter().flatten().copied().collect();
                 (!all.is_empty()).then(|| 1e3 * all.iter().sum::<f64>() / all.len() as f64)
@@ -744,7 +819,13 @@ impl<F: Fleet> Simulation<F> {
                 .targets
                 .iter()
                 .enumerate()
-                .map(|(k, p)| TargetSummary { index: k, position: [p.x, p.y, p.z], reached_at: reached[k] })
+                .map(|(k, p)| TargetSummary {
+                    index: k,
+                    position: [p.x, p.y, p.z],
+                    reached_at: team[k].reached_at,
+                    team: team[k],
+                    leader_reached_at: reached[k],
+                })
                 .collect(),
             per_agent: self
                 .metrics

@@ -184,6 +184,7 @@ struct RawTargets {
     #[serde(deserialize_with = "exact::v3_list")]
     points: Vec<[f64; 3]>,
     reach_radius: f64,
+    team_tolerance: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -426,8 +427,12 @@ pub struct Scenario {
     pub formation: FormationId,
     /// Leader targets, m.
     pub targets: Vec<Vec3>,
-    /// Reaching radius, m.
+    /// Reaching radius of the virtual leader, m.
     pub reach_radius: f64,
+    /// A target counts as reached by the team when every live follower is within this distance
+    /// of its slot around it, m (`targets.team_tolerance`, default
+    /// [`crate::arrival::DEFAULT_TEAM_TOLERANCE`]).
+    pub team_tolerance: f64,
     /// ε of eq. (13).
     pub epsilon: f64,
     /// μ of eq. (12).

@@ -382,6 +382,8 @@ impl Scenario {
         }
         let targets = c.vec3s("targets.points", &t.points)?;
         let reach_radius = c.positive("targets.reach_radius", t.reach_radius)?;
+        let team_tolerance =
+            c.positive("targets.team_tolerance", t.team_tolerance.unwrap_or(crate::arrival::DEFAULT_TEAM_TOLERANCE))?;
 
         // Control.
         let ctl = &raw.control;
@@ -686,6 +688,7 @@ impl Scenario {
             formation,
             targets,
             reach_radius,
+            team_tolerance,
             epsilon,
             mu,
             sign,
