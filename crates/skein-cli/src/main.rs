@@ -136,8 +136,9 @@ enum Command {
         /// Base seed (case i uses a seed derived from it and i).
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Methods, comma-separated: framework, consensus (never switch), mpc (planner only).
-        #[arg(long, default_value = "framework,consensus,mpc")]
+        /// Methods, comma-separated: framework, paper (the paper's cycle: no route guidance),
+        /// consensus (never switch), mpc (planner only).
+        #[arg(long, default_value = "framework,paper,consensus,mpc")]
         methods: String,
         /// Output folder (default: runs/batch-<family>-<seed>); replaced atomically.
         #[arg(long)]

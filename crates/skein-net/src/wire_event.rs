@@ -140,6 +140,13 @@ enum AgentEventDef {
         epoch: u64,
         other: AgentId,
     },
+    RouteNotFound {
+        goal: [f64; 3],
+        reason: String,
+    },
+    MapTrimmed {
+        dropped: usize,
+    },
 }
 
 #[cfg(test)]
@@ -202,6 +209,8 @@ mod tests {
             AgentEvent::DeadlockDetour { distance: 0.9 },
             AgentEvent::PathStale { other: id },
             AgentEvent::PlanKept { epoch: 8, other: id },
+            AgentEvent::RouteNotFound { goal: [1.0, 2.0, 1.0], reason: "no way".into() },
+            AgentEvent::MapTrimmed { dropped: 3 },
         ];
         for e in all {
             let bytes = postcard::to_allocvec(&WireEvent(e.clone())).unwrap();

@@ -136,6 +136,11 @@ impl<P: LeaderPlanner> Agent<P> {
         };
         self.push_decision(epoch, mode_before, decision, origin, cost, along, out);
         if self.flight.switch().is_some() && decision != Commit::Continue {
+            if let Some(v) = view {
+                // What is seen now is on the map the first route is planned on.
+                self.map.observe(v);
+            }
+            self.update_guide(measured, out);
             self.own_region_now(epoch, t, measured, view, out);
             self.plan_own(epoch, t, measured, out);
         }
@@ -276,7 +281,7 @@ impl<P: LeaderPlanner> Agent<P> {
         });
         self.offset = new.offset(slots[me]);
         let monitor = cs.p.deadlock.for_agent(me);
-        let switch = Switch { to, slots, goal, c, started: t, plan: None, monitor };
+        let switch = Switch { to, slots, goal, c, started: t, plan: None, monitor, guide: None };
         self.flight = if goal_seek { Flight::GoalSeeking(switch) } else { Flight::Switching(switch) };
         // The reference point: the leader waits at rest at c for the consensus law to resume.
         self.leader.park(t, c);

@@ -298,6 +298,20 @@ pub enum AgentEvent {
         /// The agent whose plan is missing.
         other: AgentId,
     },
+    /// While goal seeking, no route to the goal exists on the map this agent has seen: it aims
+    /// straight at the goal (and says so once each time the route is lost).
+    RouteNotFound {
+        /// The goal, m.
+        goal: [f64; 3],
+        /// Why.
+        reason: String,
+    },
+    /// The known map reached its bound: this many of the obstacles farthest from the agent
+    /// were dropped from it (agent/known_map.rs).
+    MapTrimmed {
+        /// Obstacles dropped.
+        dropped: usize,
+    },
 }
 
 /// Region-event payloads are in their own enum-free structs so events.jsonl stays flat.

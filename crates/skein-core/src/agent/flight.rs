@@ -40,6 +40,18 @@ pub struct Switch {
     pub plan: Option<Trajectory>,
     /// Deadlock detection for this switch.
     pub monitor: DeadlockMonitor,
+    /// While goal seeking with a route: where the route leads next (agent/guide.rs).
+    pub guide: Option<Guide>,
+}
+
+/// A point on the agent's route to its goal, what its own plans aim at while goal seeking.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Guide {
+    /// The point `ahead` metres along the route, at the goal's altitude, m.
+    pub point: Vec3,
+    /// The route's length from the agent to its goal when it was planned, m (progress is
+    /// measured on it, not on the straight distance: a route around a wall first moves away).
+    pub remaining: f64,
 }
 
 /// What the vehicle flies (module docs).
@@ -161,6 +173,7 @@ mod tests {
             started: 0.0,
             plan: None,
             monitor: DeadlockMonitor::new(1.0, 0.5, 1.6),
+            guide: None,
         };
         assert_eq!(Flight::GoalSeeking(s.clone()).mode(), Mode::GoalSeeking);
         assert_eq!(Flight::Switching(s).steer(0.0, 0.01), Steer::Jerk(Vec3::zeros()), "no plan yet");

@@ -21,6 +21,7 @@
 //! | [`RegionExchange`] | the own region and Algorithm 1, the common region (seeded in `region_step`) |
 //! | [`Flight`] | what is flown: formation (12), stopping, hover, switching, goal seeking |
 //! | [`PathBook`] | the others' plans for the corridors, and the relay queue |
+//! | [`KnownMap`] | the obstacles seen so far, for the route while goal seeking (`guide`) |
 //! | [`Workspace`] | solver caches (not state) |
 //!
 //! and [`Agent::step`] is the paper's cycle as a fixed pipeline: route each message to its owner;
@@ -37,6 +38,8 @@ mod clock;
 mod commit;
 mod events;
 mod flight;
+mod guide;
+mod known_map;
 mod links;
 mod liveness;
 mod own_path;
@@ -51,7 +54,8 @@ mod tests;
 
 pub use clock::EpochClock;
 pub use events::{AgentEvent, DropReason, Mode};
-pub use flight::{Flight, Steer, Switch};
+pub use flight::{Flight, Guide, Steer, Switch};
+pub use known_map::{KnownMap, HULL_POINTS, MAP_ENTRIES};
 pub use links::{Link, Neighbour, NeighbourLinks};
 pub use liveness::{down_neighbours, stop_boxes, Failsafe, Liveness, SILENCE_ALARM};
 pub use params::{AgentParams, AgentRegionParams, ParamsError};
@@ -135,6 +139,8 @@ pub struct Agent<P = StraightLinePlanner> {
     regions: RegionExchange,
     flight: Flight,
     cycle: Option<CycleState>,
+    /// What the agent has seen (its route's map).
+    map: KnownMap,
     workspace: Workspace,
 }
 
@@ -176,6 +182,7 @@ impl<P: LeaderPlanner> Agent<P> {
             regions: RegionExchange::default(),
             flight: Flight::Formation,
             cycle,
+            map: KnownMap::default(),
             workspace: Workspace::default(),
         };
         (agent, lev.iter().map(AgentEvent::from).collect())

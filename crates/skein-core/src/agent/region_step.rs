@@ -19,6 +19,12 @@ impl<P: LeaderPlanner> Agent<P> {
             out.events.push(AgentEvent::RegionFailed { epoch, reason: "no sensor view was given".into() });
             return;
         };
+        let dropped = self.map.observe(view);
+        if dropped > 0 {
+            out.events.push(AgentEvent::MapTrimmed { dropped });
+        }
+        self.update_guide(&input.measured, out);
+        let Some(rp) = &self.params.regions else { return };
         let seeds = self.region_seeds(input.t, &input.measured, rp);
         let (t, p) = (input.t, &input.measured.p);
         let boxes = stop_boxes(&self.links, &self.liveness, t, rp.vehicle_radius, p, self.failsafe());
@@ -30,7 +36,8 @@ impl<P: LeaderPlanner> Agent<P> {
     /// Switching / goal seeking: where the agent is, towards its goal, with no exchange.
     fn region_seeds(&self, t: f64, measured: &State, rp: &AgentRegionParams) -> Seeds {
         if let Some(s) = self.flight.switch() {
-            return Seeds { seed: measured.p, ahead: Some(s.goal), slots: Vec::new(), rounds: 0 };
+            let ahead = s.guide.map_or(s.goal, |g| g.point);
+            return Seeds { seed: measured.p, ahead: Some(ahead), slots: Vec::new(), rounds: 0 };
         }
         let x0 = self.leader.sample(t).0.p;
         let ahead = if self.cycle.is_some() {

@@ -4,6 +4,7 @@
 
 use crate::leader::LeaderEvent;
 use crate::planner::leader::MpcCache;
+use crate::planner::route::RouteGrid;
 
 /// Solver caches and buffers of one agent.
 #[derive(Default)]
@@ -14,6 +15,8 @@ pub struct Workspace {
     pub switch: MpcCache,
     /// The leader copy's events of a step.
     pub leader_events: Vec<LeaderEvent>,
+    /// The route grid of the known map, with the map version and altitude it was built for.
+    pub route_grid: Option<(u64, f64, RouteGrid)>,
 }
 
 impl Clone for Workspace {

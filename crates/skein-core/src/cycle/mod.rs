@@ -78,6 +78,9 @@ pub struct CycleParams {
     pub deadlock: DeadlockMonitor,
     /// The framework, or one of the baselines it is compared with.
     pub baseline: Baseline,
+    /// Route guidance while goal seeking (`agent/guide.rs`): None flies straight at the goal,
+    /// as the paper's cycle does.
+    pub route: Option<crate::planner::route::RouteSettings>,
 }
 
 /// What the cycle runs: the paper's framework or a baseline for comparison.

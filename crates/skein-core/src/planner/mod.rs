@@ -1,5 +1,7 @@
 //! MPC planners (Sect. 3.2 problem (7)–(10), Sect. 4.4): the virtual leader's trajectory
-//! inside the common obstacle-free region ([`leader`]).
+//! inside the common obstacle-free region ([`leader`]), the agents' own plans while switching
+//! ([`switching`]), and the global route on a map of obstacle footprints that guides them
+//! ([`route`]).
 //!
 //! Plans are piecewise-constant jerk on a uniform grid of step h over the horizon Δt3, so the
 //! executed motion is exactly the triple integrator's (eqs. 1–2). Constraints are imposed so that
@@ -18,6 +20,7 @@
 //! recursion), with Clarabel (pure Rust interior point) as its tested reference and fallback.
 
 pub mod leader;
+pub mod route;
 pub mod stagewise;
 pub mod switching;
 
@@ -90,6 +93,9 @@ impl crate::cycle::CycleParams {
     pub fn validate(&self) -> Result<(), SettingsError> {
         self.leader_mpc.validate_in("leader_mpc.")?;
         self.switch.mpc.validate_in("switch.mpc.")?;
+        if let Some(r) = &self.route {
+            r.validate()?;
+        }
         let rp = self.switch.running_position;
         check("switch.", "running_position", rp, rp >= 0.0, ">= 0 and finite")?;
         let ts = &self.target_set;

@@ -145,7 +145,13 @@ impl DeadlockMonitor {
     /// The point to plan towards at time `t` (s) from position `p` for `slot` (m), and whether a
     /// detour started now (to be reported).
     pub fn goal(&mut self, t: f64, p: &Vec3, slot: &Vec3, target: &TargetSet) -> (Vec3, bool) {
-        let d = (slot - p).norm();
+        self.goal_along(t, p, slot, (slot - p).norm(), target)
+    }
+
+    /// [`Self::goal`] aiming at `aim` (m) with progress measured on `remaining` (m), the
+    /// distance still to go along a route (which may first lead away from the goal).
+    pub fn goal_along(&mut self, t: f64, p: &Vec3, aim: &Vec3, remaining: f64, target: &TargetSet) -> (Vec3, bool) {
+        let (slot, d) = (aim, remaining);
         let mut started = false;
         // Progress is measured between detours only: a detour moves away on purpose, and
         // counting that as "no progress" chained detours into a runaway (agent 0 of a square →

@@ -312,7 +312,12 @@ pub fn generate_with(family: Family, seed: u64, index: usize, method: Method, op
     let _ = writeln!(t, "[simulation]\ndt = 0.005\nduration = {duration}\nseed = {seed}\nrecord_rate = 10.0\n");
     let _ = writeln!(t, "[world]\nmin = [0.0, 0.0, 0.0]\nmax = [{wx}, {wy}, 2.5]\n");
     let _ = writeln!(t, "[regions]\nspace = \"space\"\nseed_ahead = true\nplot_at = [0.0]\n");
-    let _ = write!(t, "[planner]\nleader = \"mpc\"\nbaseline = \"{}\"\n", method.as_str());
+    // The paper's cycle is the framework without route guidance.
+    let (baseline, route) = match method {
+        Method::Paper => ("framework", "route = false\n"),
+        m => (m.as_str(), ""),
+    };
+    let _ = write!(t, "[planner]\nleader = \"mpc\"\nbaseline = \"{baseline}\"\n{route}");
     if let Some(c) = options.clearance {
         let _ = writeln!(t, "clearance = {c}");
     }

@@ -72,8 +72,11 @@ impl std::str::FromStr for Family {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// The framework of Sect. 3.2.
+    /// The framework of Sect. 3.2 with skein's additions (route guidance while goal seeking).
     Framework,
+    /// The paper's cycle alone: the framework without the additions (goal seeking flies
+    /// straight at the goal) — the baseline that shows what they add.
+    Paper,
     /// Consensus only, never switching formation.
     Consensus,
     /// Motion planning only (Remark 2).
@@ -85,6 +88,7 @@ impl Method {
     pub fn as_str(&self) -> &'static str {
         match self {
             Method::Framework => "framework",
+            Method::Paper => "paper",
             Method::Consensus => "consensus",
             Method::Mpc => "mpc",
         }
@@ -96,9 +100,10 @@ impl std::str::FromStr for Method {
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
             "framework" => Ok(Method::Framework),
+            "paper" => Ok(Method::Paper),
             "consensus" => Ok(Method::Consensus),
             "mpc" => Ok(Method::Mpc),
-            other => Err(format!("unknown method \"{other}\" (framework, consensus, mpc)")),
+            other => Err(format!("unknown method \"{other}\" (framework, paper, consensus, mpc)")),
         }
     }
 }

@@ -106,6 +106,7 @@ struct RawPlanner {
     deadlock_window: Option<f64>,
     baseline: Option<String>,
     clearance: Option<f64>,
+    route: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -355,6 +356,8 @@ pub struct PlannerDefaults {
     /// inflated by r + this for the regions), m: keeps the measured clearance, a lower bound
     /// between samples, off zero.
     pub clearance: f64,
+    /// Route guidance while goal seeking (off: the paper's cycle, straight at the goal).
+    pub route: bool,
 }
 
 impl Default for PlannerDefaults {
@@ -368,6 +371,7 @@ impl Default for PlannerDefaults {
             assign_slots: false,
             deadlock_window: 1.0,
             clearance: 0.01,
+            route: true,
         }
     }
 }
@@ -666,6 +670,7 @@ mod tests {
         assert_eq!(row("assign_slots"), d.assign_slots.to_string());
         assert_eq!(row("deadlock_window"), format!("{:.1} s", d.deadlock_window));
         assert_eq!(row("clearance"), format!("{} m", d.clearance));
+        assert_eq!(row("route"), d.route.to_string());
     }
 
     #[test]

@@ -4,6 +4,7 @@
 
 use super::checks::{num, point, StartClear, COORD_MAX};
 use super::*;
+use skein_core::planner::route::RouteSettings;
 
 /// What `[vehicle]` and `[leader]` give.
 struct VehicleTable {
@@ -652,6 +653,15 @@ impl Scenario {
                         hysteresis: pl.hysteresis.unwrap_or(defaults.hysteresis).max(1),
                         assign_slots: pl.assign_slots.unwrap_or(defaults.assign_slots),
                         deadlock: DeadlockMonitor::new(window, window, 1.0),
+                        route: pl.route.unwrap_or(defaults.route).then(|| RouteSettings {
+                            // Routes keep off the walls by the planning margin and 5 cm more
+                            // than the regions do, so that the way to the guide point lies
+                            // inside the agent's own region.
+                            inflate: vehicle_radius + planning_clearance + margin + 0.05,
+                            // Room for two vehicles side by side: goal-seeking agents meet.
+                            preferred_half_width: vehicle_radius + margin,
+                            ..RouteSettings::default()
+                        }),
                         baseline: match pl.baseline.as_deref() {
                             None | Some("framework") => Baseline::Framework,
                             Some("consensus") => Baseline::ConsensusOnly,

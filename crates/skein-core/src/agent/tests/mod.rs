@@ -87,6 +87,7 @@ pub fn params(id: u32, cycle: bool, baseline: Baseline) -> AgentParams {
         assign_slots: false,
         deadlock: DeadlockMonitor::new(1.0, 1.0, 1.0),
         baseline,
+        route: Some(crate::planner::route::RouteSettings::default()),
     };
     AgentParams {
         id: AgentId(id),
