@@ -145,7 +145,7 @@ mod tests {
         assert_eq!(m.len(), 1);
         let f = m.footprints(1.0, 0.1);
         let xs: Vec<f64> = f[0].points.iter().map(|p| p[0]).collect();
-        assert!(xs.iter().any(|&x| x == 0.0) && xs.iter().any(|&x| x == 2.0), "{:?}", f[0].points);
+        assert!(xs.contains(&0.0) && xs.contains(&2.0), "{:?}", f[0].points);
     }
 
     #[test]
