@@ -125,7 +125,7 @@ enum Command {
     /// Run many random scenarios of a family in parallel and write runs.csv, report.json and
     /// report.md (methods side by side).
     #[command(
-        after_help = "Examples:\n  skein batch mixed --runs 20 --seed 7               # 20 cases x 3 methods, a few minutes on 2 cores\n  skein batch doorway --runs 50 --methods framework,mpc --out runs/doors\n  skein batch rooms --runs 100 --methods framework --clearance 0.05"
+        after_help = "Examples:\n  skein batch mixed --runs 20 --seed 7               # 20 cases x 4 methods, a few minutes on 2 cores\n  skein batch doorway --runs 50 --methods framework,mpc --out runs/doors\n  skein batch rooms --runs 100 --methods framework --clearance 0.05"
     )]
     Batch {
         /// Family: forest, corridor, mixed, trap, doorway, rooms or large.

@@ -151,6 +151,11 @@ pub struct RunSummary {
     pub path_plan_failures: u64,
     /// Deadlock detours started.
     pub deadlock_detours: u64,
+    /// Times a goal-seeking agent found no route to its goal on its known map (a goal within
+    /// the clearance of an obstacle, or no way): it then flew straight at the goal.
+    pub routes_not_found: u64,
+    /// Obstacles dropped from the agents' known maps to stay within their bound.
+    pub map_trimmed: u64,
     /// Time per mode (agent 1), s: consensus, switching, goal_seeking.
     pub time_in_mode: ModeTimes,
     /// Bytes broadcast per agent per cycle (all message kinds, postcard encoding), mean.
@@ -222,6 +227,8 @@ pub struct Simulation<F: Fleet = LocalFleet<PerfectLinks>> {
     leader_jumped: bool,
     leader_jumps: u64,
     followers_at: Vec<FollowerAt>,
+    routes_not_found: u64,
+    map_trimmed: u64,
 }
 
 #[derive(Debug, Default, Clone)]
@@ -392,6 +399,8 @@ impl<F: Fleet> Simulation<F> {
             leader_jumped: false,
             leader_jumps: 0,
             followers_at: Vec::with_capacity(n),
+            routes_not_found: 0,
+            map_trimmed: 0,
         };
         sim.emit(
             sink,
@@ -590,6 +599,8 @@ impl<F: Fleet> Simulation<F> {
                     }
                     AgentEvent::PathPlanFailed { .. } => self.path_failures += 1,
                     AgentEvent::DeadlockDetour { .. } => self.detours += 1,
+                    AgentEvent::RouteNotFound { .. } => self.routes_not_found += 1,
+                    AgentEvent::MapTrimmed { dropped } => self.map_trimmed += *dropped as u64,
                     AgentEvent::SwitchStarted { from, to, .. } if i == 0 => {
                         self.timeline.push(TimelineEntry { t, formation: to.clone() });
                         self.switches.push(SwitchEntry { t_start: t, t_end: None, from: from.clone(), to: to.clone() });
@@ -765,6 +776,8 @@ impl<F: Fleet> Simulation<F> {
             leader_braking: self.braking_epochs.len() as u64,
             path_plan_failures: self.path_failures,
             deadlock_detours: self.detours,
+            routes_not_found: self.routes_not_found,
+            map_trimmed: self.map_trimmed,
             time_in_mode: self.mode_times,
             bytes_per_agent_per_cycle: self.bytes_sent as f64 / cycles,
             formation_error_rms: (self.formation_sq.0 / self.formation_sq.1.max(1) as f64).sqrt(),

@@ -12,7 +12,7 @@
 
 use crate::dynamics::{State, Vec3};
 use crate::leader::LeaderPlanner;
-use crate::planner::route::{RouteGrid, RouteOutcome};
+use crate::planner::route::{RouteGrid, RouteOutcome, RouteSettings};
 
 use super::{Agent, AgentEvent, AgentOutput, Flight, Guide};
 
@@ -25,16 +25,38 @@ impl<P: LeaderPlanner> Agent<P> {
         let goal = sw.goal;
         let (lo, hi) = (rp.spec.bounds_min, rp.spec.bounds_max);
         let version = self.map.version();
-        let stale = self.workspace.route_grid.as_ref().is_none_or(|(v, z, _)| *v != version || *z != goal.z);
-        if stale {
-            let footprints = self.map.footprints(goal.z, rs.inflate);
-            let grid = RouteGrid::build([lo.x, lo.y], [hi.x, hi.y], &footprints, &rs);
-            self.workspace.route_grid = Some((version, goal.z, grid));
-        }
-        let Some((_, _, grid)) = &self.workspace.route_grid else { return };
+        // The route keeps off the walls by more than the regions do; where that leaves no way
+        // (a door only one vehicle fits), the fallback grows obstacles only as the regions do,
+        // on a grid of half the cell.
+        let fallback = RouteSettings { inflate: rp.spec.inflate.min(rs.inflate), cell: rs.cell / 2.0, ..rs };
         let p = [measured.p.x, measured.p.y];
         let before = sw.guide.is_some();
-        match grid.plan(p, [goal.x, goal.y], &rs) {
+        let mut outcome = RouteOutcome::Unreachable;
+        for (k, s) in [rs, fallback].iter().enumerate() {
+            if k == 1 && s.inflate >= rs.inflate {
+                break;
+            }
+            let grids = &mut self.workspace.route_grids;
+            grids.retain(|(v, z, _, _)| *v == version && *z == goal.z);
+            let grid = match grids.iter().position(|g| g.2 == s.inflate) {
+                Some(i) => &grids[i].3,
+                None => {
+                    let footprints = self.map.footprints(goal.z, s.inflate);
+                    grids.push((
+                        version,
+                        goal.z,
+                        s.inflate,
+                        RouteGrid::build([lo.x, lo.y], [hi.x, hi.y], &footprints, s),
+                    ));
+                    &grids[grids.len() - 1].3
+                }
+            };
+            outcome = grid.plan(p, [goal.x, goal.y], s);
+            if matches!(outcome, RouteOutcome::Found(_)) {
+                break;
+            }
+        }
+        match outcome {
             RouteOutcome::Found(route) => {
                 let g = route.lookahead(p, rs.ahead);
                 sw.guide = Some(Guide { point: Vec3::new(g[0], g[1], goal.z), remaining: route.length });

@@ -15,8 +15,9 @@ pub struct Workspace {
     pub switch: MpcCache,
     /// The leader copy's events of a step.
     pub leader_events: Vec<LeaderEvent>,
-    /// The route grid of the known map, with the map version and altitude it was built for.
-    pub route_grid: Option<(u64, f64, RouteGrid)>,
+    /// Route grids of the known map, with the map version, altitude and inflation each was
+    /// built for (the route's own, and the fallback's for passages only one vehicle fits).
+    pub route_grids: Vec<(u64, f64, f64, RouteGrid)>,
 }
 
 impl Clone for Workspace {
