@@ -136,11 +136,8 @@ impl<P: LeaderPlanner> Agent<P> {
         };
         self.push_decision(epoch, mode_before, decision, origin, cost, along, out);
         if self.flight.switch().is_some() && decision != Commit::Continue {
-            if let Some(v) = view {
-                // What is seen now is on the map the first route is planned on.
-                self.map.observe(v);
-            }
-            self.update_guide(measured, out);
+            // What is seen now is on the map the first route is planned on.
+            self.see_and_route(view, measured, out);
             self.own_region_now(epoch, t, measured, view, out);
             self.plan_own(epoch, t, measured, out);
         }

@@ -13,12 +13,20 @@
 use crate::dynamics::{State, Vec3};
 use crate::leader::LeaderPlanner;
 use crate::planner::route::{RouteGrid, RouteOutcome, RouteSettings};
+use crate::region::sensing::SensorView;
 
 use super::{Agent, AgentEvent, AgentOutput, Flight, Guide};
 
 impl<P: LeaderPlanner> Agent<P> {
-    /// Replans the route of a goal-seeking agent from `measured` and updates its guide point.
-    pub(super) fn update_guide(&mut self, measured: &State, out: &mut AgentOutput) {
+    /// Puts what `view` shows on the known map (reporting what its bound dropped), then
+    /// replans the route of a goal-seeking agent from `measured` and updates its guide point.
+    pub(super) fn see_and_route(&mut self, view: Option<&SensorView>, measured: &State, out: &mut AgentOutput) {
+        if let Some(v) = view {
+            let dropped = self.map.observe(v);
+            if dropped > 0 {
+                out.events.push(AgentEvent::MapTrimmed { dropped });
+            }
+        }
         let (Some(cs), Some(rp)) = (&self.cycle, &self.params.regions) else { return };
         let Some(rs) = cs.p.route else { return };
         let Flight::GoalSeeking(sw) = &mut self.flight else { return };

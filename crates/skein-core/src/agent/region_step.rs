@@ -19,11 +19,7 @@ impl<P: LeaderPlanner> Agent<P> {
             out.events.push(AgentEvent::RegionFailed { epoch, reason: "no sensor view was given".into() });
             return;
         };
-        let dropped = self.map.observe(view);
-        if dropped > 0 {
-            out.events.push(AgentEvent::MapTrimmed { dropped });
-        }
-        self.update_guide(&input.measured, out);
+        self.see_and_route(Some(view), &input.measured, out);
         let Some(rp) = &self.params.regions else { return };
         let seeds = self.region_seeds(input.t, &input.measured, rp);
         let (t, p) = (input.t, &input.measured.p);
