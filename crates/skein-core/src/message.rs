@@ -14,7 +14,7 @@ use crate::formation::FormationId;
 use crate::graph::{AgentId, AgentSet};
 
 /// Version of the message schema; receivers drop messages of another version.
-pub const WIRE_VERSION: u16 = 3;
+pub const WIRE_VERSION: u16 = 4;
 
 /// One agent's state broadcast.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -95,6 +95,21 @@ pub enum Payload {
     /// Planned trajectories of agents in the switching or goal-seeking modes (the sender's own
     /// and those it relays), for the others' collision-avoidance corridors.
     Paths(Vec<Candidate>),
+    /// Obstacles of the sender's known map that are new or grew (at most
+    /// [`crate::agent::MAP_BATCH`]), for the neighbours' maps (`agent/known_map.rs`).
+    Map(Vec<MapEntry>),
+}
+
+/// One obstacle of a known map: the convex hull of its footprint seen so far (m, single
+/// precision: the route grid's cells are centimetres) and the heights it spans (m).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapEntry {
+    /// The obstacle's id (the sensor's).
+    pub source: u32,
+    /// Lowest and highest point, m.
+    pub z: [f64; 2],
+    /// Hull points, counter-clockwise, m.
+    pub hull: Vec<[f32; 2]>,
 }
 
 /// Which formations fit along a leader plan (Sect. 3.2 step 5), as computed by the agent that
@@ -124,7 +139,14 @@ pub struct Proposal {
     /// Whether every merged proposal's author held the complete common region (its region
     /// covered every agent it believed alive).
     pub complete: bool,
+    /// The route the candidate's author planned for the leader on its known map, from the
+    /// plan's start to the target (m; at most [`ROUTE_POINTS`]; empty: straight at the target).
+    /// It travels with the candidate, so every agent holds the route of the plan it adopts.
+    pub route: Vec<Vec3>,
 }
+
+/// Most corners of a route in a proposal.
+pub const ROUTE_POINTS: usize = 16;
 
 /// A leader-trajectory candidate: who computed it, its cost, and the plan itself (start and
 /// piecewise-constant jerks on a uniform grid), so that the receiver can adopt it exactly.

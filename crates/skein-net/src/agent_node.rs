@@ -396,6 +396,13 @@ impl Node {
             .map(WireEvent)
             .collect();
         let bytes_sent = self.out.outbox.iter().map(|m| m.wire_len() as u64).sum();
+        let map_bytes = self
+            .out
+            .outbox
+            .iter()
+            .filter(|m| matches!(m.payload, skein_core::message::Payload::Map(_)))
+            .map(|m| m.wire_len() as u64)
+            .sum();
         self.outbox = std::mem::take(&mut self.out.outbox);
         self.out.events.clear();
         // Every agent reports its leader copy and common region (the world records the
@@ -436,6 +443,7 @@ impl Node {
             needs_view_next: agent.needs_view(tick.t + h),
             compute,
             bytes_sent,
+            map_bytes,
             late: self.late,
             garbage: self.garbage,
             lost: self.faults.lost(),

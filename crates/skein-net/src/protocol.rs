@@ -25,7 +25,7 @@ use skein_core::Mode;
 pub use crate::wire_event::WireEvent;
 
 /// Version of the world/agent schema; a receiver drops payloads of another version.
-pub const NET_VERSION: u16 = 3;
+pub const NET_VERSION: u16 = 4;
 
 /// The key expressions of one run.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -151,6 +151,8 @@ pub struct Command {
     pub compute: f64,
     /// Bytes of the agent's messages in this step (postcard).
     pub bytes_sent: u64,
+    /// Of those, bytes of known-map news (`Map` messages).
+    pub map_bytes: u64,
     /// Messages that arrived after the step's deadline so far (they are used one step late).
     pub late: u64,
     /// Payloads received so far that did not decode or came from an impostor (dropped).

@@ -326,6 +326,7 @@ impl Fleet for RemoteFleet {
             results[i].output = AgentOutput::default();
             results[i].compute = 0.0;
             results[i].bytes_sent = 0;
+            results[i].map_bytes = 0;
         }
         let mut got = vec![false; n];
         let deadline = sent + self.timeout;
@@ -363,6 +364,7 @@ impl Fleet for RemoteFleet {
                     r.output.events = c.events.into_iter().map(|e| e.0).collect();
                     r.compute = c.compute;
                     r.bytes_sent = c.bytes_sent;
+                    r.map_bytes = c.map_bytes;
                     self.modes[i] = c.mode;
                     self.offsets[i] = c.offset;
                     self.needs_view[i] = c.needs_view_next;

@@ -54,6 +54,8 @@ pub struct StepResult {
     pub compute: f64,
     /// Bytes it broadcast in this step.
     pub bytes_sent: u64,
+    /// Of those, bytes of known-map news (`Map` messages).
+    pub map_bytes: u64,
 }
 
 /// Something the fleet itself reports (not an agent): lost messages, agent faults.
@@ -269,6 +271,7 @@ impl<L: LinkModel> Fleet for LocalFleet<L> {
         for i in 0..self.agents.len() {
             let r = &mut results[i];
             r.bytes_sent = 0;
+            r.map_bytes = 0;
             r.compute = 0.0;
             if self.down[i] {
                 r.alive = false;
@@ -290,7 +293,11 @@ impl<L: LinkModel> Fleet for LocalFleet<L> {
             }
             let outbox = std::mem::take(&mut results[i].output.outbox);
             for msg in &outbox {
-                results[i].bytes_sent += msg.wire_len() as u64;
+                let len = msg.wire_len() as u64;
+                results[i].bytes_sent += len;
+                if matches!(msg.payload, skein_core::message::Payload::Map(_)) {
+                    results[i].map_bytes += len;
+                }
                 if self.silent[i] {
                     self.lost += self.scenario.graph.neighbours(AgentId::from_index(i)).len() as u64;
                 } else {

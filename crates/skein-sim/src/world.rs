@@ -160,6 +160,8 @@ pub struct RunSummary {
     pub time_in_mode: ModeTimes,
     /// Bytes broadcast per agent per cycle (all message kinds, postcard encoding), mean.
     pub bytes_per_agent_per_cycle: f64,
+    /// Of those, the known map's news (`Map` messages), mean.
+    pub map_bytes_per_agent_per_cycle: f64,
     /// RMS of ‖p_i − p₀ − Δp_i‖ over the agent-steps flown with the consensus law, m.
     pub formation_error_rms: f64,
     /// Time the team reached the last target, s (null if it did not reach them all).
@@ -212,6 +214,7 @@ pub struct Simulation<F: Fleet = LocalFleet<PerfectLinks>> {
     detours: u64,
     mode_times: ModeTimes,
     bytes_sent: u64,
+    map_bytes: u64,
     /// Wall-clock seconds each agent spent in its steps, per epoch (index: agent).
     cycle_times: Vec<Vec<f64>>,
     epoch_time: Vec<f64>,
@@ -390,6 +393,7 @@ impl<F: Fleet> Simulation<F> {
             detours: 0,
             mode_times: ModeTimes::default(),
             bytes_sent: 0,
+            map_bytes: 0,
             cycle_times: vec![Vec::new(); n],
             epoch_time: vec![0.0; n],
             formation_sq: (0.0, 0),
@@ -548,6 +552,7 @@ impl<F: Fleet> Simulation<F> {
             let r = &self.results[i];
             self.epoch_time[i] += r.compute;
             self.bytes_sent += r.bytes_sent;
+            self.map_bytes += r.map_bytes;
             if r.alive {
                 self.failsafe[i] = None;
                 self.jerks[i] = r.output.jerk;
@@ -780,6 +785,7 @@ impl<F: Fleet> Simulation<F> {
             map_trimmed: self.map_trimmed,
             time_in_mode: self.mode_times,
             bytes_per_agent_per_cycle: self.bytes_sent as f64 / cycles,
+            map_bytes_per_agent_per_cycle: self.map_bytes as f64 / cycles,
             formation_error_rms: (self.formation_sq.0 / self.formation_sq.1.max(1) as f64).sqrt(),
             time_to_goal: self.arrival.time_to_goal(),
             leader_time_to_goal: reached.iter().copied().collect::<Option<Vec<f64>>>().and_then(|v| v.last().copied()),

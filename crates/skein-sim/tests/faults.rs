@@ -231,11 +231,12 @@ fn regression_crashes_that_ran_a_team_mate_into_the_stopped_vehicle() {
 /// delay): agents 4, 11 and 16 planned their corridors against plans of each other that were
 /// epochs old (lost path messages), so each cut a different plane and three new plans met in
 /// one gap between pillars (closest pair 0.042 m, 2r = 0.2 m). An agent without the latest plan
-/// of one within reach now keeps its own plan.
+/// of one within reach now keeps its own plan. (Since the leader follows a route on the shared
+/// map, that loss seed no longer brings lost path messages near each other; this one does.)
 #[test]
 fn regression_corridor_planes_cut_from_stale_plans_ran_three_agents_together() {
     let mut sc = scenario("forest16.toml");
-    sc.faults = Faults { loss: 0.3, seed: Some(8_360_781_595_457_776_942), ..Faults::default() };
+    sc.faults = Faults { loss: 0.3, seed: Some(8_360_781_595_457_800_699), ..Faults::default() };
     let (s, sink) = run(&sc);
     assert_eq!(s.agent_collisions, 0, "was 3 contacts at 0.042 m: min pair {}", s.min_pair_distance);
     assert_safe(&s);

@@ -26,6 +26,15 @@ impl<P: LeaderPlanner> Agent<P> {
     ) -> Proposal {
         let me = self.params.id;
         let templates = self.params.formations.len();
+        // The leader's aim on its route (before the borrows below: routing updates grids).
+        let leads = matches!(self.flight, Flight::Formation | Flight::Stopping { .. });
+        let x0 = self.leader.sample(t_commit).0;
+        let target = self.current_target().unwrap_or(x0.p);
+        let (aim, route, ahead) = if leads && self.cycle.is_some() && self.regions.of_epoch(epoch).is_some() {
+            self.leader_aim(x0.p, target)
+        } else {
+            (target, Vec::new(), u32::MAX)
+        };
         let (Some(cs), Some(snap)) = (&self.cycle, self.regions.of_epoch(epoch)) else {
             return cycle::abstain(epoch, t_commit, me, Vec3::zeros(), false, templates, false);
         };
@@ -39,25 +48,25 @@ impl<P: LeaderPlanner> Agent<P> {
             // A rejoining agent takes no part in a switch: it does not hold the others back.
             Flight::Hover { .. } => cycle::abstain(epoch, t_commit, me, Vec3::zeros(), true, templates, complete),
             Flight::Formation | Flight::Stopping { .. } => {
-                let x0 = self.leader.sample(t_commit).0;
                 let input = ProposeInput {
                     epoch,
                     t_commit,
                     me,
                     region: snap,
                     x0,
-                    target: self.current_target().unwrap_or(x0.p),
+                    target: aim,
                     limits: self.params.leader_limits,
                     formations: &self.params.formations,
                     current: cs.formation,
                     params: &cs.p,
                     complete,
+                    ahead,
                 };
                 let proposed = propose(&input, &mut self.workspace.leader);
                 if let Some(reason) = proposed.braking {
                     out.events.push(AgentEvent::LeaderBraking { epoch, reason });
                 }
-                proposed.proposal
+                Proposal { route, ..proposed.proposal }
             }
         }
     }

@@ -55,6 +55,9 @@ pub enum DropReason {
     },
     /// A region batch with a face of the wrong dimension or non-finite entries.
     MalformedPlanes,
+    /// A map batch of more than [`super::MAP_BATCH`] obstacles, or an obstacle with no points,
+    /// too many, or coordinates that are not finite (`agent/known_map.rs`).
+    MalformedMap,
     /// Bytes that did not decode as a message, or a message whose sender is not the
     /// publisher it came from (found by the transport, before the agent).
     Undecodable,

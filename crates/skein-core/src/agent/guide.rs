@@ -1,21 +1,74 @@
-//! Route guidance while goal seeking: instead of flying straight at its goal (the paper's local
-//! MPC towards the target, which slides along walls and into U-shaped traps), the agent plans a
-//! route on the obstacles it has seen ([`super::KnownMap`], [`crate::planner::route`]) and aims
-//! its own plans and its own region at the point `ahead` metres along it ([`Guide`]).
+//! Routes on the known map ([`super::KnownMap`], [`crate::planner::route`]): where the leader's
+//! plan and a goal-seeking agent's own plans aim, instead of straight at the target (the paper's
+//! local MPC towards the target, which presses against walls and flies into U-shaped traps).
 //!
-//! The route is the agent's own: goal-seeking plans are individual (each agent plans in its own
-//! region against the others' plans), so no agreement is needed and every decision of the team
-//! stays on shared data. Safety does not rest on the route: the plans still stay in the agent's
-//! obstacle-free region and keep their corridors; the route only chooses where they aim. It is
-//! replanned at every epoch start and at the commit that starts goal seeking; the grid is rebuilt
-//! only when the map changed.
+//! **The leader's route** (formation flight): each agent plans a route for the reference point
+//! c from the plan's start x₀(t_k + Δt1) to the target, preferring passages the highest-priority
+//! template fits (its smallest half width, [`lead_half_width`], at [`LEAD_NARROW_PENALTY`]); its
+//! leader MPC aims at the route's next corner (the target itself while the route is straight, so a free flight is the
+//! paper's). The route travels in the proposal with the plan ([`crate::message::Proposal`]), so
+//! the agreed plan comes with the route it follows. The route is kept while the map, the target
+//! and the leader's place on it hold; it is replanned when one changes.
+//!
+//! **A goal-seeking agent's route**: its own, from its measured position to its goal, preferring
+//! room for two vehicles; its plans and its own region aim `ahead` metres along it ([`Guide`]).
+//! Goal-seeking plans are individual, so no agreement is needed.
+//!
+//! Safety never rests on a route: plans stay in the obstacle-free regions and keep their
+//! corridors; a route only chooses where they aim. The grids are rebuilt only when an obstacle
+//! was dropped from the map; otherwise new and grown obstacles are added in place.
 
 use crate::dynamics::{State, Vec3};
+use crate::formation::FormationTemplate;
 use crate::leader::LeaderPlanner;
-use crate::planner::route::{RouteGrid, RouteOutcome, RouteSettings};
+use crate::message::ROUTE_POINTS;
+use crate::planner::route::{Route, RouteGrid, RouteOutcome, RouteSettings};
 use crate::region::sensing::SensorView;
 
+use super::workspace::GridCache;
 use super::{Agent, AgentEvent, AgentOutput, Flight, Guide};
+
+/// The leader's route as last planned: what it was planned for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeaderRoute {
+    /// The map version, the target (m) and the route.
+    version: u64,
+    target: Vec3,
+    route: Route,
+}
+
+/// A leader on its route farther than this from it gets a new one, m.
+const OFF_ROUTE: f64 = 0.5;
+/// The passages looked at lie within the leader plan's reach (Δt3 · v0_max) and this much more
+/// of the route ahead, m (room for the formation's own length).
+const LOOK_AHEAD_EXTRA: f64 = 0.5;
+/// The leader aims past a corner once it is this close to it, m.
+const PASS_CORNER: f64 = 0.3;
+/// The leader's route pays this much extra per metre where the preferred formation does not fit:
+/// it takes a detour around a passage only when the detour is shorter than twice the narrow
+/// stretch — so a short door or the paper's corridor (which a lower-priority template passes)
+/// is kept, and a long narrow way is avoided when a wide one is near.
+pub const LEAD_NARROW_PENALTY: f64 = 1.0;
+
+/// The smallest half width of a template in the horizontal plane (over headings every 7.5°):
+/// the room beyond the vehicles' own that a passage needs for it, m.
+pub fn lead_half_width(t: &FormationTemplate) -> f64 {
+    (0..24)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::PI / 24.0;
+            let n = [a.cos(), a.sin()];
+            let (lo, hi) = t.offsets.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), o| {
+                let s = o.x * n[0] + o.y * n[1];
+                (lo.min(s), hi.max(s))
+            });
+            if lo.is_finite() {
+                0.5 * (hi - lo)
+            } else {
+                0.0
+            }
+        })
+        .fold(f64::INFINITY, f64::min)
+}
 
 impl<P: LeaderPlanner> Agent<P> {
     /// Puts what `view` shows on the known map (reporting what its bound dropped), then
@@ -27,52 +80,21 @@ impl<P: LeaderPlanner> Agent<P> {
                 out.events.push(AgentEvent::MapTrimmed { dropped });
             }
         }
-        let (Some(cs), Some(rp)) = (&self.cycle, &self.params.regions) else { return };
-        let Some(rs) = cs.p.route else { return };
-        let Flight::GoalSeeking(sw) = &mut self.flight else { return };
-        let goal = sw.goal;
-        let (lo, hi) = (rp.spec.bounds_min, rp.spec.bounds_max);
-        let version = self.map.version();
-        // The route keeps off the walls by more than the regions do; where that leaves no way
-        // (a door only one vehicle fits), the fallback grows obstacles only as the regions do,
-        // on a grid of half the cell.
-        let fallback = RouteSettings { inflate: rp.spec.inflate.min(rs.inflate), cell: rs.cell / 2.0, ..rs };
+        let Some(rs) = self.cycle.as_ref().and_then(|cs| cs.p.route) else { return };
+        let Flight::GoalSeeking(sw) = &self.flight else { return };
+        let (goal, before, planned) = (sw.goal, sw.guide.is_some(), sw.plan.is_some());
         let p = [measured.p.x, measured.p.y];
-        let before = sw.guide.is_some();
-        let mut outcome = RouteOutcome::Unreachable;
-        for (k, s) in [rs, fallback].iter().enumerate() {
-            if k == 1 && s.inflate >= rs.inflate {
-                break;
-            }
-            let grids = &mut self.workspace.route_grids;
-            grids.retain(|(v, z, _, _)| *v == version && *z == goal.z);
-            let grid = match grids.iter().position(|g| g.2 == s.inflate) {
-                Some(i) => &grids[i].3,
-                None => {
-                    let footprints = self.map.footprints(goal.z, s.inflate);
-                    grids.push((
-                        version,
-                        goal.z,
-                        s.inflate,
-                        RouteGrid::build([lo.x, lo.y], [hi.x, hi.y], &footprints, s),
-                    ));
-                    &grids[grids.len() - 1].3
-                }
-            };
-            outcome = grid.plan(p, [goal.x, goal.y], s);
-            if matches!(outcome, RouteOutcome::Found(_)) {
-                break;
-            }
-        }
+        let outcome = self.route_on_map(p, goal, &rs);
+        let Flight::GoalSeeking(sw) = &mut self.flight else { return };
         match outcome {
-            RouteOutcome::Found(route) => {
+            Some(RouteOutcome::Found(route)) => {
                 let g = route.lookahead(p, rs.ahead);
                 sw.guide = Some(Guide { point: Vec3::new(g[0], g[1], goal.z), remaining: route.length });
             }
-            other => {
+            Some(other) => {
                 // Straight at the goal, as without a route; said once per loss of the route.
                 sw.guide = None;
-                if before || sw.plan.is_none() {
+                if before || !planned {
                     out.events.push(AgentEvent::RouteNotFound {
                         goal: [goal.x, goal.y, goal.z],
                         reason: match other {
@@ -84,6 +106,154 @@ impl<P: LeaderPlanner> Agent<P> {
                     });
                 }
             }
+            None => sw.guide = None,
         }
+    }
+
+    /// Where the leader plan from `from` (m) aims on its way to `target` (m), the route, and
+    /// the templates that fit its passages ahead (module docs): the route's next corner, or
+    /// `target` itself when the route is straight, unknown, or routes are off (then every
+    /// template counts as fitting ahead).
+    pub(super) fn leader_aim(&mut self, from: Vec3, target: Vec3) -> (Vec3, Vec<Vec3>, u32) {
+        let Some(cs) = &self.cycle else { return (target, Vec::new(), u32::MAX) };
+        let Some(rs) = cs.p.route else { return (target, Vec::new(), u32::MAX) };
+        let reach = cs.p.leader_mpc.horizon * self.params.leader_limits.v_max + LOOK_AHEAD_EXTRA;
+        let version = self.map.version();
+        let p = [from.x, from.y];
+        let keep = cs
+            .leader_route
+            .as_ref()
+            .is_some_and(|lr| lr.version == version && lr.target == target && lr.route.distance(p) <= OFF_ROUTE);
+        if !keep {
+            let half = self
+                .params
+                .formations
+                .iter()
+                .max_by(|a, b| a.priority.cmp(&b.priority).then(b.name.cmp(&a.name)))
+                .map_or(0.0, lead_half_width);
+            let lead = RouteSettings { preferred_half_width: half, narrow_penalty: LEAD_NARROW_PENALTY, ..rs };
+            let planned = match self.route_on_map(p, target, &lead) {
+                Some(RouteOutcome::Found(route)) => Some(LeaderRoute { version, target, route }),
+                _ => None,
+            };
+            if let Some(cs) = &mut self.cycle {
+                cs.leader_route = planned;
+            }
+        }
+        let ahead = self.fits_ahead(p, target.z, &rs, reach);
+        let Some(lr) = self.cycle.as_ref().and_then(|cs| cs.leader_route.as_ref()) else {
+            return (target, Vec::new(), ahead);
+        };
+        let at_z = |q: [f64; 2]| Vec3::new(q[0], q[1], target.z);
+        let corners = &lr.route.points[..lr.route.points.len().saturating_sub(1)];
+        let route: Vec<Vec3> = corners.iter().take(ROUTE_POINTS - 1).map(|q| at_z(*q)).chain([target]).collect();
+        if lr.route.points.len() <= 2 {
+            return (target, route, ahead);
+        }
+        let corner = lr.route.next_corner(p, PASS_CORNER);
+        let last = lr.route.points[lr.route.points.len() - 1];
+        (if corner == last { target } else { at_z(corner) }, route, ahead)
+    }
+
+    /// The templates that fit every passage on the leader's route within `reach` metres of
+    /// `p` (m): at route points every half cell, the template's half width across the route's
+    /// heading there is within the point's clearance on the route's grid (obstacles grown by
+    /// r + clearance + margin + 5 cm). Bit per template; all set without a route. A hint for
+    /// the choice only: whether a template fits is still decided in the common region.
+    fn fits_ahead(&mut self, p: [f64; 2], z: f64, rs: &RouteSettings, reach: f64) -> u32 {
+        let Some(route) = self.cycle.as_ref().and_then(|cs| cs.leader_route.as_ref()).map(|lr| lr.route.clone()) else {
+            return u32::MAX;
+        };
+        let Some(rp) = self.params.regions.as_ref() else { return u32::MAX };
+        let (lo, hi) = ([rp.spec.bounds_min.x, rp.spec.bounds_min.y], [rp.spec.bounds_max.x, rp.spec.bounds_max.y]);
+        let grid = grid_for(&mut self.workspace.route_grids, &self.map, lo, hi, z, rs);
+        let samples = route.samples_ahead(p, reach, 0.5 * grid.cell());
+        let mut mask = 0u32;
+        for (f, t) in self.params.formations.iter().enumerate().take(32) {
+            let fits = samples.iter().all(|(q, d)| {
+                let n = [-d[1], d[0]];
+                let across = t.offsets.iter().map(|o| (o.x * n[0] + o.y * n[1]).abs()).fold(0.0, f64::max);
+                grid.clearance_at(*q) >= across
+            });
+            if fits {
+                mask |= 1 << f;
+            }
+        }
+        mask
+    }
+
+    /// A route from `p` (m, horizontal) to `goal` (m) on the known map at the goal's altitude:
+    /// with the obstacles grown as `rs` says, and where that leaves no way (a door only one
+    /// vehicle fits) grown only as the regions grow them, on cells of half the size. None
+    /// without regions (no bounds, no sensor: no map).
+    fn route_on_map(&mut self, p: [f64; 2], goal: Vec3, rs: &RouteSettings) -> Option<RouteOutcome> {
+        let rp = self.params.regions.as_ref()?;
+        let (lo, hi) = ([rp.spec.bounds_min.x, rp.spec.bounds_min.y], [rp.spec.bounds_max.x, rp.spec.bounds_max.y]);
+        let fallback = RouteSettings { inflate: rp.spec.inflate.min(rs.inflate), cell: rs.cell / 2.0, ..*rs };
+        let mut outcome = RouteOutcome::Unreachable;
+        for (k, s) in [*rs, fallback].iter().enumerate() {
+            if k == 1 && s.inflate >= rs.inflate {
+                break;
+            }
+            let grid = grid_for(&mut self.workspace.route_grids, &self.map, lo, hi, goal.z, s);
+            outcome = grid.plan(p, [goal.x, goal.y], s);
+            if matches!(outcome, RouteOutcome::Found(_)) {
+                break;
+            }
+        }
+        Some(outcome)
+    }
+}
+
+/// The grid of `map` at altitude `z` (m) for the settings `s`, brought up to date: built when
+/// none is kept or an obstacle was dropped since, else grown by the obstacles changed since.
+fn grid_for<'a>(
+    grids: &'a mut Vec<GridCache>,
+    map: &super::KnownMap,
+    lo: [f64; 2],
+    hi: [f64; 2],
+    z: f64,
+    s: &RouteSettings,
+) -> &'a RouteGrid {
+    grids.retain(|g| g.z == z);
+    let version = map.version();
+    let i = match grids.iter().position(|g| g.inflate == s.inflate && g.cell == s.cell) {
+        Some(i) if grids[i].version >= map.dropped_at() => {
+            let g = &mut grids[i];
+            if g.version < version {
+                g.grid.add(&map.changed_since(g.version, z, s.inflate));
+                g.version = version;
+            }
+            i
+        }
+        found => {
+            let grid = RouteGrid::build(lo, hi, &map.footprints(z, s.inflate), s);
+            let fresh = GridCache { version, z, inflate: s.inflate, cell: s.cell, grid };
+            match found {
+                Some(i) => {
+                    grids[i] = fresh;
+                    i
+                }
+                None => {
+                    grids.push(fresh);
+                    grids.len() - 1
+                }
+            }
+        }
+    };
+    &grids[i].grid
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_widths_of_templates() {
+        let line = FormationTemplate::line("line", 1, 4, 0.6);
+        assert!(lead_half_width(&line) < 1e-9, "a line is one vehicle wide across");
+        let sq = FormationTemplate::grid("square", 2, 4, 1.0);
+        let h = lead_half_width(&sq);
+        assert!((h - 0.5).abs() < 1e-9, "a 1 m square: {h}");
     }
 }

@@ -21,7 +21,7 @@
 //! | [`RegionExchange`] | the own region and Algorithm 1, the common region (seeded in `region_step`) |
 //! | [`Flight`] | what is flown: formation (12), stopping, hover, switching, goal seeking |
 //! | [`PathBook`] | the others' plans for the corridors, and the relay queue |
-//! | [`KnownMap`] | the obstacles seen so far, for the route while goal seeking (`guide`) |
+//! | [`KnownMap`] | the obstacles seen or heard of, shared with the neighbours, for the routes (`guide`) |
 //! | [`Workspace`] | solver caches (not state) |
 //!
 //! and [`Agent::step`] is the paper's cycle as a fixed pipeline: route each message to its owner;
@@ -55,7 +55,8 @@ mod tests;
 pub use clock::EpochClock;
 pub use events::{AgentEvent, DropReason, Mode};
 pub use flight::{Flight, Guide, Steer, Switch};
-pub use known_map::{KnownMap, HULL_POINTS, MAP_ENTRIES};
+pub use guide::lead_half_width;
+pub use known_map::{KnownMap, MapReject, GROW_TOLERANCE, HULL_POINTS, MAP_BATCH, MAP_ENTRIES};
 pub use links::{Link, Neighbour, NeighbourLinks};
 pub use liveness::{down_neighbours, stop_boxes, Failsafe, Liveness, SILENCE_ALARM};
 pub use params::{AgentParams, AgentRegionParams, ParamsError};
@@ -124,6 +125,8 @@ struct CycleState {
     paths: PathBook,
     /// Moving up in priority, with hysteresis.
     selector: FormationSelector,
+    /// The leader's route on the known map, as last planned (`guide`).
+    leader_route: Option<guide::LeaderRoute>,
 }
 
 /// A follower's state machine (module docs).
@@ -167,6 +170,7 @@ impl<P: LeaderPlanner> Agent<P> {
             committed: None,
             paths: PathBook::new(team),
             selector: FormationSelector::new(p.hysteresis),
+            leader_route: None,
         });
         let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
         let agent = Self {
@@ -306,6 +310,17 @@ impl<P: LeaderPlanner> Agent<P> {
                     cs.paths.receive(list, self.params.id);
                 }
             }
+            Payload::Map(list) => {
+                // All checked before any is used.
+                if list.len() > MAP_BATCH || list.iter().any(|e| KnownMap::check(e).is_err()) {
+                    events.push(dropped(DropReason::MalformedMap));
+                    return;
+                }
+                let trimmed: usize = list.iter().map(|e| self.map.merge(e).unwrap_or(0)).sum();
+                if trimmed > 0 {
+                    events.push(AgentEvent::MapTrimmed { dropped: trimmed });
+                }
+            }
             Payload::Planes(b) => {
                 for m in b.covers.members() {
                     self.liveness.hear(m, t);
@@ -390,6 +405,14 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         if let Some(list) = cs.paths.take_relay() {
             out.outbox.push(Message::new(me, Payload::Paths(list)));
+        }
+        // The map's news, once per epoch (between the region rounds and the commit), only where
+        // routes use it.
+        if s == 1 && cs.p.route.is_some() {
+            let news = self.map.take_outgoing();
+            if !news.is_empty() {
+                out.outbox.push(Message::new(me, Payload::Map(news)));
+            }
         }
     }
 

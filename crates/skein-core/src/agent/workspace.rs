@@ -6,6 +6,20 @@ use crate::leader::LeaderEvent;
 use crate::planner::leader::MpcCache;
 use crate::planner::route::RouteGrid;
 
+/// A route grid and what it was built for.
+pub struct GridCache {
+    /// The map version it holds.
+    pub version: u64,
+    /// Altitude, m.
+    pub z: f64,
+    /// Obstacle growth, m.
+    pub inflate: f64,
+    /// The cell asked for, m.
+    pub cell: f64,
+    /// The grid.
+    pub grid: RouteGrid,
+}
+
 /// Solver caches and buffers of one agent.
 #[derive(Default)]
 pub struct Workspace {
@@ -15,9 +29,9 @@ pub struct Workspace {
     pub switch: MpcCache,
     /// The leader copy's events of a step.
     pub leader_events: Vec<LeaderEvent>,
-    /// Route grids of the known map, with the map version, altitude and inflation each was
-    /// built for (the route's own, and the fallback's for passages only one vehicle fits).
-    pub route_grids: Vec<(u64, f64, f64, RouteGrid)>,
+    /// Route grids of the known map (the route's own, and the fallback's for passages only one
+    /// vehicle fits), kept up to date in place as the map grows.
+    pub route_grids: Vec<GridCache>,
 }
 
 impl Clone for Workspace {

@@ -158,6 +158,7 @@ mod tests {
             ready,
             heard: AgentSet::only(AgentId(1)),
             complete: true,
+            route: Vec::new(),
         }
     }
 

@@ -255,8 +255,13 @@ impl Agreement {
             && c.step > 0.0
             && !c.cost.is_nan()
             && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()))
-            && p.verdict.at.iter().flatten().all(|q| q.iter().all(|v| v.is_finite()));
-        if c.epoch != self.epoch() || !finite || p.verdict.at.len() != templates {
+            && p.verdict.at.iter().flatten().all(|q| q.iter().all(|v| v.is_finite()))
+            && p.route.iter().all(|q| q.iter().all(|v| v.is_finite()));
+        if c.epoch != self.epoch()
+            || !finite
+            || p.verdict.at.len() != templates
+            || p.route.len() > crate::message::ROUTE_POINTS
+        {
             return false;
         }
         if self.proposal.heard.union_with(&p.heard) {
@@ -274,6 +279,7 @@ impl Agreement {
         if better {
             self.proposal.candidate = c.clone();
             self.proposal.verdict = p.verdict.clone();
+            self.proposal.route.clone_from(&p.route);
             self.dirty = true;
         }
         if self.proposal.ready && !p.ready {
@@ -406,6 +412,7 @@ mod tests {
             ready,
             heard: crate::graph::AgentSet::only(crate::graph::AgentId(origin.max(1))),
             complete: true,
+            route: Vec::new(),
         }
     }
 

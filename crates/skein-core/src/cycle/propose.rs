@@ -38,6 +38,10 @@ pub struct ProposeInput<'a> {
     pub params: &'a CycleParams,
     /// Whether the region covers every agent counted on.
     pub complete: bool,
+    /// The templates that fit the passages on the leader's route ahead (bit per template;
+    /// all set without a route): a template whose bit is clear does not keep up, so the team
+    /// changes to one that fits before it reaches a passage it cannot see yet.
+    pub ahead: u32,
 }
 
 /// The proposal, and why the leader brakes if no plan was found.
@@ -75,6 +79,7 @@ pub fn abstain(
         ready,
         heard: AgentSet::only(me),
         complete,
+        route: Vec::new(),
     }
 }
 
@@ -93,6 +98,7 @@ pub fn propose(input: &ProposeInput<'_>, caches: &mut Vec<MpcCache>) -> Proposed
         current: cur,
         params: p,
         complete,
+        ahead,
     } = *input;
     let prediction = epoch.is_multiple_of(p.prediction_every.max(1));
     let m = formations.len();
@@ -145,14 +151,14 @@ pub fn propose(input: &ProposeInput<'_>, caches: &mut Vec<MpcCache>) -> Proposed
         // would be at the end of the horizon: the paper's own test, c(t0 + Δt3).
         let end = reference.as_ref().ok().map(|(tr, _)| tr.final_state().p);
         if f != cur && !fp.contains(&x0.p, 0.0) {
-            if let Some(e) = end.filter(|e| fp.contains(e, 0.0)) {
+            if let Some(e) = end.filter(|e| ahead & (1 << f.0) != 0 && fp.contains(e, 0.0)) {
                 at[f.0 as usize] = Some(e);
                 along |= 1 << f.0;
             }
         } else if fp.contains(&x0.p, 0.0) {
             at[f.0 as usize] = Some(x0.p);
             if let Ok((tr, cost)) = solve(&fp, &mut caches[f.0 as usize]) {
-                if keeps_up(&tr) {
+                if keeps_up(&tr) && ahead & (1 << f.0) != 0 {
                     along |= 1 << f.0;
                     if f == cur {
                         chosen = Some((tr, cost));
@@ -193,7 +199,13 @@ pub fn propose(input: &ProposeInput<'_>, caches: &mut Vec<MpcCache>) -> Proposed
         jerks: Vec::new(),
     });
     candidate.cost = cost;
-    let proposal =
-        Proposal { candidate, verdict: Verdict { along, at }, ready: false, heard: AgentSet::only(me), complete };
+    let proposal = Proposal {
+        candidate,
+        verdict: Verdict { along, at },
+        ready: false,
+        heard: AgentSet::only(me),
+        complete,
+        route: Vec::new(),
+    };
     Proposed { proposal, braking: braking_reason }
 }

@@ -6,7 +6,8 @@
 //! obstacle's footprint or of the world's bounds; space with no known obstacle counts as free.
 //! Every free cell also knows its *clearance*: the distance from its centre to the nearest
 //! blocked cell (a brushfire over the grid, 8-connected steps of 1 and √2 cells), which is the
-//! half width of the passage there beyond the inflation.
+//! half width of the passage there beyond the inflation (up to [`CLEARANCE_CAP`]). A grown or new
+//! obstacle updates the grid in place ([`RouteGrid::add`]), near the change only.
 //!
 //! The route is a shortest path by A* (the `pathfinding` crate) over 8-connected cells without
 //! cutting corners, with a **width-aware cost**: a step into a cell whose clearance is below
@@ -137,6 +138,81 @@ impl Route {
     }
 }
 
+impl Route {
+    /// The corner to aim at from `p` (m): the end of the segment closest to `p`, or a later
+    /// corner while that one is within `pass` (m) of `p` — a vehicle that comes to a corner
+    /// aims at the next one, instead of settling on the corner (where both segments are equally
+    /// close).
+    pub fn next_corner(&self, p: [f64; 2], pass: f64) -> [f64; 2] {
+        let pts = &self.points;
+        if pts.len() < 2 {
+            return pts.first().copied().unwrap_or(p);
+        }
+        let near = |q: [f64; 2]| ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
+        let mut k = (0..pts.len() - 1)
+            .map(|k| (k, segment_distance(pts[k], pts[k + 1], p)))
+            .fold((0, f64::INFINITY), |b, x| if x.1 < b.1 { x } else { b })
+            .0
+            + 1;
+        while k + 1 < pts.len() && near(pts[k]) <= pass {
+            k += 1;
+        }
+        pts[k]
+    }
+
+    /// Points every `step` metres along the route for `reach` metres from the point of the
+    /// route closest to `p` (m), each with the unit heading of its segment.
+    pub fn samples_ahead(&self, p: [f64; 2], reach: f64, step: f64) -> Vec<([f64; 2], [f64; 2])> {
+        let pts = &self.points;
+        let mut out = Vec::new();
+        if pts.len() < 2 || step.is_nan() || step <= 0.0 || !reach.is_finite() {
+            return out;
+        }
+        let k0 = (0..pts.len() - 1)
+            .map(|k| (k, segment_distance(pts[k], pts[k + 1], p)))
+            .fold((0, f64::INFINITY), |b, x| if x.1 < b.1 { x } else { b })
+            .0;
+        let mut left = reach;
+        for k in k0..pts.len() - 1 {
+            let (a, b) = (pts[k], pts[k + 1]);
+            let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            if len <= 0.0 {
+                continue;
+            }
+            let d = [(b[0] - a[0]) / len, (b[1] - a[1]) / len];
+            // On the first segment, start from the projection of p.
+            let s0 = if k == k0 { ((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]).clamp(0.0, len) } else { 0.0 };
+            let mut s = s0;
+            while s <= len && left >= 0.0 {
+                out.push(([a[0] + s * d[0], a[1] + s * d[1]], d));
+                s += step;
+                left -= step;
+            }
+            if left < 0.0 {
+                break;
+            }
+        }
+        out
+    }
+
+    /// Distance from `p` (m) to the polyline, m.
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        match self.points.len() {
+            0 => f64::INFINITY,
+            1 => segment_distance(self.points[0], self.points[0], p),
+            _ => self.points.windows(2).map(|w| segment_distance(w[0], w[1], p)).fold(f64::INFINITY, f64::min),
+        }
+    }
+}
+
+/// Distance from `q` to the segment a–b, m.
+fn segment_distance(a: [f64; 2], b: [f64; 2], q: [f64; 2]) -> f64 {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let len2 = d[0] * d[0] + d[1] * d[1];
+    let s = if len2 > 0.0 { (((q[0] - a[0]) * d[0] + (q[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    ((q[0] - a[0] - s * d[0]).powi(2) + (q[1] - a[1] - s * d[1]).powi(2)).sqrt()
+}
+
 /// What route planning found.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RouteOutcome {
@@ -157,9 +233,15 @@ pub struct RouteGrid {
     cell: f64,
     nx: usize,
     ny: usize,
+    /// The obstacles' growth, m.
+    inflate: f64,
     blocked: Vec<bool>,
     clearance: Vec<f64>,
 }
+
+/// Clearances are computed up to this, m: wider than any formation's half width; beyond it a
+/// passage counts as open space, and a change far away leaves a cell's clearance alone.
+pub const CLEARANCE_CAP: f64 = 4.0;
 
 /// The convex hull of `points` (m), counter-clockwise, non-finite points left out.
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
@@ -186,8 +268,8 @@ pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     h
 }
 
-/// Distance from `q` to the convex polygon `h` (counter-clockwise hull), 0 inside.
-fn distance_to(h: &[[f64; 2]], q: [f64; 2]) -> f64 {
+/// Distance from `q` to the convex polygon `h` (counter-clockwise hull), 0 inside, m.
+pub fn distance_to(h: &[[f64; 2]], q: [f64; 2]) -> f64 {
     let seg = |a: [f64; 2], b: [f64; 2]| {
         let d = [b[0] - a[0], b[1] - a[1]];
         let len2 = d[0] * d[0] + d[1] * d[1];
@@ -220,25 +302,15 @@ impl RouteGrid {
         let cell = s.cell.max((w * h / s.max_cells.max(4) as f64).sqrt());
         let nx = ((w / cell).ceil() as usize).max(1);
         let ny = ((h / cell).ceil() as usize).max(1);
-        let mut g =
-            Self { origin: min, cell, nx, ny, blocked: vec![false; nx * ny], clearance: vec![f64::INFINITY; nx * ny] };
-        for o in obstacles {
-            let hl = convex_hull(&o.points);
-            if hl.is_empty() {
-                continue;
-            }
-            let lo = hl.iter().fold([f64::INFINITY; 2], |a, p| [a[0].min(p[0]), a[1].min(p[1])]);
-            let hi = hl.iter().fold([f64::NEG_INFINITY; 2], |a, p| [a[0].max(p[0]), a[1].max(p[1])]);
-            let (i0, j0) = g.index_clamped([lo[0] - s.inflate, lo[1] - s.inflate]);
-            let (i1, j1) = g.index_clamped([hi[0] + s.inflate, hi[1] + s.inflate]);
-            for j in j0..=j1 {
-                for i in i0..=i1 {
-                    if distance_to(&hl, g.centre(i, j)) <= s.inflate {
-                        g.blocked[j * nx + i] = true;
-                    }
-                }
-            }
-        }
+        let mut g = Self {
+            origin: min,
+            cell,
+            nx,
+            ny,
+            inflate: s.inflate,
+            blocked: vec![false; nx * ny],
+            clearance: vec![CLEARANCE_CAP; nx * ny],
+        };
         // The bounds, grown by the inflation, block too.
         for j in 0..ny {
             for i in 0..nx {
@@ -249,23 +321,71 @@ impl RouteGrid {
                 }
             }
         }
-        g.brushfire();
+        for o in obstacles {
+            g.block(o);
+        }
+        let seeds: Vec<usize> = (0..g.blocked.len()).filter(|&k| g.blocked[k]).collect();
+        g.spread(seeds);
         g
     }
 
-    /// Dijkstra from every blocked cell over 8-connected steps: each cell's distance to the
-    /// nearest blocked cell (0 on blocked cells), m.
-    fn brushfire(&mut self) {
-        use std::cmp::Reverse;
-        use std::collections::BinaryHeap;
-        let mut heap = BinaryHeap::new();
-        for k in 0..self.blocked.len() {
-            if self.blocked[k] {
-                self.clearance[k] = 0.0;
-                heap.push(Reverse((0u64, k)));
+    /// Adds obstacles (new ones, or known ones grown: a footprint only grows, so no cell is
+    /// freed) and lowers the clearances around the cells they block — work near the change
+    /// only, not over the whole grid. Equal to a fresh [`Self::build`] with every footprint.
+    pub fn add(&mut self, obstacles: &[Footprint]) {
+        let mut seeds = Vec::new();
+        for o in obstacles {
+            seeds.extend(self.block(o));
+        }
+        self.spread(seeds);
+    }
+
+    /// Blocks the cells within the inflation of the footprint; returns those newly blocked.
+    fn block(&mut self, o: &Footprint) -> Vec<usize> {
+        let hl = convex_hull(&o.points);
+        let mut new = Vec::new();
+        if hl.is_empty() {
+            return new;
+        }
+        let r = self.inflate;
+        let lo = hl.iter().fold([f64::INFINITY; 2], |a, p| [a[0].min(p[0]), a[1].min(p[1])]);
+        let hi = hl.iter().fold([f64::NEG_INFINITY; 2], |a, p| [a[0].max(p[0]), a[1].max(p[1])]);
+        if !self.overlaps([lo[0] - r, lo[1] - r], [hi[0] + r, hi[1] + r]) {
+            return new;
+        }
+        let (i0, j0) = self.index_clamped([lo[0] - r, lo[1] - r]);
+        let (i1, j1) = self.index_clamped([hi[0] + r, hi[1] + r]);
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let k = j * self.nx + i;
+                if !self.blocked[k] && distance_to(&hl, self.centre(i, j)) <= r {
+                    self.blocked[k] = true;
+                    new.push(k);
+                }
             }
         }
+        new
+    }
+
+    /// Whether the box [lo, hi] (m) meets the grid.
+    fn overlaps(&self, lo: [f64; 2], hi: [f64; 2]) -> bool {
+        let top = [self.origin[0] + self.nx as f64 * self.cell, self.origin[1] + self.ny as f64 * self.cell];
+        hi[0] >= self.origin[0] && hi[1] >= self.origin[1] && lo[0] <= top[0] && lo[1] <= top[1]
+    }
+
+    /// Dijkstra from the `seeds` (blocked cells) over 8-connected steps: each cell's distance to
+    /// the nearest blocked cell (0 on blocked cells), m, up to [`CLEARANCE_CAP`]. A brushfire
+    /// from new blocked cells only lowers values, so it stops where the old ones are lower.
+    fn spread(&mut self, seeds: Vec<usize>) {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        let mut heap = BinaryHeap::with_capacity(seeds.len());
+        for k in seeds {
+            self.clearance[k] = 0.0;
+            heap.push(Reverse((0u64, k)));
+        }
         let unit = 1e6 * self.cell;
+        let cap = (CLEARANCE_CAP * 1e6) as u64;
         while let Some(Reverse((d, k))) = heap.pop() {
             if (d as f64) / 1e6 > self.clearance[k] + 1e-12 {
                 continue;
@@ -279,7 +399,7 @@ impl RouteGrid {
                 let step = if di != 0 && dj != 0 { unit * std::f64::consts::SQRT_2 } else { unit };
                 let nd = d + step.round() as u64;
                 let m = b as usize * self.nx + a as usize;
-                if (nd as f64) / 1e6 < self.clearance[m] {
+                if nd < cap && (nd as f64) / 1e6 < self.clearance[m] {
                     self.clearance[m] = nd as f64 / 1e6;
                     heap.push(Reverse((nd, m)));
                 }
@@ -551,6 +671,37 @@ mod tests {
         assert_eq!(r.lookahead([3.5, 0.0], 2.5), [4.0, 0.0], "not past the corner");
         assert_eq!(r.lookahead([4.0, 1.0], 2.0), [4.0, 3.0]);
         assert_eq!(r.lookahead([4.0, 3.9], 100.0), [4.0, 4.0]);
+        // Regression (issue 16): a leader aiming at the corner settled on it for good.
+        assert_eq!(r.next_corner([1.0, 0.5], 0.3), [4.0, 0.0]);
+        assert_eq!(r.next_corner([3.999, 0.0], 0.3), [4.0, 4.0], "at the corner: the next one");
+        assert_eq!(r.next_corner([4.0, 3.9], 0.3), [4.0, 4.0], "the goal is the last");
+        assert!((r.distance([2.0, 1.0]) - 1.0).abs() < 1e-12);
+        let ahead = r.samples_ahead([3.0, 0.2], 2.0, 0.5);
+        assert_eq!(ahead.first().map(|s| s.0), Some([3.0, 0.0]));
+        assert!(ahead.iter().any(|s| s.1 == [0.0, 1.0]), "round the corner: {ahead:?}");
+        assert!(ahead.len() <= 5 && ahead.iter().all(|s| s.0[1] <= 1.0 + 1e-9), "{ahead:?}");
+    }
+
+    #[test]
+    fn obstacles_added_in_place_give_the_grid_built_with_them() {
+        // Two pillars, one of them seen in two pieces (a hull that grows), added one by one to
+        // a grid built empty, equal a grid built with all of them — blocked cells and clearances.
+        let s = RouteSettings { preferred_half_width: 0.5, ..Default::default() };
+        let all = [rect(2.0, 2.0, 2.5, 2.5), rect(6.0, 1.0, 7.0, 3.0), rect(6.0, 1.0, 7.0, 5.0)];
+        let built = RouteGrid::build([0.0, 0.0], [10.0, 6.0], &all, &s);
+        let mut grown = RouteGrid::build([0.0, 0.0], [10.0, 6.0], &[], &s);
+        for o in &all {
+            grown.add(std::slice::from_ref(o));
+        }
+        assert_eq!(grown.blocked, built.blocked);
+        for (a, b) in grown.clearance.iter().zip(&built.clearance) {
+            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+        }
+        assert!(built.clearance.iter().all(|c| *c <= CLEARANCE_CAP));
+        assert_eq!(grown.plan([1.0, 3.0], [9.0, 3.0], &s), built.plan([1.0, 3.0], [9.0, 3.0], &s));
+        // An obstacle wholly outside the grid changes nothing.
+        grown.add(&[rect(50.0, 50.0, 51.0, 51.0)]);
+        assert_eq!(grown.blocked, built.blocked);
     }
 
     #[test]

@@ -169,10 +169,12 @@ pub struct BatchRow {
     pub leader_targets_reached: usize,
     /// Targets in the case.
     pub targets_total: usize,
+    /// Of the bytes, the known map's news per agent per cycle.
+    pub map_bytes_per_agent_per_cycle: f64,
 }
 
 /// CSV header of [`BatchRow`].
-pub const CSV_HEADER: &str = "index,kind,parameter,method,agents,templates,success,targets_reached,agent_collisions,obstacle_contacts,limit_violations,time_to_goal,formation_error_rms,time_consensus,time_switching,time_goal_seeking,switches,min_pair_distance,min_obstacle_clearance,max_ratio,decision_mismatches,cycle_ms_mean,cycle_ms_p99,bytes_per_agent_per_cycle,sim_time,leader_targets_reached,targets_total";
+pub const CSV_HEADER: &str = "index,kind,parameter,method,agents,templates,success,targets_reached,agent_collisions,obstacle_contacts,limit_violations,time_to_goal,formation_error_rms,time_consensus,time_switching,time_goal_seeking,switches,min_pair_distance,min_obstacle_clearance,max_ratio,decision_mismatches,cycle_ms_mean,cycle_ms_p99,bytes_per_agent_per_cycle,sim_time,leader_targets_reached,targets_total,map_bytes_per_agent_per_cycle";
 
 fn opt(v: Option<f64>) -> String {
     v.map_or(String::new(), |x| format!("{x:.6}"))
@@ -182,7 +184,7 @@ impl BatchRow {
     /// One CSV line (no newline).
     pub fn csv(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{:.6},{:.3},{:.3},{:.3},{},{:.6},{},{:.6},{},{},{},{:.1},{:.3},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{:.6},{:.3},{:.3},{:.3},{},{:.6},{},{:.6},{},{},{},{:.1},{:.3},{},{},{:.1}",
             self.index,
             self.kind,
             self.parameter,
@@ -209,7 +211,8 @@ impl BatchRow {
             self.bytes_per_agent_per_cycle,
             self.sim_time,
             self.leader_targets_reached,
-            self.targets_total
+            self.targets_total,
+            self.map_bytes_per_agent_per_cycle
         )
     }
 }
@@ -254,6 +257,7 @@ pub fn run_case(case: &Case, method: Method, reproducible: bool) -> Result<Batch
         sim_time: s.sim_time,
         leader_targets_reached: s.leader_targets_reached,
         targets_total: s.targets_total,
+        map_bytes_per_agent_per_cycle: s.map_bytes_per_agent_per_cycle,
     })
 }
 
@@ -315,6 +319,8 @@ pub struct MethodReport {
     pub cycle_ms: Option<[f64; 2]>,
     /// Mean bytes per agent per cycle.
     pub bytes_per_agent_per_cycle: f64,
+    /// Of those, the known map's news.
+    pub map_bytes_per_agent_per_cycle: f64,
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
@@ -356,6 +362,7 @@ pub fn report(rows: &[BatchRow], methods: &[Method]) -> Vec<MethodReport> {
                     [cyc.iter().sum::<f64>() / cyc.len() as f64, cyc[((cyc.len() - 1) as f64 * 0.99).round() as usize]]
                 }),
                 bytes_per_agent_per_cycle: r.iter().map(|x| x.bytes_per_agent_per_cycle).sum::<f64>() / n,
+                map_bytes_per_agent_per_cycle: r.iter().map(|x| x.map_bytes_per_agent_per_cycle).sum::<f64>() / n,
             }
         })
         .collect()
@@ -389,5 +396,6 @@ pub fn report_markdown(family: Family, runs: usize, seed: u64, reports: &[Method
         r.cycle_ms.map_or("–".into(), |c| format!("{:.2} / {:.2}", c[0], c[1]))
     });
     s += &row("bytes per agent per cycle", &|r| format!("{:.0}", r.bytes_per_agent_per_cycle));
+    s += &row("… of them the shared map's", &|r| format!("{:.0}", r.map_bytes_per_agent_per_cycle));
     s
 }

@@ -96,6 +96,7 @@ fn a_proposal_outside_the_running_agreement_is_dropped() {
         ready: false,
         heard: crate::graph::AgentSet::only(AgentId(2)),
         complete: true,
+        route: Vec::new(),
     };
     a.send(Message::new(AgentId(2), Payload::Proposal(p)));
     a.step();
@@ -213,4 +214,25 @@ fn a_new_plan_of_another_agent_is_relayed_once() {
     a.send(Message::new(AgentId(4), Payload::Paths(vec![c])));
     a.step();
     assert_eq!(relayed(&a), 0, "the same plan again is not news");
+}
+
+#[test]
+fn a_malformed_or_oversized_map_batch_is_dropped_and_a_good_one_kept() {
+    use crate::agent::MAP_BATCH;
+    use crate::message::MapEntry;
+    let entry =
+        |source: u32, x: f32| MapEntry { source, z: [0.0, 2.0], hull: vec![[x, 0.0], [x + 0.5, 0.0], [x, 0.5]] };
+    let mut a = TestAgent::cycle();
+    a.send(Message::new(AgentId(2), Payload::Map((0..=MAP_BATCH as u32).map(|k| entry(k, k as f32)).collect())));
+    a.send(Message::new(
+        AgentId(2),
+        Payload::Map(vec![MapEntry { hull: vec![[f32::INFINITY, 0.0]], ..entry(1, 0.0) }]),
+    ));
+    a.step();
+    assert_eq!(a.dropped(), vec![DropReason::MalformedMap, DropReason::MalformedMap]);
+    assert!(a.agent.map.is_empty(), "nothing of either was kept");
+    a.send(Message::new(AgentId(2), Payload::Map(vec![entry(1, 3.0)])));
+    a.step();
+    assert!(a.dropped().is_empty());
+    assert_eq!(a.agent.map.len(), 1);
 }
