@@ -218,6 +218,18 @@ impl<P: LeaderPlanner> VirtualLeader<P> {
         self.plan.push_piece(t, State::at_rest(c), self.planner_period, Vec3::zeros());
     }
 
+    /// Pursues target `index` again (and the ones after it), which the leader was counted to
+    /// have reached: placed on it when goal seeking started, but the team now re-forms short of
+    /// it (a stage past a bottleneck) and flies on to it. Ignored for a target not yet reached.
+    pub fn pursue_again(&mut self, index: usize) {
+        if index < self.current {
+            for r in &mut self.reached_at[index..self.current] {
+                *r = None;
+            }
+            self.current = index;
+        }
+    }
+
     fn replan(&mut self, t: f64, events: &mut Vec<LeaderEvent>) {
         if self.external {
             return;

@@ -143,6 +143,19 @@ pub struct Proposal {
     /// plan's start to the target (m; at most [`ROUTE_POINTS`]; empty: straight at the target).
     /// It travels with the candidate, so every agent holds the route of the plan it adopts.
     pub route: Vec<Vec3>,
+    /// Where the team re-forms after the passage ahead that no template fits, as the
+    /// candidate's author found it on its route (goal seeking ends there in a formation, not
+    /// only at the target); None: at the target.
+    pub stage: Option<Stage>,
+}
+
+/// A point past a bottleneck on the leader's route where a template fits around it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Stage {
+    /// The template to form there.
+    pub formation: FormationId,
+    /// Its reference point c, m.
+    pub c: Vec3,
 }
 
 /// Most corners of a route in a proposal.

@@ -94,6 +94,7 @@ fn proposal(id: usize, cost: u8, ready: bool, complete: bool, along: u32) -> Pro
         heard: AgentSet::only(AgentId::from_index(id)),
         complete,
         route: Vec::new(),
+        stage: None,
     }
 }
 

@@ -119,6 +119,11 @@ enum AgentEventDef {
     GoalSeekingStarted {
         goal: [f64; 3],
     },
+    GoalSeekingStaged {
+        formation: String,
+        c: [f64; 3],
+        goal: [f64; 3],
+    },
     SwitchCompleted {
         formation: String,
         started: f64,
@@ -198,6 +203,7 @@ mod tests {
             AgentEvent::EmergencyStop { alarm: 7.05, speed: 0.4 },
             AgentEvent::SwitchStarted { from: "a".into(), to: "b".into(), c: [1.0, -2.0, 0.5], slot: 3 },
             AgentEvent::GoalSeekingStarted { goal: [1.0, 2.0, 3.0] },
+            AgentEvent::GoalSeekingStaged { formation: "a".into(), c: [1.0, 2.0, 3.0], goal: [1.5, 2.0, 3.0] },
             AgentEvent::SwitchCompleted {
                 formation: "b".into(),
                 started: 2.55,

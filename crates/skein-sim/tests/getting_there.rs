@@ -38,3 +38,104 @@ fn routes_get_the_team_out_of_traps_and_through_doors_where_the_paper_cycle_stay
     assert!(framework >= 5, "the route gets the team there in at least 5 of 6 cases, got {framework}");
     assert!(framework > paper, "framework {framework} vs paper {paper}");
 }
+
+/// Issue 16, item 5: a wall with a door no template fits, the target far beyond it. The team
+/// goal-seeks through the door on its routes, but goal seeking ends in the square at a stage
+/// past the door (found on the leader's route), and the square flies on in formation to the
+/// target — not goal seeking all the way to it.
+#[test]
+fn after_a_door_no_template_fits_the_team_reforms_and_flies_on_in_formation() {
+    let toml = r#"
+name = "door-then-open"
+[vehicle]
+radius = 0.1
+v_max = 2.0
+a_max = 3.0
+j_max = 5.0
+field_of_view = 3.0
+[leader]
+start = [1.5, 3.0, 1.0]
+v_max = 1.0
+a_max = 2.0
+j_max = 4.0
+[[agents]]
+id = 1
+position = [1.9, 3.4, 1.0]
+[[agents]]
+id = 2
+position = [1.1, 3.4, 1.0]
+[[agents]]
+id = 3
+position = [1.1, 2.6, 1.0]
+[[agents]]
+id = 4
+position = [1.9, 2.6, 1.0]
+[graph]
+edges = [[1, 2], [2, 3], [3, 4], [4, 1]]
+leader_links = [1, 2, 3, 4]
+[[formations]]
+name = "square"
+priority = 1
+offsets = [[0.4, 0.4, 0.0], [-0.4, 0.4, 0.0], [-0.4, -0.4, 0.0], [0.4, -0.4, 0.0]]
+[targets]
+points = [[12.0, 3.0, 1.0]]
+reach_radius = 0.15
+[control]
+epsilon = 0.1
+mu = 2.0
+formation = "square"
+[timing]
+control_rate = 200.0
+planner_rate = 4.0
+prediction_rate = 2.0
+dt1 = 0.05
+dt2 = 0.2
+dt3 = 2.0
+[simulation]
+dt = 0.005
+duration = 70.0
+seed = 1
+record_rate = 10.0
+[world]
+min = [0.0, 0.0, 0.0]
+max = [14.0, 6.0, 2.5]
+[regions]
+space = "space"
+seed_ahead = true
+[planner]
+leader = "mpc"
+steps = 20
+reform_after_bottleneck = true
+# A wall at x = 5 with a 0.6 m door at y = 3.
+[[obstacles]]
+kind = "box"
+min = [4.8, 0.0, 0.0]
+max = [5.2, 2.7, 2.5]
+[[obstacles]]
+kind = "box"
+min = [4.8, 3.3, 0.0]
+max = [5.2, 6.0, 2.5]
+"#;
+    let sc = skein_sim::Scenario::from_toml_str(toml, std::path::Path::new("door.toml")).unwrap();
+    let mut sink = skein_sim::MemorySink::default();
+    let s = skein_sim::run(&sc, &mut sink, |_, _| {});
+    assert_eq!(s.agent_collisions + s.obstacle_contacts + s.limit_violations, 0, "{s:?}");
+    assert!(s.success, "the team reached the target: {:?}", s.targets);
+    // Goal seeking ended in the square, and after it the team flew in formation for a while
+    // before it reached the target.
+    let staged = sink
+        .events
+        .iter()
+        .filter(|e| {
+            matches!(e.event, skein_sim::sink::EventKind::Agent(skein_core::AgentEvent::GoalSeekingStaged { .. }))
+        })
+        .count();
+    assert_eq!(staged, 4, "every agent re-aimed its goal seeking at the stage once");
+    let gs = s.switches.iter().find(|w| w.to == "goal_seeking").expect("goal seeking through the door");
+    let reformed = gs.t_end.expect("goal seeking ended");
+    let arrived = s.time_to_goal.expect("arrival");
+    // Goal seeking ended (every agent at its slot in the square) well before the team was at
+    // the target: the rest of the way was formation flight. Without the stage it ends only
+    // at the target, after the team's arrival.
+    assert!(arrived - reformed > 3.0, "re-formed at {reformed} s, arrived at {arrived} s");
+}

@@ -30,10 +30,11 @@ impl<P: LeaderPlanner> Agent<P> {
         let leads = matches!(self.flight, Flight::Formation | Flight::Stopping { .. });
         let x0 = self.leader.sample(t_commit).0;
         let target = self.current_target().unwrap_or(x0.p);
-        let (aim, route, ahead) = if leads && self.cycle.is_some() && self.regions.of_epoch(epoch).is_some() {
-            self.leader_aim(x0.p, target)
+        let (aim, route, ahead, stage) = if leads && self.cycle.is_some() && self.regions.of_epoch(epoch).is_some() {
+            let (aim, route, ahead) = self.leader_aim(x0.p, target);
+            (aim, route, ahead, self.stage_after_passage(x0.p, target))
         } else {
-            (target, Vec::new(), u32::MAX)
+            (target, Vec::new(), u32::MAX, self.seek_stage())
         };
         let (Some(cs), Some(snap)) = (&self.cycle, self.regions.of_epoch(epoch)) else {
             return cycle::abstain(epoch, t_commit, me, Vec3::zeros(), false, templates, false);
@@ -43,7 +44,7 @@ impl<P: LeaderPlanner> Agent<P> {
         match &self.flight {
             Flight::Switching(s) | Flight::GoalSeeking(s) => {
                 let ready = cs.p.target_set.contains(measured, &s.goal);
-                cycle::abstain(epoch, t_commit, me, s.c, ready, templates, complete)
+                Proposal { stage, ..cycle::abstain(epoch, t_commit, me, s.c, ready, templates, complete) }
             }
             // A rejoining agent takes no part in a switch: it does not hold the others back.
             Flight::Hover { .. } => cycle::abstain(epoch, t_commit, me, Vec3::zeros(), true, templates, complete),
@@ -66,7 +67,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 if let Some(reason) = proposed.braking {
                     out.events.push(AgentEvent::LeaderBraking { epoch, reason });
                 }
-                Proposal { route, ..proposed.proposal }
+                Proposal { route, stage, ..proposed.proposal }
             }
         }
     }
@@ -138,6 +139,8 @@ impl<P: LeaderPlanner> Agent<P> {
                 self.finish_switch(t, measured, out);
                 Commit::Complete
             }
+            // A stage agreed: the plans are made below, towards it, as at any start.
+            Step5::Continue if view_ok && self.restage(t, agreed.as_ref().and_then(|p| p.stage), out) => Commit::Stage,
             Step5::Continue => {
                 self.plan_own(epoch, t, measured, out);
                 Commit::Continue
@@ -175,12 +178,67 @@ impl<P: LeaderPlanner> Agent<P> {
                 Commit::Switch
             }
             Decision::GoalSeek => {
-                let best = cycle::best_template(&self.params.formations);
-                let c = self.current_target().unwrap_or(self.leader.sample(t).0.p);
-                self.start_switch(epoch, t, best, c, true, out);
+                let (to, c) = self.goal_seek_to(agreed, self.leader.sample(t).0.p);
+                let from = agreed.map_or(self.leader.sample(t).0.p, |p| p.candidate.start.p);
+                if let Some(cs) = &mut self.cycle {
+                    (cs.seek_from, cs.seek_plan, cs.staged) =
+                        (Some(from), None, agreed.is_some_and(|p| p.stage.is_some()));
+                }
+                self.start_switch(epoch, t, to, c, true, out);
                 Commit::GoalSeek
             }
         }
+    }
+
+    /// Where goal seeking leads and in which template: the agreed stage past the bottleneck
+    /// ahead (framework only), else the best template at the current target (`here`, m, when
+    /// there is none).
+    fn goal_seek_to(&self, agreed: Option<&Proposal>, here: Vec3) -> (FormationId, Vec3) {
+        let framework = self.cycle.as_ref().is_some_and(|cs| cs.p.baseline == cycle::Baseline::Framework);
+        match agreed.and_then(|p| p.stage).filter(|_| framework) {
+            Some(st) => (st.formation, st.c),
+            None => (cycle::best_template(&self.params.formations), self.current_target().unwrap_or(here)),
+        }
+    }
+
+    /// Goal seeking to the target with a stage agreed past the bottleneck: it now ends there, in
+    /// the stage's template (slots re-assigned from the goals at the target when the scenario
+    /// assigns slots). The others' plans stay as they are: nobody's motion changes at this
+    /// instant, only where the next plans lead. Returns whether it did.
+    fn restage(&mut self, t: f64, stage: Option<crate::message::Stage>, out: &mut AgentOutput) -> bool {
+        let me = self.params.id.index();
+        let (Some(st), Some(cs)) = (stage, &mut self.cycle) else { return false };
+        let Flight::GoalSeeking(sw) = &mut self.flight else { return false };
+        if cs.staged || st.c == sw.c || (st.formation.0 as usize) >= self.params.formations.len() {
+            return false;
+        }
+        cs.staged = true;
+        let (old, new) = (&self.params.formations[sw.to.0 as usize], &self.params.formations[st.formation.0 as usize]);
+        let slots = if cs.p.assign_slots {
+            let at: Vec<Vec3> = sw.slots.iter().map(|&k| sw.c + old.offset(k)).collect();
+            crate::formation::assign_slots(&at, &new.slots(&st.c))
+        } else {
+            (0..sw.slots.len()).collect()
+        };
+        let Some(&slot) = slots.get(me) else { return false };
+        sw.goal = st.c + new.offset(slot);
+        let target = sw.c;
+        (sw.to, sw.c, sw.slots) = (st.formation, st.c, slots);
+        sw.guide = None;
+        sw.monitor = cs.p.deadlock.for_agent(me);
+        self.offset = new.offset(slot);
+        out.events.push(AgentEvent::GoalSeekingStaged {
+            formation: new.name.clone(),
+            c: [st.c.x, st.c.y, st.c.z],
+            goal: [sw.goal.x, sw.goal.y, sw.goal.z],
+        });
+        // The leader was placed on the target and counted it reached: it pursues it again,
+        // from the stage.
+        if let Some(k) = self.leader.targets().iter().position(|q| *q == target) {
+            self.leader.pursue_again(k);
+        }
+        self.leader.park(t, st.c);
+        true
     }
 
     /// A restarted agent at a commit. It cannot fly back into its slot with the consensus law
@@ -214,8 +272,11 @@ impl<P: LeaderPlanner> Agent<P> {
             }
             Decision::Switch { to, c } => (to, c, false),
             Decision::GoalSeek => {
-                let c = self.current_target().unwrap_or(p.candidate.start.p);
-                (cycle::best_template(&self.params.formations), c, true)
+                let (to, c) = self.goal_seek_to(Some(p), p.candidate.start.p);
+                if let Some(cs) = &mut self.cycle {
+                    (cs.seek_from, cs.seek_plan, cs.staged) = (Some(p.candidate.start.p), None, p.stage.is_some());
+                }
+                (to, c, true)
             }
         };
         // The team's leader, then the switch as every other agent starts it.

@@ -258,6 +258,16 @@ pub enum AgentEvent {
         /// This agent's goal, m.
         goal: [f64; 3],
     },
+    /// Goal seeking now ends past the bottleneck, in `formation` around `c` (m), the stage the
+    /// team agreed on (agent/guide.rs), not at the target.
+    GoalSeekingStaged {
+        /// The template formed there.
+        formation: String,
+        /// Its reference point, m.
+        c: [f64; 3],
+        /// This agent's new goal, m.
+        goal: [f64; 3],
+    },
     /// Every agent is inside its set T_i: the consensus law takes over with the leader at rest
     /// at c. The values are this agent's own, measured.
     SwitchCompleted {

@@ -18,10 +18,11 @@
 //! corridors; a route only chooses where they aim. The grids are rebuilt only when an obstacle
 //! was dropped from the map; otherwise new and grown obstacles are added in place.
 
+use crate::cycle::{by_priority, Baseline};
 use crate::dynamics::{State, Vec3};
 use crate::formation::FormationTemplate;
 use crate::leader::LeaderPlanner;
-use crate::message::ROUTE_POINTS;
+use crate::message::{Stage, ROUTE_POINTS};
 use crate::planner::route::{Route, RouteGrid, RouteOutcome, RouteSettings};
 use crate::region::sensing::SensorView;
 
@@ -42,6 +43,11 @@ const OFF_ROUTE: f64 = 0.5;
 /// The passages looked at lie within the leader plan's reach (Δt3 · v0_max) and this much more
 /// of the route ahead, m (room for the formation's own length).
 const LOOK_AHEAD_EXTRA: f64 = 0.5;
+/// Room a stage's slots keep from known obstacles and the bounds beyond the route's inflation,
+/// m: a vehicle passes beside them, and the formation does not stand in a door's mouth.
+pub const STAGE_ROOM: f64 = 0.3;
+/// How far along the leader's route a stage past a bottleneck is looked for, m.
+pub const STAGE_REACH: f64 = 8.0;
 /// The leader aims past a corner once it is this close to it, m.
 const PASS_CORNER: f64 = 0.3;
 /// The leader's route pays this much extra per metre where the preferred formation does not fit:
@@ -125,13 +131,8 @@ impl<P: LeaderPlanner> Agent<P> {
             .as_ref()
             .is_some_and(|lr| lr.version == version && lr.target == target && lr.route.distance(p) <= OFF_ROUTE);
         if !keep {
-            let half = self
-                .params
-                .formations
-                .iter()
-                .max_by(|a, b| a.priority.cmp(&b.priority).then(b.name.cmp(&a.name)))
-                .map_or(0.0, lead_half_width);
-            let lead = RouteSettings { preferred_half_width: half, narrow_penalty: LEAD_NARROW_PENALTY, ..rs };
+            let lead =
+                RouteSettings { preferred_half_width: self.lead_width(), narrow_penalty: LEAD_NARROW_PENALTY, ..rs };
             let planned = match self.route_on_map(p, target, &lead) {
                 Some(RouteOutcome::Found(route)) => Some(LeaderRoute { version, target, route }),
                 _ => None,
@@ -153,6 +154,105 @@ impl<P: LeaderPlanner> Agent<P> {
         let corner = lr.route.next_corner(p, PASS_CORNER);
         let last = lr.route.points[lr.route.points.len() - 1];
         (if corner == last { target } else { at_z(corner) }, route, ahead)
+    }
+
+    /// Where the team re-forms after the bottleneck ahead (issue 16, item 5), for the proposal:
+    /// for the templates in priority order, on the leader's route within [`STAGE_REACH`] of
+    /// `from` (m), past the first stretch that the template does not fit across, the first
+    /// route point at least the template's radius beyond it where every slot is [`STAGE_ROOM`]
+    /// beyond the route's inflation from the known obstacles and the bounds, with every slot (and its clearance) inside the agent's
+    /// last view — so no obstacle the map does not hold can be there. None without such a
+    /// bottleneck, without a route, for a
+    /// baseline, or when the point is within 1 m of `target` (m): then goal seeking leads to the
+    /// target, as in the paper.
+    pub(super) fn stage_after_passage(&mut self, from: Vec3, target: Vec3) -> Option<Stage> {
+        let route = self.cycle.as_ref()?.leader_route.as_ref()?.route.clone();
+        self.stage_on(&route, [from.x, from.y], target)
+    }
+
+    /// A goal-seeking agent's stage for the proposal, while goal seeking still leads to the
+    /// target (a stage is agreed once): on its own route for the leader from where the leader
+    /// was when goal seeking started (the same point for every agent) to the target, on its
+    /// current map — so the first bottleneck is the one the team was stopped by, and walls
+    /// seen since are on the route.
+    pub(super) fn seek_stage(&mut self) -> Option<Stage> {
+        let cs = self.cycle.as_ref().filter(|cs| cs.p.reform_after_bottleneck)?;
+        let rs = cs.p.route?;
+        let from = cs.seek_from?;
+        let Flight::GoalSeeking(sw) = &self.flight else { return None };
+        // The goal-seeking phase's target (the leader copy, placed on it, already heads for the
+        // next one).
+        let target = sw.c;
+        if cs.staged {
+            return None;
+        }
+        let version = self.map.version();
+        if cs.seek_plan.as_ref().is_none_or(|(v, _)| *v != version) {
+            let lead =
+                RouteSettings { preferred_half_width: self.lead_width(), narrow_penalty: LEAD_NARROW_PENALTY, ..rs };
+            let planned = match self.route_on_map([from.x, from.y], target, &lead) {
+                Some(RouteOutcome::Found(route)) => Some((version, route)),
+                _ => None,
+            };
+            if let Some(cs) = &mut self.cycle {
+                cs.seek_plan = planned;
+            }
+        }
+        let route = self.cycle.as_ref()?.seek_plan.as_ref()?.1.clone();
+        self.stage_on(&route, [from.x, from.y], target)
+    }
+
+    /// The smallest half width of the highest-priority template, m.
+    fn lead_width(&self) -> f64 {
+        self.params
+            .formations
+            .iter()
+            .max_by(|a, b| a.priority.cmp(&b.priority).then(b.name.cmp(&a.name)))
+            .map_or(0.0, lead_half_width)
+    }
+
+    /// [`Self::stage_after_passage`] on `route` from `from` (m).
+    fn stage_on(&mut self, route: &Route, from: [f64; 2], target: Vec3) -> Option<Stage> {
+        let cs = self.cycle.as_ref()?;
+        if cs.p.baseline != Baseline::Framework || !cs.p.reform_after_bottleneck {
+            return None;
+        }
+        let rs = cs.p.route?;
+        let rp = self.params.regions.as_ref()?;
+        let (lo, hi) = ([rp.spec.bounds_min.x, rp.spec.bounds_min.y], [rp.spec.bounds_max.x, rp.spec.bounds_max.y]);
+        let formations = &self.params.formations;
+        let grid = grid_for(&mut self.workspace.route_grids, &self.map, lo, hi, target.z, &rs);
+        let step = 0.5 * grid.cell();
+        let samples = route.samples_ahead(from, STAGE_REACH, step);
+        let fits = |t: &FormationTemplate, (q, d): &([f64; 2], [f64; 2])| {
+            let n = [-d[1], d[0]];
+            let across = t.offsets.iter().map(|o| (o.x * n[0] + o.y * n[1]).abs()).fold(0.0, f64::max);
+            grid.clearance_at(*q) >= across
+        };
+        for f in by_priority(formations) {
+            let t = &formations[f.0 as usize];
+            // The first stretch of the route that this template does not fit across.
+            let Some(first) = samples.iter().position(|s| !fits(t, s)) else { continue };
+            let Some(end) = samples[first..].iter().position(|s| fits(t, s)).map(|k| first + k) else { continue };
+            let radius = t.offsets.iter().map(|o| o.x.hypot(o.y)).fold(0.0, f64::max);
+            let skip = (radius / step).ceil() as usize;
+            let map = &self.map;
+            let room = rs.inflate + STAGE_ROOM;
+            let in_bounds = |q: &Vec3| (q.x - lo[0]).min(hi[0] - q.x).min(q.y - lo[1]).min(hi[1] - q.y) >= room;
+            // Clear on the grid (a quick test), then every slot clear of the known obstacles by
+            // the exact distance, and seen: no obstacle there that the map does not hold.
+            let found = samples.iter().skip(end + skip).map(|s| Vec3::new(s.0[0], s.0[1], target.z)).find(|c| {
+                grid.clearance_at([c.x, c.y]) >= radius + grid.cell()
+                    && t.offsets.iter().all(|o| {
+                        let q = c + o;
+                        in_bounds(&q) && map.distance(&q, rs.inflate) >= room && map.seen(&q, room)
+                    })
+            });
+            if let Some(c) = found {
+                return ((c - target).norm() >= 1.0).then_some(Stage { formation: f, c });
+            }
+        }
+        None
     }
 
     /// The templates that fit every passage on the leader's route within `reach` metres of

@@ -59,6 +59,8 @@ pub struct KnownMap {
     outgoing: BTreeSet<usize>,
     /// Where the vehicle was at the last view, m (what "farthest" is measured from).
     here: Vec3,
+    /// The last view's radius, m.
+    view_radius: f64,
 }
 
 /// Why a neighbour's map entry was not merged.
@@ -76,6 +78,7 @@ impl KnownMap {
     pub fn observe(&mut self, view: &SensorView) -> usize {
         let mut dropped = 0;
         self.here = view.origin;
+        self.view_radius = if view.radius.is_finite() { view.radius.max(0.0) } else { 0.0 };
         for o in view.obstacles.iter().filter(|o| o.velocity.norm() == 0.0) {
             let v = &o.shape.hull.vertices;
             if v.is_empty() || v.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
@@ -181,6 +184,22 @@ impl KnownMap {
                 })
             })
             .collect()
+    }
+
+    /// Whether the ball of radius `r` around `p` (m) lay wholly inside the last view: every
+    /// obstacle there was seen, so the map is complete there.
+    pub fn seen(&self, p: &Vec3, r: f64) -> bool {
+        (p - self.here).norm() + r <= self.view_radius
+    }
+
+    /// The horizontal distance from `p` (m) to the nearest kept obstacle that reaches the
+    /// altitude band [p.z − d, p.z + d], m (∞ when none).
+    pub fn distance(&self, p: &Vec3, d: f64) -> f64 {
+        self.entries
+            .values()
+            .filter(|e| e.z.0 <= p.z + d && e.z.1 >= p.z - d)
+            .map(|e| distance_to(&e.hull, [p.x, p.y]))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Changes so far (a route planned on an older version is outdated).

@@ -127,6 +127,12 @@ struct CycleState {
     selector: FormationSelector,
     /// The leader's route on the known map, as last planned (`guide`).
     leader_route: Option<guide::LeaderRoute>,
+    /// Where the leader was when goal seeking started (its stage is looked for from there).
+    seek_from: Option<Vec3>,
+    /// The own route from there to the target, with the map version it was planned on.
+    seek_plan: Option<(u64, crate::planner::route::Route)>,
+    /// Whether this goal-seeking phase was given its stage (once per phase).
+    staged: bool,
 }
 
 /// A follower's state machine (module docs).
@@ -171,6 +177,9 @@ impl<P: LeaderPlanner> Agent<P> {
             paths: PathBook::new(team),
             selector: FormationSelector::new(p.hysteresis),
             leader_route: None,
+            seek_from: None,
+            seek_plan: None,
+            staged: false,
         });
         let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
         let agent = Self {

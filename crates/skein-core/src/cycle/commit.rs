@@ -28,6 +28,8 @@ pub enum Commit {
     GoalSeek,
     /// The switch goes on: the agent planned its next path.
     Continue,
+    /// Goal seeking goes on to the agreed stage past the bottleneck, where it ends in a formation.
+    Stage,
     /// The switch is complete: formation flight resumes.
     Complete,
     /// Incomplete view (lost or late messages) or an alarm: no new decision.
@@ -46,6 +48,7 @@ impl Commit {
             Commit::Switch => "switch",
             Commit::GoalSeek => "goal_seek",
             Commit::Continue => "continue",
+            Commit::Stage => "stage",
             Commit::Complete => "complete",
             Commit::Hold => "hold",
             Commit::Rejoin => "rejoin",
@@ -159,6 +162,7 @@ mod tests {
             heard: AgentSet::only(AgentId(1)),
             complete: true,
             route: Vec::new(),
+            stage: None,
         }
     }
 

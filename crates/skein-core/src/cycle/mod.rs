@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 use crate::dynamics::Vec3;
 use crate::formation::{FormationId, FormationSelector, FormationTemplate};
 use crate::geometry::HPolytope;
-use crate::message::{Candidate, Proposal, Verdict};
+use crate::message::{Candidate, Proposal, Stage, Verdict};
 use crate::planner::leader::{control_points, MpcSettings};
 use crate::planner::switching::{DeadlockMonitor, SwitchSettings, TargetSet};
 use crate::trajectory::Trajectory;
@@ -81,6 +81,11 @@ pub struct CycleParams {
     /// Route guidance while goal seeking (`agent/guide.rs`): None flies straight at the goal,
     /// as the paper's cycle does.
     pub route: Option<crate::planner::route::RouteSettings>,
+    /// Goal seeking through a bottleneck ends in a formation at a stage past it, found on the
+    /// route (`agent/guide.rs`), not at the target. Off by default: measured on the `rooms`
+    /// family it costs time (the team stops to re-form at every door) for little more time in
+    /// formation (docs/cycle.md).
+    pub reform_after_bottleneck: bool,
 }
 
 /// What the cycle runs: the paper's framework or a baseline for comparison.
@@ -182,7 +187,8 @@ pub enum Decision {
     GoalSeek,
 }
 
-fn by_priority(templates: &[FormationTemplate]) -> Vec<FormationId> {
+/// Template ids, highest priority first (ties: lower id).
+pub(crate) fn by_priority(templates: &[FormationTemplate]) -> Vec<FormationId> {
     let mut order: Vec<FormationId> = (0..templates.len() as u32).map(FormationId).collect();
     order.sort_by(|a, b| templates[b.0 as usize].priority.cmp(&templates[a.0 as usize].priority).then(a.cmp(b)));
     order
@@ -226,6 +232,21 @@ pub fn best_template(templates: &[FormationTemplate]) -> FormationId {
     by_priority(templates)[0]
 }
 
+/// The better of two stages for the agreement (see [`Agreement::receive`]).
+fn better_stage(a: Option<Stage>, b: Option<Stage>) -> Option<Stage> {
+    match (a, b) {
+        (Some(x), Some(y)) => {
+            let key = |s: &Stage| (s.formation, s.c.x, s.c.y, s.c.z);
+            let (kx, ky) = (key(&x), key(&y));
+            let order =
+                kx.0.cmp(&ky.0).then(kx.1.total_cmp(&ky.1)).then(kx.2.total_cmp(&ky.2)).then(kx.3.total_cmp(&ky.3));
+            Some(if order.is_le() { x } else { y })
+        }
+        (x, None) => x,
+        (None, y) => y,
+    }
+}
+
 /// The agreement of one cycle as a state machine: the cheapest candidate with its verdict,
 /// and the AND of the ready flags. Sends only when its view changed, so that a flood over a
 /// graph of diameter d settles after d rounds.
@@ -256,7 +277,8 @@ impl Agreement {
             && !c.cost.is_nan()
             && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()))
             && p.verdict.at.iter().flatten().all(|q| q.iter().all(|v| v.is_finite()))
-            && p.route.iter().all(|q| q.iter().all(|v| v.is_finite()));
+            && p.route.iter().all(|q| q.iter().all(|v| v.is_finite()))
+            && p.stage.is_none_or(|st| st.c.iter().all(|v| v.is_finite()) && (st.formation.0 as usize) < templates);
         if c.epoch != self.epoch()
             || !finite
             || p.verdict.at.len() != templates
@@ -280,6 +302,13 @@ impl Agreement {
             self.proposal.candidate = c.clone();
             self.proposal.verdict = p.verdict.clone();
             self.proposal.route.clone_from(&p.route);
+            self.dirty = true;
+        }
+        // The stage: any found beats none; of two, the lower (template id, point) — a total
+        // order, so the flood settles on the same one whatever the order messages came in.
+        let stage = better_stage(self.proposal.stage, p.stage);
+        if stage != self.proposal.stage {
+            self.proposal.stage = stage;
             self.dirty = true;
         }
         if self.proposal.ready && !p.ready {
@@ -413,7 +442,28 @@ mod tests {
             heard: crate::graph::AgentSet::only(crate::graph::AgentId(origin.max(1))),
             complete: true,
             route: Vec::new(),
+            stage: None,
         }
+    }
+
+    #[test]
+    fn stages_settle_on_the_same_one_whatever_the_order_and_bad_ones_are_refused() {
+        let st = |f: u32, x: f64| Some(Stage { formation: FormationId(f), c: Vec3::new(x, 0.0, 1.0) });
+        let with = |origin: u32, stage: Option<Stage>| Proposal { stage, ..proposal(3, origin, 1.0, true, 0) };
+        let stages = [None, st(1, 2.0), st(0, 5.0), st(0, 4.0)];
+        // Every order of arrival gives the same agreed stage: template 0 at x = 4.
+        for first in 0..stages.len() {
+            let mut a = Agreement::new(with(1, stages[first]));
+            for k in (0..stages.len()).rev().filter(|&k| k != first) {
+                assert!(a.receive(&with(2, stages[k]), 2));
+            }
+            assert_eq!(a.proposal().stage, st(0, 4.0), "first {first}");
+        }
+        // A stage in a template that does not exist, or not finite: the proposal is refused.
+        let mut a = Agreement::new(with(1, None));
+        assert!(!a.receive(&with(2, st(2, 1.0)), 2));
+        assert!(!a.receive(&with(2, st(0, f64::NAN)), 2));
+        assert_eq!(a.proposal().stage, None);
     }
 
     #[test]

@@ -80,6 +80,7 @@ pub fn abstain(
         heard: AgentSet::only(me),
         complete,
         route: Vec::new(),
+        stage: None,
     }
 }
 
@@ -206,6 +207,7 @@ pub fn propose(input: &ProposeInput<'_>, caches: &mut Vec<MpcCache>) -> Proposed
         heard: AgentSet::only(me),
         complete,
         route: Vec::new(),
+        stage: None,
     };
     Proposed { proposal, braking: braking_reason }
 }

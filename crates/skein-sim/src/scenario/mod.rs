@@ -107,6 +107,7 @@ struct RawPlanner {
     baseline: Option<String>,
     clearance: Option<f64>,
     route: Option<bool>,
+    reform_after_bottleneck: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -358,6 +359,9 @@ pub struct PlannerDefaults {
     pub clearance: f64,
     /// Route guidance while goal seeking (off: the paper's cycle, straight at the goal).
     pub route: bool,
+    /// Goal seeking through a bottleneck ends in a formation at a stage past it, not at the
+    /// target (with `route`; docs/cycle.md).
+    pub reform_after_bottleneck: bool,
 }
 
 impl Default for PlannerDefaults {
@@ -372,6 +376,7 @@ impl Default for PlannerDefaults {
             deadlock_window: 1.0,
             clearance: 0.01,
             route: true,
+            reform_after_bottleneck: false,
         }
     }
 }
@@ -671,6 +676,7 @@ mod tests {
         assert_eq!(row("deadlock_window"), format!("{:.1} s", d.deadlock_window));
         assert_eq!(row("clearance"), format!("{} m", d.clearance));
         assert_eq!(row("route"), d.route.to_string());
+        assert_eq!(row("reform_after_bottleneck"), d.reform_after_bottleneck.to_string());
     }
 
     #[test]

@@ -662,6 +662,7 @@ impl Scenario {
                             preferred_half_width: vehicle_radius + margin,
                             ..RouteSettings::default()
                         }),
+                        reform_after_bottleneck: pl.reform_after_bottleneck.unwrap_or(defaults.reform_after_bottleneck),
                         baseline: match pl.baseline.as_deref() {
                             None | Some("framework") => Baseline::Framework,
                             Some("consensus") => Baseline::ConsensusOnly,

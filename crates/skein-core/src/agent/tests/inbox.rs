@@ -97,6 +97,7 @@ fn a_proposal_outside_the_running_agreement_is_dropped() {
         heard: crate::graph::AgentSet::only(AgentId(2)),
         complete: true,
         route: Vec::new(),
+        stage: None,
     };
     a.send(Message::new(AgentId(2), Payload::Proposal(p)));
     a.step();

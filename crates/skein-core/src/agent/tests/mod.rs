@@ -88,6 +88,7 @@ pub fn params(id: u32, cycle: bool, baseline: Baseline) -> AgentParams {
         deadlock: DeadlockMonitor::new(1.0, 1.0, 1.0),
         baseline,
         route: Some(crate::planner::route::RouteSettings::default()),
+        reform_after_bottleneck: false,
     };
     AgentParams {
         id: AgentId(id),
