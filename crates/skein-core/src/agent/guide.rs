@@ -219,16 +219,12 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         let rs = cs.p.route?;
         let rp = self.params.regions.as_ref()?;
-        let (lo, hi) = ([rp.spec.bounds_min.x, rp.spec.bounds_min.y], [rp.spec.bounds_max.x, rp.spec.bounds_max.y]);
+        let (lo, hi) = plane_bounds(rp);
         let formations = &self.params.formations;
         let grid = grid_for(&mut self.workspace.route_grids, &self.map, lo, hi, target.z, &rs);
         let step = 0.5 * grid.cell();
         let samples = route.samples_ahead(from, STAGE_REACH, step);
-        let fits = |t: &FormationTemplate, (q, d): &([f64; 2], [f64; 2])| {
-            let n = [-d[1], d[0]];
-            let across = t.offsets.iter().map(|o| (o.x * n[0] + o.y * n[1]).abs()).fold(0.0, f64::max);
-            grid.clearance_at(*q) >= across
-        };
+        let fits = |t: &FormationTemplate, (q, d): &([f64; 2], [f64; 2])| grid.clearance_at(*q) >= half_across(t, d);
         for f in by_priority(formations) {
             let t = &formations[f.0 as usize];
             // The first stretch of the route that this template does not fit across.
@@ -265,16 +261,12 @@ impl<P: LeaderPlanner> Agent<P> {
             return u32::MAX;
         };
         let Some(rp) = self.params.regions.as_ref() else { return u32::MAX };
-        let (lo, hi) = ([rp.spec.bounds_min.x, rp.spec.bounds_min.y], [rp.spec.bounds_max.x, rp.spec.bounds_max.y]);
+        let (lo, hi) = plane_bounds(rp);
         let grid = grid_for(&mut self.workspace.route_grids, &self.map, lo, hi, z, rs);
         let samples = route.samples_ahead(p, reach, 0.5 * grid.cell());
         let mut mask = 0u32;
         for (f, t) in self.params.formations.iter().enumerate().take(32) {
-            let fits = samples.iter().all(|(q, d)| {
-                let n = [-d[1], d[0]];
-                let across = t.offsets.iter().map(|o| (o.x * n[0] + o.y * n[1]).abs()).fold(0.0, f64::max);
-                grid.clearance_at(*q) >= across
-            });
+            let fits = samples.iter().all(|(q, d)| grid.clearance_at(*q) >= half_across(t, d));
             if fits {
                 mask |= 1 << f;
             }
@@ -288,7 +280,7 @@ impl<P: LeaderPlanner> Agent<P> {
     /// without regions (no bounds, no sensor: no map).
     fn route_on_map(&mut self, p: [f64; 2], goal: Vec3, rs: &RouteSettings) -> Option<RouteOutcome> {
         let rp = self.params.regions.as_ref()?;
-        let (lo, hi) = ([rp.spec.bounds_min.x, rp.spec.bounds_min.y], [rp.spec.bounds_max.x, rp.spec.bounds_max.y]);
+        let (lo, hi) = plane_bounds(rp);
         let fallback = RouteSettings { inflate: rp.spec.inflate.min(rs.inflate), cell: rs.cell / 2.0, ..*rs };
         let mut outcome = RouteOutcome::Unreachable;
         for (k, s) in [*rs, fallback].iter().enumerate() {
@@ -303,6 +295,18 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         Some(outcome)
     }
+}
+
+/// The world's horizontal bounds, m.
+fn plane_bounds(rp: &super::AgentRegionParams) -> ([f64; 2], [f64; 2]) {
+    ([rp.spec.bounds_min.x, rp.spec.bounds_min.y], [rp.spec.bounds_max.x, rp.spec.bounds_max.y])
+}
+
+/// A template's half width across the unit heading `d` (horizontal), m: its farthest slot from
+/// the line of travel through c.
+fn half_across(t: &FormationTemplate, d: &[f64; 2]) -> f64 {
+    let n = [-d[1], d[0]];
+    t.offsets.iter().map(|o| (o.x * n[0] + o.y * n[1]).abs()).fold(0.0, f64::max)
 }
 
 /// The grid of `map` at altitude `z` (m) for the settings `s`, brought up to date: built when

@@ -270,12 +270,7 @@ pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
 
 /// Distance from `q` to the convex polygon `h` (counter-clockwise hull), 0 inside, m.
 pub fn distance_to(h: &[[f64; 2]], q: [f64; 2]) -> f64 {
-    let seg = |a: [f64; 2], b: [f64; 2]| {
-        let d = [b[0] - a[0], b[1] - a[1]];
-        let len2 = d[0] * d[0] + d[1] * d[1];
-        let s = if len2 > 0.0 { (((q[0] - a[0]) * d[0] + (q[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0) } else { 0.0 };
-        ((q[0] - a[0] - s * d[0]).powi(2) + (q[1] - a[1] - s * d[1]).powi(2)).sqrt()
-    };
+    let seg = |a: [f64; 2], b: [f64; 2]| segment_distance(a, b, q);
     match h.len() {
         0 => f64::INFINITY,
         1 => seg(h[0], h[0]),
