@@ -230,6 +230,15 @@ impl<P: LeaderPlanner> VirtualLeader<P> {
         }
     }
 
+    /// Moves target `index` to `to` (m): the team's placement around it moved clear of a known
+    /// obstacle (agent/arrival.rs), so once there the leader is where the team is, and after
+    /// the last target it holds there instead of pulling the team back towards the old point.
+    pub fn move_target(&mut self, index: usize, to: Vec3) {
+        if let Some(t) = self.targets.get_mut(index) {
+            *t = to;
+        }
+    }
+
     fn replan(&mut self, t: f64, events: &mut Vec<LeaderEvent>) {
         if self.external {
             return;

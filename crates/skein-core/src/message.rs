@@ -14,7 +14,7 @@ use crate::formation::FormationId;
 use crate::graph::{AgentId, AgentSet};
 
 /// Version of the message schema; receivers drop messages of another version.
-pub const WIRE_VERSION: u16 = 4;
+pub const WIRE_VERSION: u16 = 5;
 
 /// One agent's state broadcast.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -149,13 +149,28 @@ pub struct Proposal {
     pub stage: Option<Stage>,
 }
 
-/// A point past a bottleneck on the leader's route where a template fits around it.
+/// Where goal seeking ends, in which template: a point past a bottleneck on the leader's route
+/// where a template fits around it, or the formation at the target moved clear of a known
+/// obstacle.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Stage {
     /// The template to form there.
     pub formation: FormationId,
     /// Its reference point c, m.
     pub c: Vec3,
+    /// Why goal seeking ends there.
+    pub kind: StageKind,
+}
+
+/// Why goal seeking ends at a [`Stage`] (the order is the agreement's: a passage stage first).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum StageKind {
+    /// Past the bottleneck ahead that no template fits (agent/guide.rs); the team then pursues
+    /// the target again.
+    Passage,
+    /// The goal-seeking phase's own placement moved or changed template because one of its
+    /// goals lies in a known obstacle (agent/arrival.rs); reaching it is reaching the target.
+    Arrival,
 }
 
 /// Most corners of a route in a proposal.

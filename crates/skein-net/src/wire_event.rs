@@ -124,6 +124,12 @@ enum AgentEventDef {
         c: [f64; 3],
         goal: [f64; 3],
     },
+    GoalMoved {
+        formation: String,
+        from: [f64; 3],
+        c: [f64; 3],
+        goal: [f64; 3],
+    },
     SwitchCompleted {
         formation: String,
         started: f64,
@@ -204,6 +210,7 @@ mod tests {
             AgentEvent::SwitchStarted { from: "a".into(), to: "b".into(), c: [1.0, -2.0, 0.5], slot: 3 },
             AgentEvent::GoalSeekingStarted { goal: [1.0, 2.0, 3.0] },
             AgentEvent::GoalSeekingStaged { formation: "a".into(), c: [1.0, 2.0, 3.0], goal: [1.5, 2.0, 3.0] },
+            AgentEvent::GoalMoved { formation: "a".into(), from: [0.0, 2.0, 3.0], c: [1.0, 2.0, 3.0], goal: [1.5, 2.0, 3.0] },
             AgentEvent::SwitchCompleted {
                 formation: "b".into(),
                 started: 2.55,

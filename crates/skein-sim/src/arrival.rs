@@ -9,7 +9,10 @@
 //! - at least one follower is live, and every live follower i is within `tolerance` of its slot
 //!   around the target: ‖p_i(t) − (g_k + Δp_i(t))‖ ≤ tolerance, with Δp_i the slot offset the
 //!   agent flies or heads for (in formation flight its slot in the formation; while goal
-//!   seeking, its goal is g_k + Δp_i by construction).
+//!   seeking, its goal is g_k + Δp_i by construction). When a goal around g_k lay in a known
+//!   obstacle and the team agreed on a placement moved clear of it (`goal_moved`, at most 2 m),
+//!   g_k is that placement's reference point from then on, and `team[k].goal_moved` says by
+//!   how much it moved.
 //!
 //! A follower whose computer is down (flown by its failsafe) is not live and is not waited
 //! for; the summary says how many followers were live when each target was reached.
@@ -37,6 +40,9 @@ pub struct TeamTarget {
     /// Smallest, over the instants it was pursued, of the largest live follower's distance
     /// from its slot around the target, m (null if it was never pursued).
     pub closest_worst_error: Option<f64>,
+    /// How far the team's placement around the target was moved because one of its goals lay
+    /// in a known obstacle, m (null when it was not; agent/arrival.rs in skein-core).
+    pub goal_moved: Option<f64>,
 }
 
 /// Follower `i`'s situation at one instant, for [`TeamArrival::observe`].
@@ -54,6 +60,8 @@ pub struct FollowerAt {
 #[derive(Debug, Clone, PartialEq)]
 pub struct TeamArrival {
     targets: Vec<Vec3>,
+    /// Where the team's placement for each target is centred (the target unless moved).
+    centres: Vec<Vec3>,
     tolerance: f64,
     results: Vec<TeamTarget>,
     next: usize,
@@ -63,8 +71,8 @@ impl TeamArrival {
     /// Measures arrival at `targets` (m, in order) with `tolerance` (m).
     pub fn new(targets: Vec<Vec3>, tolerance: f64) -> Self {
         let n = targets.len();
-        let none = TeamTarget { reached_at: None, live_followers: None, closest_worst_error: None };
-        Self { targets, tolerance, results: vec![none; n], next: 0 }
+        let none = TeamTarget { reached_at: None, live_followers: None, closest_worst_error: None, goal_moved: None };
+        Self { centres: targets.clone(), targets, tolerance, results: vec![none; n], next: 0 }
     }
 
     /// The tolerance, m.
@@ -77,7 +85,7 @@ impl TeamArrival {
     /// index of the target the team reached at this instant, if one, with the worst error.
     pub fn observe(&mut self, t: f64, leader_target: usize, followers: &[FollowerAt]) -> Option<(usize, f64)> {
         let k = self.next;
-        let goal = *self.targets.get(k)?;
+        let goal = *self.centres.get(k)?;
         if k > leader_target {
             return None;
         }
@@ -99,6 +107,18 @@ impl TeamArrival {
             return Some((k, worst));
         }
         None
+    }
+
+    /// The team's placement for the target being pursued moved from `from` to `to` (m): its
+    /// followers are measured against their slots around `to` from now on. A move from anywhere
+    /// else (a stage past a bottleneck, not a target) changes nothing.
+    pub fn moved(&mut self, from: Vec3, to: Vec3) {
+        let k = self.next;
+        let (Some(centre), Some(target)) = (self.centres.get_mut(k), self.targets.get(k)) else { return };
+        if (*centre - from).norm() <= 1e-9 {
+            *centre = to;
+            self.results[k].goal_moved = Some((to - target).norm());
+        }
     }
 
     /// Per-target results, in the targets' order.

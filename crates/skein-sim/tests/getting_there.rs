@@ -39,14 +39,12 @@ fn routes_get_the_team_out_of_traps_and_through_doors_where_the_paper_cycle_stay
     assert!(framework > paper, "framework {framework} vs paper {paper}");
 }
 
-/// Issue 16, item 5: a wall with a door no template fits, the target far beyond it. The team
-/// goal-seeks through the door on its routes, but goal seeking ends in the square at a stage
-/// past the door (found on the leader's route), and the square flies on in formation to the
-/// target — not goal seeking all the way to it.
-#[test]
-fn after_a_door_no_template_fits_the_team_reforms_and_flies_on_in_formation() {
-    let toml = r#"
-name = "door-then-open"
+/// Four vehicles in a square flying from x = 1.5 m to `target` in a 14 m × 6 m world with a
+/// 3 m field of view; `planner` and `obstacles` are TOML appended to the scenario.
+fn square_to(name: &str, target: [f64; 2], duration: f64, planner: &str, obstacles: &str) -> skein_sim::Scenario {
+    let toml = format!(
+        r#"
+name = "{name}"
 [vehicle]
 radius = 0.1
 v_max = 2.0
@@ -78,7 +76,7 @@ name = "square"
 priority = 1
 offsets = [[0.4, 0.4, 0.0], [-0.4, 0.4, 0.0], [-0.4, -0.4, 0.0], [0.4, -0.4, 0.0]]
 [targets]
-points = [[12.0, 3.0, 1.0]]
+points = [[{x}, {y}, 1.0]]
 reach_radius = 0.15
 [control]
 epsilon = 0.1
@@ -93,7 +91,7 @@ dt2 = 0.2
 dt3 = 2.0
 [simulation]
 dt = 0.005
-duration = 70.0
+duration = {duration}
 seed = 1
 record_rate = 10.0
 [world]
@@ -105,7 +103,22 @@ seed_ahead = true
 [planner]
 leader = "mpc"
 steps = 20
-reform_after_bottleneck = true
+{planner}
+{obstacles}
+"#,
+        x = target[0],
+        y = target[1],
+    );
+    skein_sim::Scenario::from_toml_str(&toml, std::path::Path::new("square.toml")).unwrap()
+}
+
+/// Issue 16, item 5: a wall with a door no template fits, the target far beyond it. The team
+/// goal-seeks through the door on its routes, but goal seeking ends in the square at a stage
+/// past the door (found on the leader's route), and the square flies on in formation to the
+/// target — not goal seeking all the way to it.
+#[test]
+fn after_a_door_no_template_fits_the_team_reforms_and_flies_on_in_formation() {
+    let door = r#"
 # A wall at x = 5 with a 0.6 m door at y = 3.
 [[obstacles]]
 kind = "box"
@@ -116,7 +129,7 @@ kind = "box"
 min = [4.8, 3.3, 0.0]
 max = [5.2, 6.0, 2.5]
 "#;
-    let sc = skein_sim::Scenario::from_toml_str(toml, std::path::Path::new("door.toml")).unwrap();
+    let sc = square_to("door-then-open", [12.0, 3.0], 70.0, "reform_after_bottleneck = true", door);
     let mut sink = skein_sim::MemorySink::default();
     let s = skein_sim::run(&sc, &mut sink, |_, _| {});
     assert_eq!(s.agent_collisions + s.obstacle_contacts + s.limit_violations, 0, "{s:?}");
@@ -138,4 +151,37 @@ max = [5.2, 6.0, 2.5]
     // the target: the rest of the way was formation flight. Without the stage it ends only
     // at the target, after the team's arrival.
     assert!(arrived - reformed > 3.0, "re-formed at {reformed} s, arrived at {arrived} s");
+}
+
+/// Regression: a pillar on a slot of the square around the target (the target itself free). The
+/// agent of that slot could never reach it, so goal seeking and the run never ended: 7 of the 9
+/// failures of `skein batch mixed --runs 200 --seed 2026` (forests). Now the team agrees on the
+/// nearest placement whose every goal is clear, flies there, and says by how much it moved.
+#[test]
+fn regression_a_pillar_on_a_slot_at_the_target_kept_the_team_goal_seeking_to_the_end() {
+    let pillar = r#"
+[[obstacles]]
+kind = "box"
+min = [8.2, 3.2, 0.0]
+max = [8.7, 3.7, 2.5]
+"#;
+    let sc = square_to("pillar-on-a-slot", [8.0, 3.0], 30.0, "", pillar);
+    let mut sink = skein_sim::MemorySink::default();
+    let s = skein_sim::run(&sc, &mut sink, |_, _| {});
+    assert_eq!(s.agent_collisions + s.obstacle_contacts + s.limit_violations, 0, "{s:?}");
+    assert!(s.success, "the team reached the target: {:?}", s.targets);
+    let moved: Vec<&skein_core::AgentEvent> = sink
+        .events
+        .iter()
+        .filter_map(|e| match &e.event {
+            skein_sim::sink::EventKind::Agent(a @ skein_core::AgentEvent::GoalMoved { .. }) => Some(a),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(moved.len(), 4, "every agent re-aimed at the moved placement once: {moved:?}");
+    let shift = s.targets[0].team.goal_moved.expect("the summary says the placement moved");
+    assert!(shift > 0.0 && shift <= skein_core::agent::ARRIVAL_REACH, "moved by {shift} m");
+    // Goal seeking ended: every agent was in its set T_i.
+    let gs = s.switches.iter().find(|w| w.to == "goal_seeking").expect("goal seeking at the target");
+    assert!(gs.t_end.is_some(), "goal seeking ended");
 }

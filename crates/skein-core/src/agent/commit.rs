@@ -7,7 +7,7 @@ use crate::dynamics::{State, Vec3};
 use crate::formation::{FormationId, FormationSelector};
 use crate::graph::AgentId;
 use crate::leader::LeaderPlanner;
-use crate::message::Proposal;
+use crate::message::{Proposal, Stage, StageKind};
 use crate::planner::leader::braking;
 use crate::region::sensing::SensorView;
 
@@ -178,7 +178,16 @@ impl<P: LeaderPlanner> Agent<P> {
                 Commit::Switch
             }
             Decision::GoalSeek => {
-                let (to, c) = self.goal_seek_to(agreed, self.leader.sample(t).0.p);
+                let x0 = self.leader.sample(t).0;
+                let (to, c) = self.goal_seek_to(agreed, x0.p);
+                // The team at rest in that very template around that very point (the last
+                // target, after goal seeking brought it there in a formation its region cannot
+                // hold) has nothing to seek: it would goal-seek to where it is, every epoch.
+                let current = self.cycle.as_ref().map(|cs| cs.formation);
+                if current == Some(to) && (x0.p - c).norm() < 1e-9 && x0.v == Vec3::zeros() && x0.a == Vec3::zeros() {
+                    self.leader.park(t, c);
+                    return Commit::Keep;
+                }
                 let from = agreed.map_or(self.leader.sample(t).0.p, |p| p.candidate.start.p);
                 if let Some(cs) = &mut self.cycle {
                     (cs.seek_from, cs.seek_plan, cs.staged) =
@@ -201,18 +210,21 @@ impl<P: LeaderPlanner> Agent<P> {
         }
     }
 
-    /// Goal seeking to the target with a stage agreed past the bottleneck: it now ends there, in
-    /// the stage's template (slots re-assigned from the goals at the target when the scenario
-    /// assigns slots). The others' plans stay as they are: nobody's motion changes at this
-    /// instant, only where the next plans lead. Returns whether it did.
-    fn restage(&mut self, t: f64, stage: Option<crate::message::Stage>, out: &mut AgentOutput) -> bool {
+    /// Goal seeking with a stage agreed: past the bottleneck (it now ends there, not at the
+    /// target), or the placement at the target moved clear of a known obstacle; in the stage's
+    /// template (slots re-assigned from the current goals when the scenario assigns slots). The
+    /// others' plans stay as they are: nobody's motion changes at this instant, only where the
+    /// next plans lead. Returns whether it did.
+    fn restage(&mut self, t: f64, stage: Option<Stage>, out: &mut AgentOutput) -> bool {
         let me = self.params.id.index();
         let (Some(st), Some(cs)) = (stage, &mut self.cycle) else { return false };
         let Flight::GoalSeeking(sw) = &mut self.flight else { return false };
-        if cs.staged || st.c == sw.c || (st.formation.0 as usize) >= self.params.formations.len() {
+        let arrival = st.kind == StageKind::Arrival;
+        let same = st.c == sw.c && st.formation == sw.to;
+        if same || (!arrival && cs.staged) || (st.formation.0 as usize) >= self.params.formations.len() {
             return false;
         }
-        cs.staged = true;
+        cs.staged |= !arrival;
         let (old, new) = (&self.params.formations[sw.to.0 as usize], &self.params.formations[st.formation.0 as usize]);
         let slots = if cs.p.assign_slots {
             let at: Vec<Vec3> = sw.slots.iter().map(|&k| sw.c + old.offset(k)).collect();
@@ -222,19 +234,25 @@ impl<P: LeaderPlanner> Agent<P> {
         };
         let Some(&slot) = slots.get(me) else { return false };
         sw.goal = st.c + new.offset(slot);
-        let target = sw.c;
+        let from = sw.c;
         (sw.to, sw.c, sw.slots) = (st.formation, st.c, slots);
         sw.guide = None;
         sw.monitor = cs.p.deadlock.for_agent(me);
         self.offset = new.offset(slot);
-        out.events.push(AgentEvent::GoalSeekingStaged {
-            formation: new.name.clone(),
-            c: [st.c.x, st.c.y, st.c.z],
-            goal: [sw.goal.x, sw.goal.y, sw.goal.z],
-        });
+        let (formation, c, goal) = (new.name.clone(), [st.c.x, st.c.y, st.c.z], [sw.goal.x, sw.goal.y, sw.goal.z]);
+        if arrival {
+            // Still this phase's target, now at the moved placement: the leader, counted at
+            // it, goes on to the next one (after the last, it holds at the moved one).
+            if let Some(k) = self.leader.targets().iter().position(|q| *q == from) {
+                self.leader.move_target(k, st.c);
+            }
+            out.events.push(AgentEvent::GoalMoved { formation, from: [from.x, from.y, from.z], c, goal });
+            return true;
+        }
+        out.events.push(AgentEvent::GoalSeekingStaged { formation, c, goal });
         // The leader was placed on the target and counted it reached: it pursues it again,
         // from the stage.
-        if let Some(k) = self.leader.targets().iter().position(|q| *q == target) {
+        if let Some(k) = self.leader.targets().iter().position(|q| *q == from) {
             self.leader.pursue_again(k);
         }
         self.leader.park(t, st.c);

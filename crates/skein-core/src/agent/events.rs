@@ -268,6 +268,19 @@ pub enum AgentEvent {
         /// This agent's new goal, m.
         goal: [f64; 3],
     },
+    /// A goal of the placement goal seeking headed for lies in a known obstacle: the team heads
+    /// for `formation` around `c` (m) instead, the nearest clear placement to `from` (m), agreed
+    /// (agent/arrival.rs). Reaching it is reaching the target.
+    GoalMoved {
+        /// The template formed there.
+        formation: String,
+        /// The reference point headed for before, m.
+        from: [f64; 3],
+        /// The new reference point, m.
+        c: [f64; 3],
+        /// This agent's new goal, m.
+        goal: [f64; 3],
+    },
     /// Every agent is inside its set T_i: the consensus law takes over with the leader at rest
     /// at c. The values are this agent's own, measured.
     SwitchCompleted {

@@ -22,7 +22,7 @@ use crate::cycle::{by_priority, Baseline};
 use crate::dynamics::{State, Vec3};
 use crate::formation::FormationTemplate;
 use crate::leader::LeaderPlanner;
-use crate::message::{Stage, ROUTE_POINTS};
+use crate::message::{Stage, StageKind, ROUTE_POINTS};
 use crate::planner::route::{Route, RouteGrid, RouteOutcome, RouteSettings};
 use crate::region::sensing::SensorView;
 
@@ -175,7 +175,12 @@ impl<P: LeaderPlanner> Agent<P> {
     /// was when goal seeking started (the same point for every agent) to the target, on its
     /// current map — so the first bottleneck is the one the team was stopped by, and walls
     /// seen since are on the route.
+    /// A goal-seeking agent whose placement has a blocked goal proposes a new one first
+    /// (agent/arrival.rs).
     pub(super) fn seek_stage(&mut self) -> Option<Stage> {
+        if let Some(moved) = self.arrival_move() {
+            return Some(moved);
+        }
         let cs = self.cycle.as_ref().filter(|cs| cs.p.reform_after_bottleneck)?;
         let rs = cs.p.route?;
         let from = cs.seek_from?;
@@ -245,7 +250,7 @@ impl<P: LeaderPlanner> Agent<P> {
                     })
             });
             if let Some(c) = found {
-                return ((c - target).norm() >= 1.0).then_some(Stage { formation: f, c });
+                return ((c - target).norm() >= 1.0).then_some(Stage { formation: f, c, kind: StageKind::Passage });
             }
         }
         None
@@ -298,7 +303,7 @@ impl<P: LeaderPlanner> Agent<P> {
 }
 
 /// The world's horizontal bounds, m.
-fn plane_bounds(rp: &super::AgentRegionParams) -> ([f64; 2], [f64; 2]) {
+pub(super) fn plane_bounds(rp: &super::AgentRegionParams) -> ([f64; 2], [f64; 2]) {
     ([rp.spec.bounds_min.x, rp.spec.bounds_min.y], [rp.spec.bounds_max.x, rp.spec.bounds_max.y])
 }
 
@@ -311,7 +316,7 @@ fn half_across(t: &FormationTemplate, d: &[f64; 2]) -> f64 {
 
 /// The grid of `map` at altitude `z` (m) for the settings `s`, brought up to date: built when
 /// none is kept or an obstacle was dropped since, else grown by the obstacles changed since.
-fn grid_for<'a>(
+pub(super) fn grid_for<'a>(
     grids: &'a mut Vec<GridCache>,
     map: &super::KnownMap,
     lo: [f64; 2],

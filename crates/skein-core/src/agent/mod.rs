@@ -34,6 +34,7 @@
 //! [`Agent::step`] has a worked example.
 
 mod accessors;
+mod arrival;
 mod clock;
 mod commit;
 mod events;
@@ -52,6 +53,7 @@ mod workspace;
 #[cfg(test)]
 mod tests;
 
+pub use arrival::{ARRIVAL_REACH, ARRIVAL_ROOM, RING_STEP};
 pub use clock::EpochClock;
 pub use events::{AgentEvent, DropReason, Mode};
 pub use flight::{Flight, Guide, Steer, Switch};

@@ -236,10 +236,11 @@ pub fn best_template(templates: &[FormationTemplate]) -> FormationId {
 fn better_stage(a: Option<Stage>, b: Option<Stage>) -> Option<Stage> {
     match (a, b) {
         (Some(x), Some(y)) => {
-            let key = |s: &Stage| (s.formation, s.c.x, s.c.y, s.c.z);
+            let key = |s: &Stage| (s.kind, s.formation, s.c.x, s.c.y, s.c.z);
             let (kx, ky) = (key(&x), key(&y));
-            let order =
-                kx.0.cmp(&ky.0).then(kx.1.total_cmp(&ky.1)).then(kx.2.total_cmp(&ky.2)).then(kx.3.total_cmp(&ky.3));
+            let order = (kx.0, kx.1).cmp(&(ky.0, ky.1)).then(kx.2.total_cmp(&ky.2)).then(kx.3.total_cmp(&ky.3)).then(
+                kx.4.total_cmp(&ky.4),
+            );
             Some(if order.is_le() { x } else { y })
         }
         (x, None) => x,
@@ -304,7 +305,7 @@ impl Agreement {
             self.proposal.route.clone_from(&p.route);
             self.dirty = true;
         }
-        // The stage: any found beats none; of two, the lower (template id, point) — a total
+        // The stage: any found beats none; of two, the lower (kind, template id, point) — a total
         // order, so the flood settles on the same one whatever the order messages came in.
         let stage = better_stage(self.proposal.stage, p.stage);
         if stage != self.proposal.stage {
@@ -358,6 +359,7 @@ pub fn path_message(epoch: u64, origin: crate::graph::AgentId, tr: &Trajectory) 
 mod tests {
     use super::*;
     use crate::dynamics::State;
+    use crate::message::StageKind;
 
     fn templates() -> Vec<FormationTemplate> {
         vec![FormationTemplate::grid("square", 2, 4, 0.8), FormationTemplate::line("line", 1, 4, 0.4)]
@@ -448,10 +450,12 @@ mod tests {
 
     #[test]
     fn stages_settle_on_the_same_one_whatever_the_order_and_bad_ones_are_refused() {
-        let st = |f: u32, x: f64| Some(Stage { formation: FormationId(f), c: Vec3::new(x, 0.0, 1.0) });
+        let at = |kind, f: u32, x: f64| Some(Stage { formation: FormationId(f), c: Vec3::new(x, 0.0, 1.0), kind });
+        let st = |f: u32, x: f64| at(StageKind::Passage, f, x);
         let with = |origin: u32, stage: Option<Stage>| Proposal { stage, ..proposal(3, origin, 1.0, true, 0) };
-        let stages = [None, st(1, 2.0), st(0, 5.0), st(0, 4.0)];
-        // Every order of arrival gives the same agreed stage: template 0 at x = 4.
+        let stages = [None, st(1, 2.0), at(StageKind::Arrival, 0, 0.0), st(0, 5.0), st(0, 4.0)];
+        // Every order of arrival gives the same agreed stage: the passage stage in template 0
+        // at x = 4 (a passage stage before an arrival placement).
         for first in 0..stages.len() {
             let mut a = Agreement::new(with(1, stages[first]));
             for k in (0..stages.len()).rev().filter(|&k| k != first) {
