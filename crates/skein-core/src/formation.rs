@@ -170,6 +170,12 @@ pub fn assign_slots(positions: &[Vec3], slots: &[Vec3]) -> Vec<usize> {
 pub struct FormationSelector {
     /// Consecutive fits required before switching to a higher-priority template.
     pub needed: u32,
+    /// While set, the team does not move up to a template of a higher priority than this one
+    /// while its current template fits (the passage that made it move down is not yet behind
+    /// it, agent/commit.rs); a current template that no longer fits is still replaced by the
+    /// best that fits, at once.
+    #[serde(default)]
+    pub ceiling: Option<i32>,
     streak: u32,
     candidate: Option<FormationId>,
 }
@@ -177,7 +183,7 @@ pub struct FormationSelector {
 impl FormationSelector {
     /// A selector needing `needed` consecutive fits to move up in priority.
     pub fn new(needed: u32) -> Self {
-        Self { needed, streak: 0, candidate: None }
+        Self { needed, ceiling: None, streak: 0, candidate: None }
     }
 
     /// The formation to fly next, given the current one and which templates fit now. None:
@@ -191,8 +197,9 @@ impl FormationSelector {
         // Highest priority first; ties by index.
         let mut order: Vec<FormationId> = (0..templates.len() as u32).map(FormationId).collect();
         order.sort_by(|a, b| templates[b.0 as usize].priority.cmp(&templates[a.0 as usize].priority).then(a.cmp(b)));
-        let best = order.iter().copied().find(|&f| fits(f));
         let cur_ok = fits(current);
+        let under = |f: FormationId| !cur_ok || self.ceiling.is_none_or(|cap| templates[f.0 as usize].priority <= cap);
+        let best = order.iter().copied().find(|&f| fits(f) && under(f));
         let cur_pri = templates[current.0 as usize].priority;
         match best {
             None => {
@@ -329,6 +336,15 @@ mod tests {
         // Nothing fits in a 0.1 m slot: goal seeking.
         let slot = HPolytope::from_box(&Vec3::new(-5.0, -0.05, 0.0), &Vec3::new(5.0, 0.05, 2.0));
         assert_eq!(sel.choose(&templates, FormationId(1), fits_in(&slot)), None);
+        // Under a ceiling at the line's priority the square is not taken back while the line
+        // fits, however often the square fits too; when the line no longer fits, it is.
+        let mut sel = FormationSelector { ceiling: Some(line.priority), ..FormationSelector::new(1) };
+        for _ in 0..5 {
+            assert_eq!(sel.choose(&templates, FormationId(1), fits_in(&open)), Some(FormationId(1)));
+        }
+        assert_eq!(sel.choose(&templates, FormationId(1), |f| f == FormationId(0)), Some(FormationId(0)));
+        sel.ceiling = None;
+        assert_eq!(sel.choose(&templates, FormationId(1), fits_in(&open)), Some(FormationId(0)));
     }
 
     #[test]

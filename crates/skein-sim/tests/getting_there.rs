@@ -185,3 +185,17 @@ max = [8.7, 3.7, 2.5]
     let gs = s.switches.iter().find(|w| w.to == "goal_seeking").expect("goal seeking at the target");
     assert!(gs.t_end.is_some(), "goal seeking ended");
 }
+
+/// Regression: a 4-agent forest (`skein batch mixed --seed 2026`, case 36) flipped grid → column
+/// → grid for the whole run and reached no target: the grid fit again in the region the
+/// column's agents saw at rest, and not in the one its own agents saw, and c moved 7 cm. A
+/// template given up before a passage is now taken back only once the passage is behind.
+#[test]
+fn regression_grid_and_column_flipped_in_front_of_a_passage_for_the_whole_run() {
+    let case = generate_with(Family::Mixed, 2026, 36, Method::Framework, &CaseOptions::default());
+    let row = run_case(&case, Method::Framework, true).unwrap();
+    assert_eq!(row.agent_collisions + row.obstacle_contacts + row.limit_violations, 0, "{row:?}");
+    assert_eq!(row.agents, 4, "the case is the 4-agent forest");
+    assert!(row.success, "{row:?}");
+    assert!(row.switches <= 3, "no flipping: {} switches", row.switches);
+}

@@ -82,8 +82,15 @@ impl<P: LeaderPlanner> Agent<P> {
         out: &mut AgentOutput,
     ) {
         let me = self.params.id;
+        let c_now = self.leader.sample(t).0.p;
         let Some(cs) = &mut self.cycle else { return };
         cs.committed = Some(epoch);
+        // The passage that made the team move down is behind it once the leader is that far
+        // from where the switch started: moving up is allowed again.
+        if cs.hold.is_some_and(|(from, d)| (c_now - from).norm() >= d) {
+            cs.hold = None;
+        }
+        cs.selector.ceiling = cs.hold.map(|_| self.params.formations[cs.formation.0 as usize].priority);
         let prediction = epoch.is_multiple_of(cs.p.prediction_every.max(1));
         let agreed = cs.agreement.as_ref().filter(|a| a.epoch() == epoch).map(|a| a.proposal().clone());
         let mode_before = self.flight.mode();
@@ -364,6 +371,19 @@ impl<P: LeaderPlanner> Agent<P> {
                 slot: slots[me],
             }
         });
+        // Item 4 of issue 16: a template given up for a lower one before a passage is not taken
+        // back until the passage is behind the team: the leader must first get one plan's reach
+        // plus the larger template's radius from here. (Without it, a 4-agent forest case flipped
+        // grid → column → grid for 46 s: the grid fit again in the region the column's agents
+        // saw at rest, and not in the one it saw itself; c moved 7 cm.)
+        cs.hold = match (goal_seek, cs.p.route) {
+            (false, Some(_)) if new.priority < old.priority => {
+                let extent = old.offsets.iter().map(|o| o.xy().norm()).fold(0.0, f64::max);
+                Some((c, self.params.leader_limits.v_max * cs.p.leader_mpc.horizon + extent))
+            }
+            (false, _) => cs.hold,
+            (true, _) => None,
+        };
         self.offset = new.offset(slots[me]);
         let monitor = cs.p.deadlock.for_agent(me);
         let switch = Switch { to, slots, goal, c, started: t, plan: None, monitor, guide: None };

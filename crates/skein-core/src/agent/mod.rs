@@ -135,6 +135,9 @@ struct CycleState {
     seek_plan: Option<(u64, crate::planner::route::Route)>,
     /// Whether this goal-seeking phase was given its stage (once per phase).
     staged: bool,
+    /// After a switch down with routes: where it started (c, m) and how far the leader must
+    /// get from there before the team may move up again (m); agent/commit.rs.
+    hold: Option<(Vec3, f64)>,
 }
 
 /// A follower's state machine (module docs).
@@ -182,6 +185,7 @@ impl<P: LeaderPlanner> Agent<P> {
             seek_from: None,
             seek_plan: None,
             staged: false,
+            hold: None,
         });
         let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
         let agent = Self {
