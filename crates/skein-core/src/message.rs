@@ -147,7 +147,31 @@ pub struct Proposal {
     /// candidate's author found it on its route (goal seeking ends there in a formation, not
     /// only at the target); None: at the target.
     pub stage: Option<Stage>,
+    /// The goal-seeking agents' claims on the single-file passages next on their routes, one
+    /// per agent, by agent id (agent/passage.rs): merged as a union, so every agent holds the
+    /// same claims at the commit and gives way by the same order.
+    pub passages: Vec<PassageClaim>,
 }
+
+/// A goal-seeking agent's claim on the next passage on its route too narrow for two vehicles
+/// side by side (agent/passage.rs). Single precision: the route grid's cells are centimetres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PassageClaim {
+    /// The claiming agent.
+    pub agent: AgentId,
+    /// Where the passage begins and ends along the agent's route, m (horizontal).
+    pub entry: [f32; 2],
+    /// See `entry`.
+    pub exit: [f32; 2],
+    /// The route's length to the entry, m; inside the passage, minus the length already in it.
+    pub to_entry: f32,
+    /// The agent has made no progress for its deadlock window, or waits at the passage: the
+    /// order is kept on this passage.
+    pub jammed: bool,
+}
+
+/// Most passage claims in a proposal.
+pub const PASSAGE_CLAIMS: usize = 256;
 
 /// Where goal seeking ends, in which template: a point past a bottleneck on the leader's route
 /// where a template fits around it, or the formation at the target moved clear of a known

@@ -95,6 +95,7 @@ fn proposal(id: usize, cost: u8, ready: bool, complete: bool, along: u32) -> Pro
         complete,
         route: Vec::new(),
         stage: None,
+        passages: Vec::new(),
     }
 }
 

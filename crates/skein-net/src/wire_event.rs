@@ -130,6 +130,10 @@ enum AgentEventDef {
         c: [f64; 3],
         goal: [f64; 3],
     },
+    PassageWait {
+        entry: [f64; 2],
+        behind: u32,
+    },
     SwitchCompleted {
         formation: String,
         started: f64,
@@ -211,6 +215,7 @@ mod tests {
             AgentEvent::GoalSeekingStarted { goal: [1.0, 2.0, 3.0] },
             AgentEvent::GoalSeekingStaged { formation: "a".into(), c: [1.0, 2.0, 3.0], goal: [1.5, 2.0, 3.0] },
             AgentEvent::GoalMoved { formation: "a".into(), from: [0.0, 2.0, 3.0], c: [1.0, 2.0, 3.0], goal: [1.5, 2.0, 3.0] },
+            AgentEvent::PassageWait { entry: [4.0, 3.0], behind: 2 },
             AgentEvent::SwitchCompleted {
                 formation: "b".into(),
                 started: 2.55,

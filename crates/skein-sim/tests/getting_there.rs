@@ -199,3 +199,24 @@ fn regression_grid_and_column_flipped_in_front_of_a_passage_for_the_whole_run() 
     assert!(row.success, "{row:?}");
     assert!(row.switches <= 3, "no flipping: {} switches", row.switches);
 }
+
+/// Issue 16, item 5: with `planner.passage_order`, goal-seeking agents that jam at a door pass it
+/// one at a time in the agreed order, the others waiting outside (`passage_wait`), and the team
+/// gets through (a doorway case where the order engages).
+#[test]
+fn with_the_passage_order_a_jam_at_a_door_is_passed_one_at_a_time() {
+    let case = generate_with(Family::Doorway, 2026, 5, Method::Framework, &CaseOptions::default());
+    let toml = case.toml.replacen("[planner]\n", "[planner]\npassage_order = true\n", 1);
+    assert_ne!(toml, case.toml, "the case has a [planner] table");
+    let sc = skein_sim::Scenario::from_toml_str(&toml, std::path::Path::new("door.toml")).unwrap();
+    let mut sink = skein_sim::MemorySink::default();
+    let s = skein_sim::run(&sc, &mut sink, |_, _| {});
+    assert_eq!(s.agent_collisions + s.obstacle_contacts + s.limit_violations, 0, "{s:?}");
+    assert!(s.success, "the team got through: {:?}", s.targets);
+    let waits = sink
+        .events
+        .iter()
+        .filter(|e| matches!(e.event, skein_sim::sink::EventKind::Agent(skein_core::AgentEvent::PassageWait { .. })))
+        .count();
+    assert!(waits > 0, "somebody gave way at the door");
+}

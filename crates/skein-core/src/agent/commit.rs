@@ -7,7 +7,7 @@ use crate::dynamics::{State, Vec3};
 use crate::formation::{FormationId, FormationSelector};
 use crate::graph::AgentId;
 use crate::leader::LeaderPlanner;
-use crate::message::{Proposal, Stage, StageKind};
+use crate::message::{PassageClaim, Proposal, Stage, StageKind};
 use crate::planner::leader::braking;
 use crate::region::sensing::SensorView;
 
@@ -44,7 +44,9 @@ impl<P: LeaderPlanner> Agent<P> {
         match &self.flight {
             Flight::Switching(s) | Flight::GoalSeeking(s) => {
                 let ready = cs.p.target_set.contains(measured, &s.goal);
-                Proposal { stage, ..cycle::abstain(epoch, t_commit, me, s.c, ready, templates, complete) }
+                let jammed = s.hold.is_some() || s.monitor.stalled(t_commit);
+                let passages = s.passage.map(|c| PassageClaim { jammed, ..c }).into_iter().collect();
+                Proposal { stage, passages, ..cycle::abstain(epoch, t_commit, me, s.c, ready, templates, complete) }
             }
             // A rejoining agent takes no part in a switch: it does not hold the others back.
             Flight::Hover { .. } => cycle::abstain(epoch, t_commit, me, Vec3::zeros(), true, templates, complete),
@@ -149,6 +151,9 @@ impl<P: LeaderPlanner> Agent<P> {
             // A stage agreed: the plans are made below, towards it, as at any start.
             Step5::Continue if view_ok && self.restage(t, agreed.as_ref().and_then(|p| p.stage), out) => Commit::Stage,
             Step5::Continue => {
+                if let Some(p) = agreed.as_ref().filter(|_| view_ok) {
+                    self.right_of_way(&p.passages, measured, out);
+                }
                 self.plan_own(epoch, t, measured, out);
                 Commit::Continue
             }
@@ -386,7 +391,7 @@ impl<P: LeaderPlanner> Agent<P> {
         };
         self.offset = new.offset(slots[me]);
         let monitor = cs.p.deadlock.for_agent(me);
-        let switch = Switch { to, slots, goal, c, started: t, plan: None, monitor, guide: None };
+        let switch = Switch { to, slots, goal, c, started: t, plan: None, monitor, guide: None, passage: None, hold: None };
         self.flight = if goal_seek { Flight::GoalSeeking(switch) } else { Flight::Switching(switch) };
         // The reference point: the leader waits at rest at c for the consensus law to resume.
         self.leader.park(t, c);

@@ -281,6 +281,14 @@ pub enum AgentEvent {
         /// This agent's new goal, m.
         goal: [f64; 3],
     },
+    /// A goal-seeking agent gives way at the passage whose entry is `entry` (m, horizontal) to
+    /// `behind`, the first of the claims ahead of it, and waits outside (agent/passage.rs).
+    PassageWait {
+        /// The passage's entry on this agent's route, m.
+        entry: [f64; 2],
+        /// The agent with the right of way.
+        behind: u32,
+    },
     /// Every agent is inside its set T_i: the consensus law takes over with the leader at rest
     /// at c. The values are this agent's own, measured.
     SwitchCompleted {

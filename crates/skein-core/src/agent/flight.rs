@@ -18,6 +18,7 @@
 
 use crate::dynamics::Vec3;
 use crate::formation::FormationId;
+use crate::message::PassageClaim;
 use crate::planner::switching::DeadlockMonitor;
 use crate::trajectory::Trajectory;
 
@@ -42,6 +43,11 @@ pub struct Switch {
     pub monitor: DeadlockMonitor,
     /// While goal seeking with a route: where the route leads next (agent/guide.rs).
     pub guide: Option<Guide>,
+    /// While goal seeking with a route: this agent's claim on the single-file passage next on
+    /// it, as of its last route (agent/passage.rs).
+    pub passage: Option<PassageClaim>,
+    /// While it gives way at a passage: where it waits, m (agent/passage.rs).
+    pub hold: Option<Vec3>,
 }
 
 /// A point on the agent's route to its goal, what its own plans aim at while goal seeking.
@@ -174,6 +180,8 @@ mod tests {
             plan: None,
             monitor: DeadlockMonitor::new(1.0, 0.5, 1.6),
             guide: None,
+            passage: None,
+            hold: None,
         };
         assert_eq!(Flight::GoalSeeking(s.clone()).mode(), Mode::GoalSeeking);
         assert_eq!(Flight::Switching(s).steer(0.0, 0.01), Steer::Jerk(Vec3::zeros()), "no plan yet");

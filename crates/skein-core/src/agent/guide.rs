@@ -91,7 +91,13 @@ impl<P: LeaderPlanner> Agent<P> {
         let (goal, before, planned) = (sw.goal, sw.guide.is_some(), sw.plan.is_some());
         let p = [measured.p.x, measured.p.y];
         let outcome = self.route_on_map(p, goal, &rs);
+        let ordered = self.cycle.as_ref().is_some_and(|cs| cs.p.passage_order && cs.p.baseline == Baseline::Framework);
+        let claim = match &outcome {
+            Some(RouteOutcome::Found(route)) if ordered => self.claim_on(route, p, goal.z, &rs),
+            _ => None,
+        };
         let Flight::GoalSeeking(sw) = &mut self.flight else { return };
+        sw.passage = claim;
         match outcome {
             Some(RouteOutcome::Found(route)) => {
                 let g = route.lookahead(p, rs.ahead);

@@ -44,6 +44,7 @@ mod known_map;
 mod links;
 mod liveness;
 mod own_path;
+mod passage;
 mod params;
 mod paths;
 mod region_step;
@@ -55,6 +56,7 @@ mod tests;
 
 pub use arrival::{ARRIVAL_REACH, ARRIVAL_ROOM, RING_STEP};
 pub use clock::EpochClock;
+pub use passage::{PASSAGE_REACH, SAME_PASSAGE};
 pub use events::{AgentEvent, DropReason, Mode};
 pub use flight::{Flight, Guide, Steer, Switch};
 pub use guide::lead_half_width;

@@ -26,7 +26,7 @@ impl<P: LeaderPlanner> Agent<P> {
         out: &mut AgentOutput,
     ) {
         let (Some(view), Some(rp), Some(s)) = (view, &self.params.regions, self.flight.switch()) else { return };
-        let ahead = s.guide.map_or(s.goal, |g| g.point);
+        let ahead = s.hold.or(s.guide.map(|g| g.point)).unwrap_or(s.goal);
         self.regions.hold_own(epoch, t, self.params.id, rp, view, &measured.p, &ahead, out);
     }
 
@@ -36,9 +36,11 @@ impl<P: LeaderPlanner> Agent<P> {
         let someone_down = self.relay_down(epoch, t);
         let snap = self.regions.of_epoch(epoch);
         let (Some(cs), Some(sw)) = (&mut self.cycle, self.flight.switch_mut()) else { return };
-        let (goal, detour) = match sw.guide {
-            Some(g) => sw.monitor.goal_along(t, &measured.p, &g.point, g.remaining, &cs.p.target_set),
-            None => sw.monitor.goal(t, &measured.p, &sw.goal, &cs.p.target_set),
+        let (goal, detour) = match (sw.hold, sw.guide) {
+            // Waiting at a passage (agent/passage.rs).
+            (Some(h), _) => sw.monitor.goal(t, &measured.p, &h, &cs.p.target_set),
+            (None, Some(g)) => sw.monitor.goal_along(t, &measured.p, &g.point, g.remaining, &cs.p.target_set),
+            (None, None) => sw.monitor.goal(t, &measured.p, &sw.goal, &cs.p.target_set),
         };
         if detour {
             out.events.push(AgentEvent::DeadlockDetour { distance: (measured.p - sw.goal).norm() });

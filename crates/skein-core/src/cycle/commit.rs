@@ -163,6 +163,7 @@ mod tests {
             complete: true,
             route: Vec::new(),
             stage: None,
+            passages: Vec::new(),
         }
     }
 

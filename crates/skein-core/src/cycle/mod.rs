@@ -42,7 +42,8 @@ use serde::{Deserialize, Serialize};
 use crate::dynamics::Vec3;
 use crate::formation::{FormationId, FormationSelector, FormationTemplate};
 use crate::geometry::HPolytope;
-use crate::message::{Candidate, Proposal, Stage, Verdict};
+use crate::graph::AgentSet;
+use crate::message::{Candidate, PassageClaim, Proposal, Stage, Verdict, PASSAGE_CLAIMS};
 use crate::planner::leader::{control_points, MpcSettings};
 use crate::planner::switching::{DeadlockMonitor, SwitchSettings, TargetSet};
 use crate::trajectory::Trajectory;
@@ -86,6 +87,9 @@ pub struct CycleParams {
     /// family it costs time (the team stops to re-form at every door) for little more time in
     /// formation (docs/cycle.md).
     pub reform_after_bottleneck: bool,
+    /// Goal-seeking agents pass single-file passages one at a time in an agreed order, the
+    /// others waiting outside (agent/passage.rs). Framework only, with routes.
+    pub passage_order: bool,
 }
 
 /// What the cycle runs: the paper's framework or a baseline for comparison.
@@ -232,6 +236,16 @@ pub fn best_template(templates: &[FormationTemplate]) -> FormationId {
     by_priority(templates)[0]
 }
 
+/// Passage claims as a proposal may carry them: at most [`PASSAGE_CLAIMS`], finite, strictly
+/// by agent id, each from an agent whose proposal was merged.
+fn claims_valid(claims: &[PassageClaim], heard: &AgentSet) -> bool {
+    claims.len() <= PASSAGE_CLAIMS
+        && claims.windows(2).all(|w| w[0].agent < w[1].agent)
+        && claims.iter().all(|c| {
+            c.entry.iter().chain(&c.exit).all(|v| v.is_finite()) && c.to_entry.is_finite() && heard.contains(c.agent)
+        })
+}
+
 /// The better of two stages for the agreement (see [`Agreement::receive`]).
 fn better_stage(a: Option<Stage>, b: Option<Stage>) -> Option<Stage> {
     match (a, b) {
@@ -279,7 +293,8 @@ impl Agreement {
             && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()))
             && p.verdict.at.iter().flatten().all(|q| q.iter().all(|v| v.is_finite()))
             && p.route.iter().all(|q| q.iter().all(|v| v.is_finite()))
-            && p.stage.is_none_or(|st| st.c.iter().all(|v| v.is_finite()) && (st.formation.0 as usize) < templates);
+            && p.stage.is_none_or(|st| st.c.iter().all(|v| v.is_finite()) && (st.formation.0 as usize) < templates)
+            && claims_valid(&p.passages, &p.heard);
         if c.epoch != self.epoch()
             || !finite
             || p.verdict.at.len() != templates
@@ -311,6 +326,13 @@ impl Agreement {
         if stage != self.proposal.stage {
             self.proposal.stage = stage;
             self.dirty = true;
+        }
+        // The passage claims: a union by agent (each agent's claim of an epoch is one value).
+        for cl in &p.passages {
+            if let Err(k) = self.proposal.passages.binary_search_by_key(&cl.agent, |c| c.agent) {
+                self.proposal.passages.insert(k, *cl);
+                self.dirty = true;
+            }
         }
         if self.proposal.ready && !p.ready {
             self.proposal.ready = false;
@@ -445,6 +467,7 @@ mod tests {
             complete: true,
             route: Vec::new(),
             stage: None,
+            passages: Vec::new(),
         }
     }
 

@@ -81,6 +81,7 @@ pub fn abstain(
         complete,
         route: Vec::new(),
         stage: None,
+        passages: Vec::new(),
     }
 }
 
@@ -208,6 +209,7 @@ pub fn propose(input: &ProposeInput<'_>, caches: &mut Vec<MpcCache>) -> Proposed
         complete,
         route: Vec::new(),
         stage: None,
+        passages: Vec::new(),
     };
     Proposed { proposal, braking: braking_reason }
 }

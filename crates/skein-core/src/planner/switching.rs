@@ -142,6 +142,12 @@ impl DeadlockMonitor {
         Self { stagger: self.window * (index % 4) as f64 / 4.0, ..self }
     }
 
+    /// Whether no progress was made for the window by time `t` (s), outside a detour (a detour
+    /// is about to start, or the agent waits).
+    pub fn stalled(&self, t: f64) -> bool {
+        self.best.is_finite() && t >= self.detour_until && t - self.since > self.window + self.stagger
+    }
+
     /// The point to plan towards at time `t` (s) from position `p` for `slot` (m), and whether a
     /// detour started now (to be reported).
     pub fn goal(&mut self, t: f64, p: &Vec3, slot: &Vec3, target: &TargetSet) -> (Vec3, bool) {

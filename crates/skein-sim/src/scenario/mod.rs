@@ -108,6 +108,7 @@ struct RawPlanner {
     clearance: Option<f64>,
     route: Option<bool>,
     reform_after_bottleneck: Option<bool>,
+    passage_order: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -362,6 +363,9 @@ pub struct PlannerDefaults {
     /// Goal seeking through a bottleneck ends in a formation at a stage past it, not at the
     /// target (with `route`; docs/cycle.md).
     pub reform_after_bottleneck: bool,
+    /// Goal-seeking agents pass single-file passages one at a time in an agreed order (with
+    /// `route`; docs/cycle.md).
+    pub passage_order: bool,
 }
 
 impl Default for PlannerDefaults {
@@ -377,6 +381,7 @@ impl Default for PlannerDefaults {
             clearance: 0.01,
             route: true,
             reform_after_bottleneck: false,
+            passage_order: false,
         }
     }
 }
@@ -677,6 +682,7 @@ mod tests {
         assert_eq!(row("clearance"), format!("{} m", d.clearance));
         assert_eq!(row("route"), d.route.to_string());
         assert_eq!(row("reform_after_bottleneck"), d.reform_after_bottleneck.to_string());
+        assert_eq!(row("passage_order"), d.passage_order.to_string());
     }
 
     #[test]

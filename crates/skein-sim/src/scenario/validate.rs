@@ -663,6 +663,7 @@ impl Scenario {
                             ..RouteSettings::default()
                         }),
                         reform_after_bottleneck: pl.reform_after_bottleneck.unwrap_or(defaults.reform_after_bottleneck),
+                        passage_order: pl.passage_order.unwrap_or(defaults.passage_order),
                         baseline: match pl.baseline.as_deref() {
                             None | Some("framework") => Baseline::Framework,
                             Some("consensus") => Baseline::ConsensusOnly,

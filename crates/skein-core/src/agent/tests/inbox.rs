@@ -98,6 +98,7 @@ fn a_proposal_outside_the_running_agreement_is_dropped() {
         complete: true,
         route: Vec::new(),
         stage: None,
+        passages: Vec::new(),
     };
     a.send(Message::new(AgentId(2), Payload::Proposal(p)));
     a.step();

@@ -89,6 +89,7 @@ pub fn params(id: u32, cycle: bool, baseline: Baseline) -> AgentParams {
         baseline,
         route: Some(crate::planner::route::RouteSettings::default()),
         reform_after_bottleneck: false,
+        passage_order: false,
     };
     AgentParams {
         id: AgentId(id),
