@@ -134,6 +134,10 @@ enum AgentEventDef {
         entry: [f64; 2],
         behind: u32,
     },
+    OffSlotAtStart {
+        distance: f64,
+        slot: [f64; 3],
+    },
     SwitchCompleted {
         formation: String,
         started: f64,
@@ -216,6 +220,7 @@ mod tests {
             AgentEvent::GoalSeekingStaged { formation: "a".into(), c: [1.0, 2.0, 3.0], goal: [1.5, 2.0, 3.0] },
             AgentEvent::GoalMoved { formation: "a".into(), from: [0.0, 2.0, 3.0], c: [1.0, 2.0, 3.0], goal: [1.5, 2.0, 3.0] },
             AgentEvent::PassageWait { entry: [4.0, 3.0], behind: 2 },
+            AgentEvent::OffSlotAtStart { distance: 3.0, slot: [3.5, 2.5, 1.0] },
             AgentEvent::SwitchCompleted {
                 formation: "b".into(),
                 started: 2.55,

@@ -42,7 +42,13 @@ fn routes_get_the_team_out_of_traps_and_through_doors_where_the_paper_cycle_stay
 /// Four vehicles in a square flying from x = 1.5 m to `target` in a 14 m × 6 m world with a
 /// 3 m field of view; `planner` and `obstacles` are TOML appended to the scenario.
 fn square_to(name: &str, target: [f64; 2], duration: f64, planner: &str, obstacles: &str) -> skein_sim::Scenario {
-    let toml = format!(
+    let toml = square_toml(name, target, duration, planner, obstacles);
+    skein_sim::Scenario::from_toml_str(&toml, std::path::Path::new("square.toml")).unwrap()
+}
+
+/// The scenario text of [`square_to`].
+fn square_toml(name: &str, target: [f64; 2], duration: f64, planner: &str, obstacles: &str) -> String {
+    format!(
         r#"
 name = "{name}"
 [vehicle]
@@ -108,8 +114,7 @@ steps = 20
 "#,
         x = target[0],
         y = target[1],
-    );
-    skein_sim::Scenario::from_toml_str(&toml, std::path::Path::new("square.toml")).unwrap()
+    )
 }
 
 /// Issue 16, item 5: a wall with a door no template fits, the target far beyond it. The team
@@ -219,4 +224,94 @@ fn with_the_passage_order_a_jam_at_a_door_is_passed_one_at_a_time() {
         .filter(|e| matches!(e.event, skein_sim::sink::EventKind::Agent(skein_core::AgentEvent::PassageWait { .. })))
         .count();
     assert!(waits > 0, "somebody gave way at the door");
+}
+
+/// Regression: a team that does not start in its formation flew to its slots with the consensus
+/// law, which avoids nothing: four agents each started across a wall (with a 0.6 m door) from
+/// its slot flew through the wall and each other (4 obstacle contacts, 6 collisions). An agent
+/// that starts off its slot now hovers, says so, and joins the team at its next switch; a team
+/// none of whose agents is at its slot holds where it is.
+#[test]
+fn regression_agents_started_across_a_wall_from_their_slots_flew_through_it() {
+    let toml = r#"
+name = "swap-through-a-door"
+[vehicle]
+radius = 0.1
+v_max = 2.0
+a_max = 3.0
+j_max = 5.0
+field_of_view = 3.0
+[leader]
+start = [5.0, 3.0, 1.0]
+v_max = 1.0
+a_max = 2.0
+j_max = 4.0
+[[agents]]
+id = 1
+position = [6.5, 2.5, 1.0]
+[[agents]]
+id = 2
+position = [6.5, 3.5, 1.0]
+[[agents]]
+id = 3
+position = [3.5, 2.5, 1.0]
+[[agents]]
+id = 4
+position = [3.5, 3.5, 1.0]
+[graph]
+edges = [[1, 2], [2, 3], [3, 4], [4, 1]]
+leader_links = [1, 2, 3, 4]
+[[formations]]
+name = "swap"
+priority = 1
+offsets = [[-1.5, -0.5, 0.0], [-1.5, 0.5, 0.0], [1.5, -0.5, 0.0], [1.5, 0.5, 0.0]]
+[targets]
+points = [[5.0, 3.0, 1.0]]
+reach_radius = 0.15
+[control]
+epsilon = 0.1
+mu = 2.0
+formation = "swap"
+[timing]
+control_rate = 200.0
+planner_rate = 4.0
+prediction_rate = 2.0
+dt1 = 0.05
+dt2 = 0.2
+dt3 = 2.0
+[simulation]
+dt = 0.005
+duration = 10.0
+seed = 1
+record_rate = 10.0
+[world]
+min = [0.0, 0.0, 0.0]
+max = [10.0, 6.0, 2.5]
+[regions]
+space = "space"
+seed_ahead = true
+[planner]
+leader = "mpc"
+steps = 20
+[[obstacles]]
+kind = "box"
+min = [4.9, 0.0, 0.0]
+max = [5.1, 2.7, 2.5]
+[[obstacles]]
+kind = "box"
+min = [4.9, 3.3, 0.0]
+max = [5.1, 6.0, 2.5]
+"#;
+    let sc = skein_sim::Scenario::from_toml_str(toml, std::path::Path::new("swap.toml")).unwrap();
+    let mut sink = skein_sim::MemorySink::default();
+    let s = skein_sim::run(&sc, &mut sink, |_, _| {});
+    assert_eq!(s.agent_collisions + s.obstacle_contacts + s.limit_violations, 0, "{s:?}");
+    let off: Vec<u32> = sink
+        .events
+        .iter()
+        .filter(|e| matches!(e.event, skein_sim::sink::EventKind::Agent(skein_core::AgentEvent::OffSlotAtStart { .. })))
+        .map(|e| e.agent)
+        .collect();
+    assert_eq!(off, vec![1, 2, 3, 4], "every agent off its slot said so");
+    assert!(!s.success, "nobody reached a slot: no success");
 }

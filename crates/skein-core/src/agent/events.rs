@@ -220,6 +220,15 @@ pub enum AgentEvent {
         /// The agent.
         agent: u32,
     },
+    /// The agent started `distance` m from its slot `slot` (m) in the initial formation, beyond
+    /// the start tolerance: it hovers and joins the team at its next switch (the consensus law
+    /// would fly it there through whatever lies between).
+    OffSlotAtStart {
+        /// Distance from the slot, m.
+        distance: f64,
+        /// The slot, m.
+        slot: [f64; 3],
+    },
     /// A restarted agent took the team's leader plan and formation and flies with it again.
     Rejoined {
         /// Formation joined.

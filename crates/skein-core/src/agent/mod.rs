@@ -56,6 +56,10 @@ mod tests;
 
 pub use arrival::{ARRIVAL_REACH, ARRIVAL_ROOM, RING_STEP};
 pub use clock::EpochClock;
+
+/// How far from its slot an agent may start and still fly in formation from the first step, m
+/// (farther: it hovers and joins at the team's next switch; `Agent::step`).
+pub const START_TOLERANCE: f64 = 0.3;
 pub use passage::{PASSAGE_REACH, SAME_PASSAGE};
 pub use events::{AgentEvent, DropReason, Mode};
 pub use flight::{Flight, Guide, Steer, Switch};
@@ -140,6 +144,8 @@ struct CycleState {
     /// After a switch down with routes: where it started (c, m) and how far the leader must
     /// get from there before the team may move up again (m); agent/commit.rs.
     hold: Option<(Vec3, f64)>,
+    /// Whether the first step checked that the agent starts at its slot.
+    started: bool,
 }
 
 /// A follower's state machine (module docs).
@@ -188,6 +194,7 @@ impl<P: LeaderPlanner> Agent<P> {
             seek_plan: None,
             staged: false,
             hold: None,
+            started: false,
         });
         let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
         let agent = Self {
@@ -281,6 +288,9 @@ impl<P: LeaderPlanner> Agent<P> {
             self.region_tick(input, out);
             return;
         };
+        if self.cycle.as_ref().is_some_and(|cs| !cs.started) {
+            self.check_start(t, measured, out);
+        }
         self.region_tick(input, out);
         if let Some((epoch, s)) = self.clock.epoch_step(t) {
             self.proposal_tick(epoch, s, measured, out);
@@ -463,6 +473,23 @@ impl<P: LeaderPlanner> Agent<P> {
 
     /// The settings of the own braking trajectories (emergency stop, hover after a restart, a
     /// down neighbour's predicted stop): the leader MPC's grid, or a 2 s horizon in free flight.
+    /// The first step of the cycle: an agent that does not start at its slot (within
+    /// [`START_TOLERANCE`]) must not fly there with the consensus law, which avoids neither the
+    /// obstacles nor the others (a team started across a wall flew through it: 4 contacts). It
+    /// hovers, as a restarted agent does, and joins the team at its next switch, whose planner
+    /// brings it to its slot safely.
+    fn check_start(&mut self, t: f64, measured: &State, out: &mut AgentOutput) {
+        if let Some(cs) = &mut self.cycle {
+            cs.started = true;
+        }
+        let slot = self.leader.sample(t).0.p + self.offset;
+        let distance = (measured.p - slot).norm();
+        if distance > START_TOLERANCE {
+            self.flight = Flight::Hover { plan: braking(t, measured, &self.params.limits, &self.braking_settings()).0 };
+            out.events.push(AgentEvent::OffSlotAtStart { distance, slot: [slot.x, slot.y, slot.z] });
+        }
+    }
+
     fn braking_settings(&self) -> MpcSettings {
         self.params.cycle.map(|c| c.leader_mpc).unwrap_or(MpcSettings { horizon: 2.0, ..Default::default() })
     }
