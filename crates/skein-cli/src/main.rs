@@ -497,7 +497,10 @@ pub fn report_run(
         );
         for t in summary.targets.iter().filter(|t| t.team.goal_moved.is_some()) {
             let by = t.team.goal_moved.unwrap_or(0.0);
-            println!("  target {}: a goal around it lay in a known obstacle; the team's placement moved {by:.2} m", t.index + 1);
+            println!(
+                "  target {}: a goal around it lay in a known obstacle; the team's placement moved {by:.2} m",
+                t.index + 1
+            );
         }
         println!(
             "  min pair distance {:.3} m (2r = {:.3})  max |v|/v_max {:.3}  |a|/a_max {:.3}  |j|/j_max {:.3}",

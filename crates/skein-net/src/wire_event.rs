@@ -218,7 +218,12 @@ mod tests {
             AgentEvent::SwitchStarted { from: "a".into(), to: "b".into(), c: [1.0, -2.0, 0.5], slot: 3 },
             AgentEvent::GoalSeekingStarted { goal: [1.0, 2.0, 3.0] },
             AgentEvent::GoalSeekingStaged { formation: "a".into(), c: [1.0, 2.0, 3.0], goal: [1.5, 2.0, 3.0] },
-            AgentEvent::GoalMoved { formation: "a".into(), from: [0.0, 2.0, 3.0], c: [1.0, 2.0, 3.0], goal: [1.5, 2.0, 3.0] },
+            AgentEvent::GoalMoved {
+                formation: "a".into(),
+                from: [0.0, 2.0, 3.0],
+                c: [1.0, 2.0, 3.0],
+                goal: [1.5, 2.0, 3.0],
+            },
             AgentEvent::PassageWait { entry: [4.0, 3.0], behind: 2 },
             AgentEvent::OffSlotAtStart { distance: 3.0, slot: [3.5, 2.5, 1.0] },
             AgentEvent::SwitchCompleted {

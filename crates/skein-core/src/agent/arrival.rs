@@ -66,9 +66,11 @@ impl<P: LeaderPlanner> Agent<P> {
         let grid = grid_for(&mut self.workspace.route_grids, &self.map, lo, hi, c.z, &rs);
         let map = &self.map;
         // The grid (obstacles grown by the routes' inflation) rules out most goals at a lookup.
-        let blocked = current.offsets.iter().map(|o| c + o).any(|q| {
-            margin(&q) < tight || (grid.is_blocked([q.x, q.y]) && map.distance(&q, rs.inflate) < tight)
-        });
+        let blocked = current
+            .offsets
+            .iter()
+            .map(|o| c + o)
+            .any(|q| margin(&q) < tight || (grid.is_blocked([q.x, q.y]) && map.distance(&q, rs.inflate) < tight));
         if !blocked {
             return None;
         }

@@ -195,8 +195,11 @@ impl<P: LeaderPlanner> Agent<P> {
                 // The team at rest in that very template around that very point (the last
                 // target, after goal seeking brought it there in a formation its region cannot
                 // hold) has nothing to seek: it would goal-seek to where it is, every epoch.
+                // (Not with a member down: then goal seeking is the rule, never the consensus law.)
                 let current = self.cycle.as_ref().map(|cs| cs.formation);
-                if current == Some(to) && (x0.p - c).norm() < 1e-9 && x0.v == Vec3::zeros() && x0.a == Vec3::zeros() {
+                let whole = agreed.is_some_and(|p| self.liveness.whole_team_in(&p.heard));
+                let at_rest = x0.v == Vec3::zeros() && x0.a == Vec3::zeros();
+                if whole && current == Some(to) && (x0.p - c).norm() < 1e-9 && at_rest {
                     self.leader.park(t, c);
                     return Commit::Keep;
                 }
@@ -391,7 +394,8 @@ impl<P: LeaderPlanner> Agent<P> {
         };
         self.offset = new.offset(slots[me]);
         let monitor = cs.p.deadlock.for_agent(me);
-        let switch = Switch { to, slots, goal, c, started: t, plan: None, monitor, guide: None, passage: None, hold: None };
+        let switch =
+            Switch { to, slots, goal, c, started: t, plan: None, monitor, guide: None, passage: None, hold: None };
         self.flight = if goal_seek { Flight::GoalSeeking(switch) } else { Flight::Switching(switch) };
         // The reference point: the leader waits at rest at c for the consensus law to resume.
         self.leader.park(t, c);

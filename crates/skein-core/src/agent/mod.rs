@@ -44,8 +44,8 @@ mod known_map;
 mod links;
 mod liveness;
 mod own_path;
-mod passage;
 mod params;
+mod passage;
 mod paths;
 mod region_step;
 mod regions;
@@ -60,7 +60,6 @@ pub use clock::EpochClock;
 /// How far from its slot an agent may start and still fly in formation from the first step, m
 /// (farther: it hovers and joins at the team's next switch; `Agent::step`).
 pub const START_TOLERANCE: f64 = 0.3;
-pub use passage::{PASSAGE_REACH, SAME_PASSAGE};
 pub use events::{AgentEvent, DropReason, Mode};
 pub use flight::{Flight, Guide, Steer, Switch};
 pub use guide::lead_half_width;
@@ -68,6 +67,7 @@ pub use known_map::{KnownMap, MapReject, GROW_TOLERANCE, HULL_POINTS, MAP_BATCH,
 pub use links::{Link, Neighbour, NeighbourLinks};
 pub use liveness::{down_neighbours, stop_boxes, Failsafe, Liveness, SILENCE_ALARM};
 pub use params::{AgentParams, AgentRegionParams, ParamsError};
+pub use passage::{PASSAGE_REACH, SAME_PASSAGE};
 pub use paths::{KnownPath, PathBook};
 pub use regions::{footprint, CommonSnapshot, HeldRegion, RegionExchange, Seeds};
 pub use workspace::Workspace;

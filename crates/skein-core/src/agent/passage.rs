@@ -130,7 +130,11 @@ fn same_passage(a: &PassageClaim, b: &PassageClaim) -> bool {
     };
     let (sa, sb) = (seg(a), seg(b));
     // Two segments that do not cross are nearest at an end of one of them.
-    let d = sa.iter().map(|q| distance_to(&sb, *q)).chain(sb.iter().map(|q| distance_to(&sa, *q))).fold(f64::INFINITY, f64::min);
+    let d = sa
+        .iter()
+        .map(|q| distance_to(&sb, *q))
+        .chain(sb.iter().map(|q| distance_to(&sa, *q)))
+        .fold(f64::INFINITY, f64::min);
     d < SAME_PASSAGE || crosses(sa, sb)
 }
 

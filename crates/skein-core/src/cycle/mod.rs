@@ -252,9 +252,11 @@ fn better_stage(a: Option<Stage>, b: Option<Stage>) -> Option<Stage> {
         (Some(x), Some(y)) => {
             let key = |s: &Stage| (s.kind, s.formation, s.c.x, s.c.y, s.c.z);
             let (kx, ky) = (key(&x), key(&y));
-            let order = (kx.0, kx.1).cmp(&(ky.0, ky.1)).then(kx.2.total_cmp(&ky.2)).then(kx.3.total_cmp(&ky.3)).then(
-                kx.4.total_cmp(&ky.4),
-            );
+            let order = (kx.0, kx.1)
+                .cmp(&(ky.0, ky.1))
+                .then(kx.2.total_cmp(&ky.2))
+                .then(kx.3.total_cmp(&ky.3))
+                .then(kx.4.total_cmp(&ky.4));
             Some(if order.is_le() { x } else { y })
         }
         (x, None) => x,
