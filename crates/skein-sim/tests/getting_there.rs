@@ -229,8 +229,8 @@ fn with_the_passage_order_a_jam_at_a_door_is_passed_one_at_a_time() {
 /// Regression: a team that does not start in its formation flew to its slots with the consensus
 /// law, which avoids nothing: four agents each started across a wall (with a 0.6 m door) from
 /// its slot flew through the wall and each other (4 obstacle contacts, 6 collisions). An agent
-/// that starts off its slot now hovers, says so, and joins the team at its next switch; a team
-/// none of whose agents is at its slot holds where it is.
+/// that starts off its slot now hovers and says so, and at the first decided commit the team
+/// forms up by goal seeking (on routes, through the door both ways) to its target.
 #[test]
 fn regression_agents_started_across_a_wall_from_their_slots_flew_through_it() {
     let toml = r#"
@@ -281,7 +281,7 @@ dt2 = 0.2
 dt3 = 2.0
 [simulation]
 dt = 0.005
-duration = 10.0
+duration = 14.0
 seed = 1
 record_rate = 10.0
 [world]
@@ -313,5 +313,7 @@ max = [5.1, 6.0, 2.5]
         .map(|e| e.agent)
         .collect();
     assert_eq!(off, vec![1, 2, 3, 4], "every agent off its slot said so");
-    assert!(!s.success, "nobody reached a slot: no success");
+    assert!(s.success, "the team formed up at the target: {:?}", s.targets);
+    let gs = s.switches.first().expect("a goal-seeking phase");
+    assert!(gs.to == "goal_seeking" && gs.t_start < 0.1 && gs.t_end.is_some(), "{gs:?}");
 }

@@ -49,7 +49,11 @@ impl<P: LeaderPlanner> Agent<P> {
                 Proposal { stage, passages, ..cycle::abstain(epoch, t_commit, me, s.c, ready, templates, complete) }
             }
             // A rejoining agent takes no part in a switch: it does not hold the others back.
-            Flight::Hover { .. } => cycle::abstain(epoch, t_commit, me, Vec3::zeros(), true, templates, complete),
+            // (One that started off its slot does, until the team forms up.)
+            Flight::Hover { .. } => {
+                let ready = !(cs.off_start && !cs.settled);
+                cycle::abstain(epoch, t_commit, me, Vec3::zeros(), ready, templates, complete)
+            }
             Flight::Formation | Flight::Stopping { .. } => {
                 let input = ProposeInput {
                     epoch,
@@ -69,7 +73,8 @@ impl<P: LeaderPlanner> Agent<P> {
                 if let Some(reason) = proposed.braking {
                     out.events.push(AgentEvent::LeaderBraking { epoch, reason });
                 }
-                Proposal { route, stage, ..proposed.proposal }
+                // Until the first decided commit: every agent started at its slot (module docs).
+                Proposal { route, stage, ready: !cs.settled, ..proposed.proposal }
             }
         }
     }
@@ -139,10 +144,16 @@ impl<P: LeaderPlanner> Agent<P> {
                 Commit::Hold
             }
             Step5::Decided(d) => {
+                // At the first decided commit, when someone did not start at its slot, the team
+                // forms up: it goal-seeks to its target (on routes, goals clear of obstacles),
+                // where the formation is formed, whatever the verdict said.
+                let form_up = !cs.settled && agreed.as_ref().is_some_and(|p| !p.ready);
+                cs.settled = true;
+                let d = if form_up { Decision::GoalSeek } else { d };
                 // A decided commit ends an emergency stop: the formation resumes (with the leader
                 // at rest where its copies braked to) or a planner takes over.
                 self.flight = Flight::Formation;
-                self.carry_out(epoch, t, d, agreed.as_ref(), out)
+                self.carry_out(epoch, t, d, agreed.as_ref(), form_up, out)
             }
             Step5::Complete => {
                 self.finish_switch(t, measured, out);
@@ -174,6 +185,7 @@ impl<P: LeaderPlanner> Agent<P> {
         t: f64,
         d: Decision,
         agreed: Option<&Proposal>,
+        form_up: bool,
         out: &mut AgentOutput,
     ) -> Commit {
         match d {
@@ -199,7 +211,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 let current = self.cycle.as_ref().map(|cs| cs.formation);
                 let whole = agreed.is_some_and(|p| self.liveness.whole_team_in(&p.heard));
                 let at_rest = x0.v == Vec3::zeros() && x0.a == Vec3::zeros();
-                if whole && current == Some(to) && (x0.p - c).norm() < 1e-9 && at_rest {
+                if whole && !form_up && current == Some(to) && (x0.p - c).norm() < 1e-9 && at_rest {
                     self.leader.park(t, c);
                     return Commit::Keep;
                 }
@@ -288,6 +300,20 @@ impl<P: LeaderPlanner> Agent<P> {
         out: &mut AgentOutput,
     ) -> bool {
         let me = self.params.id;
+        // Started off its slot: at the first complete agreement that says someone did, the team
+        // forms up, this agent with it (as the commit rule has the others do).
+        if let Some(cs) = self.cycle.as_mut().filter(|cs| cs.off_start && !cs.settled) {
+            if let Some(p) = agreed.filter(|p| !p.ready) {
+                cs.settled = true;
+                (cs.seek_from, cs.seek_plan, cs.staged) = (Some(p.candidate.start.p), None, p.stage.is_some());
+                let (to, c) = self.goal_seek_to(Some(p), p.candidate.start.p);
+                self.flight = Flight::Formation;
+                self.start_switch(epoch, t, to, c, true, out);
+                let (origin, cost, along) = (p.candidate.origin, p.candidate.cost, p.verdict.along);
+                self.push_decision(epoch, Mode::Consensus, Commit::GoalSeek, origin, cost, along, out);
+                return true;
+            }
+        }
         let plan = agreed.filter(|p| !p.candidate.jerks.is_empty());
         let formation = self.links.reported_formation();
         let (Some(p), Some(f)) = (plan, formation) else {

@@ -146,6 +146,11 @@ struct CycleState {
     hold: Option<(Vec3, f64)>,
     /// Whether the first step checked that the agent starts at its slot.
     started: bool,
+    /// It did not: it hovers until the team forms up (agent/commit.rs).
+    off_start: bool,
+    /// A decided commit has happened (until then the proposals say whether everyone started
+    /// at its slot, in `ready`).
+    settled: bool,
 }
 
 /// A follower's state machine (module docs).
@@ -195,6 +200,8 @@ impl<P: LeaderPlanner> Agent<P> {
             staged: false,
             hold: None,
             started: false,
+            off_start: false,
+            settled: false,
         });
         let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
         let agent = Self {
@@ -223,6 +230,10 @@ impl<P: LeaderPlanner> Agent<P> {
     /// the team's. Without the cycle the leader is a function of time alone and is replayed.
     pub fn rejoining(params: AgentParams, planner: P, t: f64, measured: &State) -> (Self, Vec<AgentEvent>) {
         let (mut agent, events) = Self::new(params, planner, t);
+        // Not a start: the team flies on, and this agent joins it at its next switch.
+        if let Some(cs) = &mut agent.cycle {
+            (cs.started, cs.settled) = (true, true);
+        }
         agent.flight = Flight::Hover { plan: braking(t, measured, &agent.params.limits, &agent.braking_settings()).0 };
         (agent, events)
     }
@@ -476,14 +487,15 @@ impl<P: LeaderPlanner> Agent<P> {
     /// The first step of the cycle: an agent that does not start at its slot (within
     /// [`START_TOLERANCE`]) must not fly there with the consensus law, which avoids neither the
     /// obstacles nor the others (a team started across a wall flew through it: 4 contacts). It
-    /// hovers, as a restarted agent does, and joins the team at its next switch, whose planner
-    /// brings it to its slot safely.
+    /// hovers, and its proposals say it is not at its slot (`ready` false), so at the first
+    /// decided commit the whole team forms up: a switch to the initial formation around the
+    /// leader's start, whose planners bring every agent to its slot safely (agent/commit.rs).
     fn check_start(&mut self, t: f64, measured: &State, out: &mut AgentOutput) {
-        if let Some(cs) = &mut self.cycle {
-            cs.started = true;
-        }
         let slot = self.leader.sample(t).0.p + self.offset;
         let distance = (measured.p - slot).norm();
+        if let Some(cs) = &mut self.cycle {
+            (cs.started, cs.off_start) = (true, distance > START_TOLERANCE);
+        }
         if distance > START_TOLERANCE {
             self.flight = Flight::Hover { plan: braking(t, measured, &self.params.limits, &self.braking_settings()).0 };
             out.events.push(AgentEvent::OffSlotAtStart { distance, slot: [slot.x, slot.y, slot.z] });
