@@ -51,7 +51,7 @@ impl<P: LeaderPlanner> Agent<P> {
             // A rejoining agent takes no part in a switch: it does not hold the others back.
             // (One that started off its slot does, until the team forms up.)
             Flight::Hover { .. } => {
-                let ready = !(cs.off_start && !cs.settled);
+                let ready = !cs.off_start || cs.settled;
                 cycle::abstain(epoch, t_commit, me, Vec3::zeros(), ready, templates, complete)
             }
             Flight::Formation | Flight::Stopping { .. } => {
