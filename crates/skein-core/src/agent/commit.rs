@@ -215,11 +215,7 @@ impl<P: LeaderPlanner> Agent<P> {
                     self.leader.park(t, c);
                     return Commit::Keep;
                 }
-                let from = agreed.map_or(self.leader.sample(t).0.p, |p| p.candidate.start.p);
-                if let Some(cs) = &mut self.cycle {
-                    (cs.seek_from, cs.seek_plan, cs.staged) =
-                        (Some(from), None, agreed.is_some_and(|p| p.stage.is_some()));
-                }
+                self.seek_from(agreed.map_or(x0.p, |p| p.candidate.start.p), agreed);
                 self.start_switch(epoch, t, to, c, true, out);
                 Commit::GoalSeek
             }
@@ -234,6 +230,14 @@ impl<P: LeaderPlanner> Agent<P> {
         match agreed.and_then(|p| p.stage).filter(|_| framework) {
             Some(st) => (st.formation, st.c),
             None => (cycle::best_template(&self.params.formations), self.current_target().unwrap_or(here)),
+        }
+    }
+
+    /// A goal-seeking phase starts from `from` (m, where the leader was), with the `agreed`
+    /// proposal's stage, if one: its stage is looked for from there (agent/guide.rs).
+    fn seek_from(&mut self, from: Vec3, agreed: Option<&Proposal>) {
+        if let Some(cs) = &mut self.cycle {
+            (cs.seek_from, cs.seek_plan, cs.staged) = (Some(from), None, agreed.is_some_and(|p| p.stage.is_some()));
         }
     }
 
@@ -305,7 +309,7 @@ impl<P: LeaderPlanner> Agent<P> {
         if let Some(cs) = self.cycle.as_mut().filter(|cs| cs.off_start && !cs.settled) {
             if let Some(p) = agreed.filter(|p| !p.ready) {
                 cs.settled = true;
-                (cs.seek_from, cs.seek_plan, cs.staged) = (Some(p.candidate.start.p), None, p.stage.is_some());
+                self.seek_from(p.candidate.start.p, Some(p));
                 let (to, c) = self.goal_seek_to(Some(p), p.candidate.start.p);
                 self.flight = Flight::Formation;
                 self.start_switch(epoch, t, to, c, true, out);
@@ -332,9 +336,7 @@ impl<P: LeaderPlanner> Agent<P> {
             Decision::Switch { to, c } => (to, c, false),
             Decision::GoalSeek => {
                 let (to, c) = self.goal_seek_to(Some(p), p.candidate.start.p);
-                if let Some(cs) = &mut self.cycle {
-                    (cs.seek_from, cs.seek_plan, cs.staged) = (Some(p.candidate.start.p), None, p.stage.is_some());
-                }
+                self.seek_from(p.candidate.start.p, Some(p));
                 (to, c, true)
             }
         };
