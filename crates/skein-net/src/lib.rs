@@ -18,6 +18,7 @@ pub mod agent_node;
 pub mod config;
 mod inbox;
 pub mod protocol;
+pub mod security;
 mod wire_event;
 pub mod world_node;
 

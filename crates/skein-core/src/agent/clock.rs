@@ -31,6 +31,12 @@ impl EpochClock {
         ((t - k * period).abs() <= 1e-9 * period.max(1.0) && self.last.is_none_or(|l| e > l)).then_some(e)
     }
 
+    /// The epoch running at time `t` (s) by the clock alone (started or not), if there are epochs.
+    pub fn epoch_of(&self, t: f64) -> Option<u64> {
+        let period = self.period?;
+        Some(((t / period) * (1.0 + 1e-12) + 1e-12).floor().max(0.0) as u64)
+    }
+
     /// Marks `epoch` as started (its regions are grown or failed).
     pub fn start(&mut self, epoch: u64) {
         self.last = Some(epoch);

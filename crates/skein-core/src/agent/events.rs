@@ -61,6 +61,45 @@ pub enum DropReason {
     /// Bytes that did not decode as a message, or a message whose sender is not the
     /// publisher it came from (found by the transport, before the agent).
     Undecodable,
+    /// An agent id outside 1..=N, or a template id beyond the templates (`agent/admission.rs`).
+    BadId {
+        /// The id given.
+        id: u32,
+    },
+    /// A time stamp, alarm, plan start or epoch outside the window around the receiver's clock.
+    OutOfWindow,
+    /// A reported state outside the world bounds or the vehicle limits.
+    OutOfRange,
+    /// More faces, pieces, paths, set words, verdicts, route points, claims or obstacles than
+    /// the stated bound.
+    TooLarge,
+    /// Not signed by the roster key of the agent it claims to come from, or a kind that sender
+    /// may not send (found by the transport, before the agent; docs/network.md, "Security").
+    Unauthenticated,
+    /// A copy of something already taken, or older than the sender's replay window.
+    Replayed,
+}
+
+impl DropReason {
+    /// Short lower-case name (network.json counts drops by it).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            DropReason::WrongVersion { .. } => "wrong_version",
+            DropReason::NotNeighbour => "not_neighbour",
+            DropReason::NonFinite => "non_finite",
+            DropReason::OutOfOrder => "out_of_order",
+            DropReason::WrongEpoch { .. } => "wrong_epoch",
+            DropReason::MalformedPlanes => "malformed_planes",
+            DropReason::MalformedMap => "malformed_map",
+            DropReason::Undecodable => "undecodable",
+            DropReason::BadId { .. } => "bad_id",
+            DropReason::OutOfWindow => "out_of_window",
+            DropReason::OutOfRange => "out_of_range",
+            DropReason::TooLarge => "too_large",
+            DropReason::Unauthenticated => "unauthenticated",
+            DropReason::Replayed => "replayed",
+        }
+    }
 }
 
 /// Something an agent reports (goes to events.jsonl with the time and agent id).

@@ -34,6 +34,7 @@
 //! [`Agent::step`] has a worked example.
 
 mod accessors;
+mod admission;
 mod arrival;
 mod clock;
 mod commit;
@@ -54,6 +55,7 @@ mod workspace;
 #[cfg(test)]
 mod tests;
 
+pub use admission::{Admission, BOUNDS_SLACK, LIMIT_TOLERANCE, MAX_FACES, MAX_PIECES, PAST_WINDOW};
 pub use arrival::{ARRIVAL_REACH, ARRIVAL_ROOM, RING_STEP};
 pub use clock::EpochClock;
 
@@ -168,6 +170,8 @@ pub struct Agent<P = StraightLinePlanner> {
     cycle: Option<CycleState>,
     /// What the agent has seen (its route's map).
     map: KnownMap,
+    /// The bounds every received message is checked against before use.
+    admission: Admission,
     workspace: Workspace,
 }
 
@@ -211,6 +215,7 @@ impl<P: LeaderPlanner> Agent<P> {
             ),
             links: NeighbourLinks::new(&params.neighbours, t0),
             liveness: Liveness::new(team, t0),
+            admission: Admission::new(&params),
             params,
             offset,
             leader,
@@ -320,6 +325,10 @@ impl<P: LeaderPlanner> Agent<P> {
         let dropped = |reason| AgentEvent::MessageDropped { from: msg.from, reason };
         if msg.version != WIRE_VERSION {
             events.push(dropped(DropReason::WrongVersion { version: msg.version }));
+            return;
+        }
+        if let Err(reason) = self.admission.check(msg, t, self.clock.epoch_of(t)) {
+            events.push(dropped(reason));
             return;
         }
         let Some(k) = self.links.arrive(msg.from, t) else {

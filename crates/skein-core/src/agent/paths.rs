@@ -9,6 +9,8 @@ use crate::graph::AgentId;
 use crate::message::Candidate;
 use crate::trajectory::Trajectory;
 
+use super::admission::MAX_PIECES;
+
 /// A plan of another agent.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KnownPath {
@@ -26,9 +28,6 @@ pub struct PathBook {
     paths: Vec<Option<KnownPath>>,
     relay: Vec<Candidate>,
 }
-
-/// The longest plan taken from a message, in pieces (a 10 s plan at 1 ms steps).
-const MAX_PIECES: usize = 10_000;
 
 impl PathBook {
     /// No plans known for a team of `team`.
