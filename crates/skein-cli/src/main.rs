@@ -206,6 +206,30 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Make the team's keys: a roster (public keys) and one private key per process.
+    #[cfg(feature = "zenoh")]
+    #[command(
+        after_help = "Examples:\n  skein keys init --scenario scenarios/paper.toml --out keys/paper\n  skein agent --scenario scenarios/paper.toml --id 2 --keys keys/paper   # on drone 2\n\nCopy roster.toml to every computer, and each private key (world.key, agent-<i>.key) only to its own."
+    )]
+    Keys {
+        #[command(subcommand)]
+        action: KeysAction,
+    },
+}
+
+/// `skein keys` actions.
+#[cfg(feature = "zenoh")]
+#[derive(Subcommand)]
+enum KeysAction {
+    /// Write roster.toml and world.key, agent-1.key, … (0600) into a new or empty folder.
+    Init {
+        /// Scenario file (TOML): the team size.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Folder to write (refused if it already holds a roster or keys).
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 /// Faults injected on top of the scenario's `[faults]` (both transports).
@@ -255,6 +279,13 @@ pub struct ZenohFlags {
     /// how long an agent waits for the world), ms.
     #[arg(long, default_value_t = 2000)]
     pub command_timeout_ms: u64,
+    /// The team's keys: a folder from `skein keys init` (roster.toml and this process's own
+    /// .key file). `skein run --transport zenoh` makes throwaway keys when not given.
+    #[arg(long)]
+    pub keys: Option<PathBuf>,
+    /// No signatures: anyone on the network can forge any message (debugging only).
+    #[arg(long, conflicts_with = "keys")]
+    pub insecure: bool,
 }
 
 /// The world process's own flags.
@@ -294,6 +325,10 @@ pub struct NetFlags {
     pub command_timeout_ms: u64,
     /// See [`AgentFlags`].
     pub message_deadline_ms: u64,
+    /// See [`ZenohFlags`].
+    pub keys: Option<PathBuf>,
+    /// See [`ZenohFlags`].
+    pub insecure: bool,
 }
 
 /// The loopback port base of processes started apart.
@@ -311,6 +346,8 @@ impl NetFlags {
             speed: world.map_or(1.0, |w| w.speed),
             command_timeout_ms: z.command_timeout_ms,
             message_deadline_ms: agent.map_or(100, |a| a.message_deadline_ms),
+            keys: z.keys,
+            insecure: z.insecure,
         }
     }
 }
@@ -798,6 +835,19 @@ fn main() -> ExitCode {
         Command::Check { scenario, json } => {
             load(&scenario).and_then(|(sc, _)| check::check(&sc, json).map_err(failure))
         }
+        #[cfg(feature = "zenoh")]
+        Command::Keys { action: KeysAction::Init { scenario, out } } => load(&scenario).and_then(|(sc, _)| {
+            let roster = skein_net::security::init_keys(&out, &sc.name, sc.n()).map_err(|e| match e {
+                skein_net::security::SecurityError::Exists(_) => bad_input(e),
+                _ => failure(e),
+            })?;
+            println!(
+                "wrote {}: roster.toml (public: every computer), world.key and agent-1.key … agent-{}.key (private, 0600: each to its own computer only); {roster:?}",
+                out.display(),
+                sc.n()
+            );
+            Ok(())
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

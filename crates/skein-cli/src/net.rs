@@ -50,6 +50,7 @@ pub fn agent(sc: &Scenario, id: u32, net: &NetFlags, rejoin_at: Option<f64>) -> 
         message_deadline: Duration::from_millis(net.message_deadline_ms),
         world_timeout: Duration::from_millis(net.command_timeout_ms.max(1000) * 5),
         rejoin_at,
+        security: skein_net::security::select(net.keys.as_deref(), net.insecure, n as usize, id).map_err(bad_input)?,
     };
     match skein_net::run_agent(opts).map_err(net_failure)? {
         AgentExit::Finished => Ok(()),
@@ -79,6 +80,7 @@ pub fn world(
         speed: net.speed.max(0.0),
         command_timeout: Duration::from_millis(net.command_timeout_ms),
         startup_timeout: Duration::from_millis(net.connect_timeout_ms.max(5000) * 2),
+        security: skein_net::security::select(net.keys.as_deref(), net.insecure, n as usize, 0).map_err(bad_input)?,
     };
     let (folder, mut sink) = open_run_folder(out, quiet)?;
     let bar = progress_bar(sc, quiet)?;
@@ -104,7 +106,13 @@ pub fn world(
     let mut netjson = serde_json::to_value(&netsum).map_err(failure)?;
     if reproducible {
         // Wall-clock numbers differ run to run; the reproducible folder leaves them out.
-        netjson = serde_json::json!({ "transport": "zenoh" });
+        // The drop counts stay: they are what the receivers refused (0 on an undisturbed run).
+        netjson = serde_json::json!({
+            "transport": "zenoh",
+            "garbage": netsum.garbage,
+            "dropped": netsum.dropped,
+            "commands_rejected": netsum.commands_rejected,
+        });
     }
     let extra = vec![("network.json".to_string(), serde_json::to_string_pretty(&netjson).map_err(failure)? + "\n")];
     if !quiet {
@@ -112,17 +120,33 @@ pub fn world(
             l.map_or("n/a".to_string(), |l| format!("median {:.3} ms, p99 {:.3} ms", l.median_ms, l.p99_ms))
         };
         println!(
-            "  zenoh: state messages {}; hyperplane rounds {}; tick→command {}; late commands {}, late messages {}, garbage {}, agents lost {}",
+            "  zenoh: state messages {}; hyperplane rounds {}; tick→command {}; late commands {}, late messages {}, dropped {} {:?}, agents lost {}",
             f(&netsum.state_message),
             f(&netsum.hyperplane_round),
             f(&netsum.tick_to_command),
             netsum.late_commands,
             netsum.late_messages,
             netsum.garbage,
+            netsum.dropped,
             netsum.agents_lost
         );
     }
     report_run(sc, text, folder, sink, summary, wall, reproducible, quiet, &extra)
+}
+
+/// A throwaway keys folder, removed (with only the files `keys init` wrote) when dropped.
+struct TempKeys(std::path::PathBuf);
+
+impl Drop for TempKeys {
+    fn drop(&mut self) {
+        for name in std::fs::read_dir(&self.0).into_iter().flatten().flatten().map(|e| e.file_name()) {
+            let s = name.to_string_lossy();
+            if s == "roster.toml" || s.ends_with(".key") {
+                let _ = std::fs::remove_file(self.0.join(&name));
+            }
+        }
+        let _ = std::fs::remove_dir(&self.0);
+    }
 }
 
 /// `skein run --transport zenoh`: this process is the world; one child process per agent.
@@ -149,6 +173,22 @@ pub fn run_zenoh(
             );
         }
     }
+    // Secure by default: a throwaway roster for this run, in a private temporary folder that
+    // is removed when the run ends (the keys never enter the run folder).
+    let _keys_folder = if net.keys.is_none() && !net.insecure {
+        let dir =
+            std::env::temp_dir().join(format!("skein-keys-{}-{}", std::process::id(), skein_net::security::now_us()));
+        skein_net::security::init_keys(&dir, &sc.name, n as usize).map_err(failure)?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).map_err(failure)?;
+        }
+        net.keys = Some(dir.clone());
+        Some(TempKeys(dir))
+    } else {
+        None
+    };
     let net = &net;
     for p in 0..=n {
         let port = u32::from(net.port_base) + p;
@@ -171,6 +211,12 @@ pub fn run_zenoh(
         cmd.args(["--message-deadline-ms", &net.message_deadline_ms.to_string()]);
         if let Some(f) = &net.zenoh_config {
             cmd.arg("--zenoh-config").arg(f);
+        }
+        if let Some(k) = &net.keys {
+            cmd.arg("--keys").arg(k);
+        }
+        if net.insecure {
+            cmd.arg("--insecure");
         }
         for (flag, v) in [("--loss", faults.loss), ("--delay", faults.delay), ("--jitter", faults.jitter)] {
             if let Some(v) = v {

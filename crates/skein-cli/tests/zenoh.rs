@@ -74,6 +74,17 @@ fn world(scenario: &Path, out: &Path, port_base: u16, extra: &[&str]) -> Child {
         .expect("start the world")
 }
 
+/// A roster and keys for `scenario` in `dir/keys` (`skein keys init`); the `--keys` flag.
+fn keys(scenario: &Path, dir: &Path) -> PathBuf {
+    let k = dir.join("keys");
+    let o = Command::new(bin())
+        .args(["keys", "init", "--scenario", scenario.to_str().unwrap(), "--out", k.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    k
+}
+
 fn wait_ok(c: Child, what: &str) {
     let o = c.wait_with_output().unwrap();
     assert!(o.status.success(), "{what} failed: {}", String::from_utf8_lossy(&o.stderr));
@@ -127,16 +138,21 @@ fn the_paper_over_zenoh_with_four_agent_processes_is_the_in_process_run() {
 #[test]
 fn killing_one_agent_process_leaves_the_rest_of_the_team_safe() {
     use skein_net::protocol::{decode, Tick};
+    use skein_net::security::Kind;
     const KILL_AT: f64 = 7.0;
     let dir = tmp("kill");
     let paper = repo().join("scenarios/paper.toml");
     let out = dir.join("run");
     let base = 17320;
+    let k = keys(&paper, &dir);
+    let kf = ["--keys", k.to_str().unwrap()];
     let mut procs = Procs(Vec::new());
     for id in 1..=4 {
-        procs.0.push(agent(&paper, id, base, &[]));
+        procs.0.push(agent(&paper, id, base, &kf));
     }
-    let w = world(&paper, &out, base, &["--speed", "3"]);
+    let w = world(&paper, &out, base, &["--speed", "3", kf[0], kf[1]]);
+    // The observer reads the ticks with the roster (it checks the world's signature).
+    let reader = skein_net::security::load_keys(&k, 4, 1).unwrap();
     let mut cfg = skein_net::NetConfig::loopback(base, 9, 4, true);
     cfg.connect.truncate(5);
     cfg.listen = vec![format!("tcp/127.0.0.1:{}", base + 9)];
@@ -147,7 +163,8 @@ fn killing_one_agent_process_leaves_the_rest_of_the_team_safe() {
         assert!(start.elapsed() < Duration::from_secs(120), "no tick reached {KILL_AT} s");
         let Ok(Some(sample)) = ticks.recv_timeout(Duration::from_millis(200)) else { continue };
         let bytes = sample.payload().to_bytes();
-        let Some(tick) = decode::<Tick>(&bytes) else { continue };
+        let Ok(opened) = reader.open(&bytes, Kind::Tick, None) else { continue };
+        let Some(tick) = decode::<Tick>(&opened.body) else { continue };
         if tick.t >= KILL_AT {
             break tick.t;
         }
@@ -175,40 +192,165 @@ fn killing_one_agent_process_leaves_the_rest_of_the_team_safe() {
     assert!(events.contains("\"kind\":\"emergency_stop\""), "the formation must stop");
 }
 
-/// Garbage on an agent's key (bytes that do not decode, a bundle claiming another sender, a
-/// message of another schema version) is dropped and counted; no agent crashes.
+/// The attacks of issue 17 from an unauthenticated peer on the mesh (it has the roster, not
+/// the keys): forged ticks (`end`, step 10¹²), forged commands (jerk 1000, NaN), bundles with a
+/// panicking `Paths` origin 0 and an alarm on agent 2's key, a bundle of agent 2 claiming agent
+/// 4's messages, garbage, 1 MB bundles, and replays of real captured ticks and bundles. Every
+/// one is dropped before use and counted by kind in network.json, no process fails, and the
+/// run is the undisturbed in-process run byte for byte.
 #[test]
-fn garbage_and_forged_messages_are_dropped_and_counted() {
-    use skein_net::protocol::{encode, Bundle, NET_VERSION};
-    let dir = tmp("garbage");
+fn forged_and_replayed_traffic_from_an_unauthenticated_peer_is_refused_and_the_run_is_unchanged() {
+    use skein_core::graph::AgentId;
+    use skein_core::message::{Candidate, Message, Payload, StateReport};
+    use skein_core::{FormationId, State, Vec3};
+    use skein_net::protocol::{encode, Bundle, Command as Cmd, Tick, NET_VERSION};
+    use skein_net::security::{generate, Kind, Security};
+    let dir = tmp("attack");
     let free = repo().join("scenarios/free-space.toml");
+    let inproc = dir.join("inproc");
+    let o = Command::new(bin())
+        .args(["run", free.to_str().unwrap(), "--out", inproc.to_str().unwrap(), "--quiet", "--reproducible"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = dir.join("run");
     let base = 17340;
+    let k = keys(&free, &dir);
+    let kf = ["--keys", k.to_str().unwrap()];
     let mut procs = Procs(Vec::new());
+    // A long message deadline: the flood loads the machine (and other tests run beside this
+    // one), and a neighbour's message that is merely late would change the flight; this test
+    // is about what is accepted, not about latency.
     for id in 1..=4 {
-        procs.0.push(agent(&free, id, base, &[]));
+        procs.0.push(agent(&free, id, base, &[kf[0], kf[1], "--message-deadline-ms", "5000"]));
     }
-    let w = world(&free, &out, base, &["--speed", "4"]);
-    // The injector: a fifth peer on the same loopback mesh.
+    let w = world(&free, &out, base, &["--speed", "4", "--reproducible", "--command-timeout-ms", "5000", kf[0], kf[1]]);
+    // The attacker: a fifth peer on the same loopback mesh with keys of its own (a roster of
+    // the same size that is not the team's), and plain unsigned payloads.
     let mut cfg = skein_net::NetConfig::loopback(base, 9, 4, true);
     cfg.connect.truncate(5);
     cfg.listen = vec![format!("tcp/127.0.0.1:{}", base + 9)];
     let session = zenoh::open(cfg.zenoh().unwrap()).wait().unwrap();
-    let key = "skein/free-space/agent/2/out";
-    let forged =
-        Bundle { version: NET_VERSION, from: skein_core::graph::AgentId(9), k: 3, sent_at: 0.0, messages: vec![] };
-    let mut wrong_version = forged.clone();
-    wrong_version.from = skein_core::graph::AgentId(2);
-    wrong_version.version = NET_VERSION + 7;
+    let (roster, ids) = generate(4).unwrap();
+    let as_member = |i: usize| Security::Keys { roster: roster.clone(), me: Box::new(ids[i].clone()) };
+    let report = |alarm: Option<f64>| StateReport {
+        stamp: 1.0,
+        state: State::at_rest(Vec3::new(0.0, 0.0, 1.0)),
+        jerk: Vec3::zeros(),
+        formation: FormationId(0),
+        offset: Vec3::zeros(),
+        hovering: false,
+        alarm,
+    };
+    let origin0 = Candidate {
+        epoch: 1,
+        cost: 0.0,
+        origin: AgentId(0),
+        t0: 1.0,
+        start: State::at_rest(Vec3::zeros()),
+        step: 0.1,
+        jerks: vec![Vec3::zeros()],
+    };
+    let bundle = |from: u32, msgs: Vec<Message>| {
+        encode(&Bundle { version: NET_VERSION, from: AgentId(from), k: 5, sent_at: 0.0, messages: msgs })
+    };
+    let tick = |k: u64, end: bool| {
+        encode(&Tick {
+            version: NET_VERSION,
+            k,
+            t: 0.005 * k as f64,
+            measured: State::at_rest(Vec3::zeros()),
+            view: None,
+            end,
+        })
+    };
+    let forged: Vec<(String, Vec<u8>, Kind, usize)> = vec![
+        ("skein/free-space/agent/1/tick".into(), tick(1, true), Kind::Tick, 0),
+        ("skein/free-space/agent/2/tick".into(), tick(1_000_000_000_000, false), Kind::Tick, 0),
+        (
+            "skein/free-space/agent/2/out".into(),
+            bundle(2, vec![Message::new(AgentId(2), Payload::Paths(vec![origin0]))]),
+            Kind::Bundle,
+            2,
+        ),
+        (
+            "skein/free-space/agent/2/out".into(),
+            bundle(2, vec![Message::new(AgentId(2), Payload::State(report(Some(1.0))))]),
+            Kind::Bundle,
+            2,
+        ),
+        (
+            "skein/free-space/agent/2/out".into(),
+            bundle(2, vec![Message::new(AgentId(4), Payload::State(report(None)))]),
+            Kind::Bundle,
+            2,
+        ),
+        ("skein/free-space/agent/2/out".into(), vec![0u8; 1 << 20], Kind::Bundle, 2),
+    ];
+    let mut cmds = Vec::new();
+    for jerk in [Vec3::new(1000.0, 0.0, 0.0), Vec3::new(f64::NAN, 0.0, 0.0)] {
+        let c = Cmd {
+            version: NET_VERSION,
+            from: AgentId(3),
+            k: 10,
+            jerk,
+            events: vec![],
+            mode: skein_core::Mode::Consensus,
+            offset: Vec3::zeros(),
+            needs_view_next: false,
+            compute: 0.0,
+            bytes_sent: 0,
+            map_bytes: 0,
+            late: 0,
+            dropped: Default::default(),
+            lost: 0,
+            leader: None,
+            common: None,
+            latency_state: vec![],
+            latency_planes: vec![],
+        };
+        cmds.push(encode(&c));
+    }
+    // Captures of real traffic, replayed later.
+    let tick_sub = session.declare_subscriber("skein/free-space/agent/1/tick").wait().unwrap();
+    let out_sub = session.declare_subscriber("skein/free-space/agent/2/out").wait().unwrap();
     let start = Instant::now();
-    let mut sent = 0;
+    let mut sent = 0u64;
+    let mut captured: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut round = 0;
     while start.elapsed() < Duration::from_secs(3) {
-        session.put(key, b"\x00\xffnot a bundle".to_vec()).wait().unwrap();
-        session.put(key, encode(&forged)).wait().unwrap();
-        session.put(key, encode(&wrong_version)).wait().unwrap();
-        sent += 3;
+        round += 1;
+        for (key, body, kind, signer) in &forged {
+            if body.len() > 1000 && round % 10 != 1 {
+                continue; // the 1 MB payloads now and then
+            }
+            // Unsigned, signed by a stranger's key, and raw bytes.
+            let seq = skein_net::security::now_us();
+            session.put(key.as_str(), Security::Insecure { id: *signer as u32 }.seal(*kind, seq, body)).wait().unwrap();
+            session.put(key.as_str(), as_member(*signer).seal(*kind, seq, body)).wait().unwrap();
+            session.put(key.as_str(), body.clone()).wait().unwrap();
+            sent += 3;
+        }
+        for c in &cmds {
+            let seq = skein_net::security::now_us();
+            session.put("skein/free-space/agent/3/cmd", as_member(3).seal(Kind::Command, seq, c)).wait().unwrap();
+            session.put("skein/free-space/agent/3/cmd", c.clone()).wait().unwrap();
+            sent += 2;
+        }
+        while let Ok(Some(s)) = tick_sub.try_recv() {
+            captured.push(("skein/free-space/agent/1/tick".into(), s.payload().to_bytes().into_owned()));
+        }
+        while let Ok(Some(s)) = out_sub.try_recv() {
+            captured.push(("skein/free-space/agent/2/out".into(), s.payload().to_bytes().into_owned()));
+        }
+        for (key, bytes) in captured.iter().rev().take(20) {
+            session.put(key.as_str(), bytes.clone()).wait().unwrap();
+            sent += 1;
+        }
         std::thread::sleep(Duration::from_millis(20));
     }
+    assert!(captured.len() > 20, "captured {} real payloads to replay", captured.len());
+    drop((tick_sub, out_sub));
     session.close().wait().unwrap();
     wait_ok(w, "world");
     for (i, c) in procs.0.iter_mut().enumerate() {
@@ -218,11 +360,19 @@ fn garbage_and_forged_messages_are_dropped_and_counted() {
     let s = json(&out.join("summary.json"));
     assert_safe(&s);
     assert_eq!(s["targets_reached"], s["targets_total"]);
+    assert_eq!(s["commands_rejected"], 0, "forged commands never reach the plant");
+    for f in ["trajectory.csv", "events.jsonl"] {
+        let a = std::fs::read(inproc.join(f)).unwrap();
+        let b = std::fs::read(out.join(f)).unwrap();
+        assert!(a == b, "{f} differs from the undisturbed in-process run");
+    }
     let net = json(&out.join("network.json"));
-    let garbage = net["garbage"].as_u64().unwrap();
-    assert!(garbage > 0 && garbage <= 4 * sent as u64, "garbage {garbage} of {sent} sent");
-    let events = std::fs::read_to_string(out.join("events.jsonl")).unwrap();
-    assert!(events.contains("\"reason\":\"undecodable\""));
+    let dropped = &net["dropped"];
+    let count = |k: &str| dropped[k].as_u64().unwrap_or(0);
+    assert!(count("unauthenticated") > 0 && count("undecodable") > 0 && count("replayed") > 0, "{net}");
+    assert!(count("too_large") > 0, "{net}");
+    let total: u64 = dropped.as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+    assert!(total >= sent / 2 && total <= 8 * sent, "{total} dropped of {sent} sent: {net}");
 }
 
 /// A peer that never comes up is an error within the connect timeout, not a hang.

@@ -16,10 +16,10 @@
 //! act at the receiver: a message is dropped or held back by whole steps.
 
 use std::collections::BTreeMap;
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
-use skein_core::agent::{Agent, AgentEvent, AgentInput, AgentOutput, DropReason};
+use skein_core::agent::{Agent, AgentEvent, AgentInput, AgentOutput};
 use skein_core::graph::AgentId;
 use skein_core::leader::StraightLinePlanner;
 use skein_core::message::{Message, Payload};
@@ -31,9 +31,25 @@ use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
 use crate::config::NetConfig;
-use crate::inbox::{subscribe, subscribe_liveliness};
+use crate::inbox::{subscribe, subscribe_liveliness, Gate, Tally, QUEUE_INPUTS};
 use crate::protocol::{decode, encode, Bundle, Command, Keys, LeaderChange, Tick, WireEvent, NET_VERSION};
+use crate::security::{now_us, Kind, Opened, ReplayGuard, Security, Sequence};
 use crate::{wall_seconds, NetError};
+
+/// Most messages in one bundle (an agent sends a handful per step).
+pub const MAX_BUNDLE_MESSAGES: usize = 64;
+/// Most messages waiting to be due (held back by injected delay or sent early), and their
+/// bytes; beyond either the farthest-due are dropped and counted (`due_full`).
+pub const MAX_DUE: usize = 65_536;
+/// See [`MAX_DUE`].
+pub const MAX_DUE_BYTES: usize = 64 << 20;
+/// A bundle more than this many steps older than the agent's step is dropped (`out_of_window`).
+pub const LATE_STEPS: i64 = 4000;
+/// A tick more than this many steps ahead of the last is dropped (`out_of_window`): the world
+/// sends every step.
+pub const TICK_GAP: u64 = 1000;
+/// Ticks and bundles read while waiting for something else, at most (oldest dropped).
+const MAX_BUFFERED: usize = 4096;
 
 /// How one agent process runs.
 #[derive(Debug, Clone)]
@@ -53,6 +69,8 @@ pub struct AgentNodeOptions {
     /// A restarted process: it joins at the first tick at or after this time (s), as a
     /// [`Agent::rejoining`] agent.
     pub rejoin_at: Option<f64>,
+    /// Keys (the roster and this agent's own), or insecure.
+    pub security: Security,
 }
 
 /// How an agent process ended.
@@ -66,9 +84,18 @@ pub enum AgentExit {
 }
 
 enum Input {
-    Tick(Vec<u8>),
-    Bundle(AgentId, Vec<u8>),
+    Tick(Opened),
+    Bundle(AgentId, Opened),
     Alive(AgentId, bool),
+}
+
+impl Input {
+    fn bytes(&self) -> usize {
+        match self {
+            Input::Tick(o) | Input::Bundle(_, o) => o.body.len(),
+            Input::Alive(..) => 0,
+        }
+    }
 }
 
 /// Runs one agent until the world ends the run (or an injected crash).
@@ -82,13 +109,21 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
     let neighbours = sc.graph.neighbours(id).to_vec();
     let h = sc.control_period();
     let session = zenoh::open(opts.net.zenoh()?).wait().map_err(|e| NetError::Zenoh(format!("open: {e}")))?;
-    let (tx, rx) = mpsc::channel::<Input>();
-    let payload = |s: &zenoh::sample::Sample| s.payload().to_bytes().into_owned();
-    let mut subs = vec![subscribe(&session, keys.tick(id), &tx, move |s| Some(Input::Tick(payload(s))))?];
+    let (tx, rx) = mpsc::sync_channel::<Input>(QUEUE_INPUTS);
+    let gate = Gate::new(opts.security.clone());
+    let tally = gate.tally.clone();
+    let g = gate.clone();
+    let mut subs =
+        vec![subscribe(&session, keys.tick(id), &tx, &tally, move |s| g.open(s, Kind::Tick, None).map(Input::Tick))?];
     for &j in &neighbours {
-        subs.push(subscribe(&session, keys.out(j), &tx, move |s| Some(Input::Bundle(j, payload(s))))?);
+        let g = gate.clone();
+        subs.push(subscribe(&session, keys.out(j), &tx, &tally, move |s| {
+            g.open(s, Kind::Bundle, Some(j.0)).map(|o| Input::Bundle(j, o))
+        })?);
     }
-    let live = subscribe_liveliness(&session, keys.all_alive(), &tx, |s| {
+    let mut seq = Sequence::now();
+    let seal = |kind, seq: &mut Sequence, body: &[u8]| gate.security().seal(kind, seq.advance(), body);
+    let live = subscribe_liveliness(&session, keys.all_alive(), &tx, &tally, |s| {
         Keys::id_in(s.key_expr().as_str()).map(|a| Input::Alive(a, s.kind() == SampleKind::Put))
     })?;
     let out_pub = session
@@ -110,7 +145,7 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
     };
     let mut token = if opts.rejoin_at.is_none() { Some(declare(keys.alive(id))?) } else { None };
 
-    let mut node = Node::new(&opts, neighbours.clone());
+    let mut node = Node::new(&opts, neighbours.clone(), tally.clone());
     // Wait until every neighbour is up (its subscribers exist), then announce and say ready.
     let deadline = Instant::now() + Duration::from_millis(opts.net.connect_timeout_ms.max(1000));
     let mut up = std::collections::BTreeSet::new();
@@ -119,7 +154,10 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
             Ok(Input::Alive(a, true)) => {
                 up.insert(a);
             }
-            Ok(other) => node.buffer(other),
+            Ok(other) => {
+                gate.release(other.bytes());
+                node.buffer(other)
+            }
             Err(_) => {
                 let missing: Vec<String> =
                     neighbours.iter().filter(|j| !up.contains(j)).map(|j| j.0.to_string()).collect();
@@ -136,7 +174,10 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
         let spec = &sc.agents[id.index()];
         let hello = node.agent.as_ref().expect("agent").announce(0.0, &spec.initial);
         let b = Bundle { version: NET_VERSION, from: id, k: -1, sent_at: wall_seconds(), messages: vec![hello] };
-        out_pub.put(encode(&b)).wait().map_err(|e| NetError::Zenoh(format!("put: {e}")))?;
+        out_pub
+            .put(seal(Kind::Bundle, &mut seq, &encode(&b)))
+            .wait()
+            .map_err(|e| NetError::Zenoh(format!("put: {e}")))?;
     }
     let mut ready = if opts.rejoin_at.is_none() { Some(declare(keys.ready(id))?) } else { None };
 
@@ -145,7 +186,10 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
         let input = match node.take_buffered() {
             Some(i) => i,
             None => match rx.recv_timeout(Duration::from_millis(50)) {
-                Ok(i) => i,
+                Ok(i) => {
+                    gate.release(i.bytes());
+                    i
+                }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
                     if last_tick.elapsed() > opts.world_timeout {
                         return Err(NetError::Timeout(format!(
@@ -161,23 +205,17 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
                 }
             },
         };
-        let bytes = match input {
-            Input::Tick(b) => b,
+        let opened = match input {
+            Input::Tick(o) => o,
             other => {
                 node.take(other);
                 continue;
             }
         };
+        let Some(tick) = node.admit_tick(&opened, h) else { continue };
         last_tick = Instant::now();
-        let Some(tick) = decode::<Tick>(&bytes) else {
-            node.garbage += 1;
-            continue;
-        };
         if tick.end {
             break;
-        }
-        if node.last_k.is_some_and(|k| tick.k <= k) {
-            continue;
         }
         if node.agent.is_none() {
             // A restarted process: join at the first tick at or after its restart time.
@@ -208,8 +246,13 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
         let deadline = Instant::now() + opts.message_deadline;
         while !node.have_all(tick.k) {
             match rx.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
-                Ok(i @ Input::Tick(_)) => node.buffer(i),
-                Ok(other) => node.take(other),
+                Ok(i) => {
+                    gate.release(i.bytes());
+                    match i {
+                        i @ Input::Tick(_) => node.buffer(i),
+                        other => node.take(other),
+                    }
+                }
                 Err(_) => break,
             }
         }
@@ -223,10 +266,16 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
                 sent_at: wall_seconds(),
                 messages: std::mem::take(&mut node.outbox),
             };
-            out_pub.put(encode(&b)).wait().map_err(|e| NetError::Zenoh(format!("put: {e}")))?;
+            out_pub
+                .put(seal(Kind::Bundle, &mut seq, &encode(&b)))
+                .wait()
+                .map_err(|e| NetError::Zenoh(format!("put: {e}")))?;
         }
         node.outbox.clear();
-        cmd_pub.put(encode(&cmd)).wait().map_err(|e| NetError::Zenoh(format!("put: {e}")))?;
+        cmd_pub
+            .put(seal(Kind::Command, &mut seq, &encode(&cmd)))
+            .wait()
+            .map_err(|e| NetError::Zenoh(format!("put: {e}")))?;
     }
     drop(ready);
     drop(token);
@@ -243,16 +292,24 @@ struct Node {
     scenario: Scenario,
     neighbours: Vec<AgentId>,
     faults: LinkFaults,
-    /// Messages due: (step due, step sent, sender, index in its bundle) → message. The order
-    /// is the in-process network's, whatever order the bundles arrived in, so an on-time run
-    /// is step for step the in-process run.
-    due: BTreeMap<(i64, i64, u32, usize), Message>,
+    /// Messages due: (step due, step sent, sender, index in its bundle) → (message, its share
+    /// of the bundle's bytes). The order is the in-process network's, whatever order the
+    /// bundles arrived in, so an on-time run is step for step the in-process run.
+    due: BTreeMap<(i64, i64, u32, usize), (Message, usize)>,
+    due_bytes: usize,
+    /// Replays refused per (signer, kind).
+    replay: ReplayGuard,
+    /// Drops by kind, this receiver's own count (shared with the subscription callbacks).
     /// Newest bundle step heard per neighbour.
     heard: BTreeMap<AgentId, i64>,
     /// Neighbours not waited for (they missed a deadline and have not caught up).
     behind: std::collections::BTreeSet<AgentId>,
     buffered: std::collections::VecDeque<Input>,
+    /// The last step stepped.
     last_k: Option<u64>,
+    /// The newest tick taken (stepped or, by a restarted agent waiting to rejoin, skipped):
+    /// bundles are taken within a window around it.
+    seen_k: Option<u64>,
     outbox: Vec<Message>,
     out: AgentOutput,
     inbox: Vec<Message>,
@@ -260,13 +317,13 @@ struct Node {
     last_plan: Option<Trajectory>,
     last_common: Option<u64>,
     late: u64,
-    garbage: u64,
+    tally: Arc<Tally>,
     latency_state: Vec<f64>,
     latency_planes: Vec<f64>,
 }
 
 impl Node {
-    fn new(opts: &AgentNodeOptions, neighbours: Vec<AgentId>) -> Self {
+    fn new(opts: &AgentNodeOptions, neighbours: Vec<AgentId>, tally: Arc<Tally>) -> Self {
         let sc = &opts.scenario;
         let agent = opts.rejoin_at.is_none().then(|| Agent::new(sc.agent_params(opts.id), StraightLinePlanner, 0.0));
         let (agent, start_events) = match agent {
@@ -280,10 +337,13 @@ impl Node {
             scenario: sc.clone(),
             neighbours,
             due: BTreeMap::new(),
+            due_bytes: 0,
+            replay: ReplayGuard::new(now_us()),
             heard: BTreeMap::new(),
             behind: Default::default(),
             buffered: Default::default(),
             last_k: None,
+            seen_k: None,
             outbox: Vec::new(),
             out: AgentOutput::default(),
             inbox: Vec::new(),
@@ -291,13 +351,17 @@ impl Node {
             last_plan: None,
             last_common: None,
             late: 0,
-            garbage: 0,
+            tally,
             latency_state: Vec::new(),
             latency_planes: Vec::new(),
         }
     }
 
     fn buffer(&mut self, i: Input) {
+        if self.buffered.len() >= MAX_BUFFERED {
+            self.buffered.pop_front();
+            self.tally.add("buffer_full");
+        }
         self.buffered.push_back(i);
     }
 
@@ -308,18 +372,70 @@ impl Node {
     /// Takes a bundle or a liveliness change.
     fn take(&mut self, i: Input) {
         match i {
-            Input::Bundle(from, bytes) => self.take_bundle(from, &bytes),
+            Input::Bundle(from, o) => {
+                if let Err(reason) = self.replay.admit(&o) {
+                    self.tally.add(reason.kind());
+                    return;
+                }
+                self.take_bundle(from, &o.body)
+            }
             Input::Alive(..) | Input::Tick(_) => {}
         }
     }
 
+    /// The tick in an opened payload, if it is new and well-formed: the step after the last
+    /// one (within [`TICK_GAP`]), at its time k·h, with a finite state. Refused ticks are
+    /// counted.
+    fn admit_tick(&mut self, o: &Opened, h: f64) -> Option<Tick> {
+        if let Err(reason) = self.replay.admit(o) {
+            self.tally.add(reason.kind());
+            return None;
+        }
+        let Some(tick) = decode::<Tick>(&o.body) else {
+            self.tally.add("undecodable");
+            return None;
+        };
+        if tick.end {
+            return Some(tick);
+        }
+        if self.last_k.is_some_and(|k| tick.k <= k) {
+            return None; // a step already taken (a second copy)
+        }
+        let on_clock = (tick.t - tick.k as f64 * h).abs() <= 1e-6 * tick.t.abs().max(1.0);
+        if self.seen_k.is_some_and(|k| tick.k > k + TICK_GAP) || !on_clock {
+            self.tally.add("out_of_window");
+            return None;
+        }
+        if !tick.measured.is_finite() {
+            self.tally.add("non_finite");
+            return None;
+        }
+        self.seen_k = Some(self.seen_k.map_or(tick.k, |k| k.max(tick.k)));
+        Some(tick)
+    }
+
+    /// Takes the body of a bundle that came, sealed, on neighbour `from`'s key: every message
+    /// must be `from`'s own (relayed content travels inside `from`'s messages), the step
+    /// within the window around this agent's, the count within [`MAX_BUNDLE_MESSAGES`].
     fn take_bundle(&mut self, from: AgentId, bytes: &[u8]) {
-        let Some(b) = decode::<Bundle>(bytes).filter(|b| b.from == from) else {
-            // Not a bundle, or someone publishing on another agent's key.
-            self.garbage += 1;
-            self.out.events.push(AgentEvent::MessageDropped { from, reason: DropReason::Undecodable });
+        let Some(b) = decode::<Bundle>(bytes) else {
+            self.tally.add("undecodable");
             return;
         };
+        if b.from != from || b.messages.iter().any(|m| m.from != from) {
+            // Someone else's messages under `from`'s signature.
+            self.tally.add("unauthenticated");
+            return;
+        }
+        if b.messages.len() > MAX_BUNDLE_MESSAGES {
+            self.tally.add("too_large");
+            return;
+        }
+        let now_k = self.seen_k.map_or(0, |k| k as i64);
+        if b.k < -1 || b.k > now_k + 2 || b.k < now_k - LATE_STEPS {
+            self.tally.add("out_of_window");
+            return;
+        }
         let now = wall_seconds();
         if b.sent_at.is_finite() && b.k >= 0 {
             let has_planes = b.messages.iter().any(|m| matches!(m.payload, Payload::Planes(_)));
@@ -339,12 +455,21 @@ impl Node {
         let e = self.heard.entry(from).or_insert(-2);
         *e = (*e).max(b.k);
         let h = self.scenario.control_period();
+        let share = bytes.len() / b.messages.len().max(1) + 1;
         for (idx, m) in b.messages.into_iter().enumerate() {
             // Injected faults act here, at the receiver.
             if let Some(d) = self.faults.draw(from) {
                 let due = b.k + 1 + (d / h - 1e-9).ceil().max(0.0) as i64;
-                self.due.insert((due, b.k, from.0, idx), m);
+                if self.due.insert((due, b.k, from.0, idx), (m, share)).is_none() {
+                    self.due_bytes += share;
+                }
             }
+        }
+        // Bounded: the farthest-due go first.
+        while self.due.len() > MAX_DUE || self.due_bytes > MAX_DUE_BYTES {
+            let Some((_, (_, n))) = self.due.pop_last() else { break };
+            self.due_bytes -= n;
+            self.tally.add("due_full");
         }
     }
 
@@ -376,7 +501,9 @@ impl Node {
             if e.key().0 > k {
                 break;
             }
-            self.inbox.push(e.remove());
+            let (m, n) = e.remove();
+            self.due_bytes -= n;
+            self.inbox.push(m);
         }
     }
 
@@ -445,7 +572,7 @@ impl Node {
             bytes_sent,
             map_bytes,
             late: self.late,
-            garbage: self.garbage,
+            dropped: self.tally.counts(),
             lost: self.faults.lost(),
             leader,
             common,
@@ -472,8 +599,9 @@ mod tests {
             message_deadline: Duration::from_millis(10),
             world_timeout: Duration::from_millis(10),
             rejoin_at: None,
+            security: Security::Insecure { id: 1 },
         };
-        Node::new(&opts, vec![AgentId(2), AgentId(4)])
+        Node::new(&opts, vec![AgentId(2), AgentId(4)], Arc::default())
     }
 
     /// A bundle of `n` state reports of `from` sent in step `k`, stamped so that they can be told
@@ -511,6 +639,8 @@ mod tests {
         let mut a = node();
         let mut b = node();
         let bundles = [(4, 3, 1), (2, 3, 2), (2, 2, 1)];
+        a.seen_k = Some(2);
+        b.seen_k = Some(2);
         for &(from, k, n) in &bundles {
             a.take_bundle(AgentId(from), &bundle(from, k, n));
         }
@@ -526,25 +656,74 @@ mod tests {
         assert_eq!(order(&b), vec![(2, 2.0), (2, 3.0), (2, 3.1), (4, 3.0)]);
     }
 
+    fn dropped(n: &Node, kind: &str) -> u64 {
+        n.tally.counts().get(kind).copied().unwrap_or(0)
+    }
+
     #[test]
-    fn a_bundle_on_another_agents_key_is_garbage_not_its_message() {
+    fn a_bundle_on_another_agents_key_is_dropped_not_its_message() {
         let mut n = node();
         n.take_bundle(AgentId(2), &bundle(4, 1, 1)); // says it is 4's, came on 2's key
         n.take_bundle(AgentId(2), &[0xde, 0xad]);
-        assert_eq!(n.garbage, 2);
+        // A bundle of 2 with a message that claims to be 4's.
+        let mut b: Bundle = decode(&bundle(2, 1, 2)).unwrap();
+        b.messages[1].from = AgentId(4);
+        n.take_bundle(AgentId(2), &encode(&b));
+        assert_eq!((dropped(&n, "unauthenticated"), dropped(&n, "undecodable")), (2, 1));
         assert!(n.due.is_empty());
-        let undecodable = n
-            .out
-            .events
-            .iter()
-            .filter(|e| matches!(e, AgentEvent::MessageDropped { reason: DropReason::Undecodable, .. }));
-        assert_eq!(undecodable.count(), 2);
+        assert!(n.out.events.is_empty(), "transport drops are the node's count, not agent events");
+    }
+
+    #[test]
+    fn far_future_and_huge_bundles_are_dropped_and_the_due_queue_is_bounded() {
+        let mut n = node();
+        n.last_k = Some(100);
+        n.seen_k = Some(100);
+        n.take_bundle(AgentId(2), &bundle(2, 1_000_000_000_000, 1));
+        n.take_bundle(AgentId(2), &bundle(2, 100 - LATE_STEPS - 1, 1));
+        n.take_bundle(AgentId(2), &bundle(2, 50, MAX_BUNDLE_MESSAGES + 1));
+        assert_eq!((dropped(&n, "out_of_window"), dropped(&n, "too_large")), (2, 1));
+        assert!(n.due.is_empty() && n.heard.is_empty(), "nothing of them kept");
+        n.last_k = Some(10_000);
+        n.seen_k = Some(10_000);
+        for k in 0..3000 {
+            n.take_bundle(AgentId(2), &bundle(2, 10_001 - k, 32));
+        }
+        assert!(n.due.len() <= MAX_DUE && dropped(&n, "due_full") > 0);
+        let total: usize = n.due.values().map(|(_, b)| b).sum();
+        assert_eq!(total, n.due_bytes);
+    }
+
+    #[test]
+    fn ticks_are_taken_once_in_order_on_the_clock_and_finite() {
+        let world = Security::Insecure { id: 0 };
+        let mut n = node();
+        let h = 0.005;
+        let mut seq = now_us();
+        let mut tick = |k: u64, t: f64, x: f64| {
+            seq += 1;
+            let mut measured = State::at_rest(Vec3::zeros());
+            measured.p.x = x;
+            let body = encode(&Tick { version: NET_VERSION, k, t, measured, view: None, end: false });
+            world.open(&world.seal(Kind::Tick, seq, &body), Kind::Tick, None).unwrap()
+        };
+        let first = tick(3, 3.0 * h, 0.0);
+        assert!(n.admit_tick(&first, h).is_some());
+        n.last_k = Some(3);
+        assert!(n.admit_tick(&first, h).is_none(), "a replay");
+        assert_eq!(dropped(&n, "replayed"), 1);
+        assert!(n.admit_tick(&tick(3 + TICK_GAP + 1, (3 + TICK_GAP + 1) as f64 * h, 0.0), h).is_none());
+        assert!(n.admit_tick(&tick(4, 99.0, 0.0), h).is_none(), "off the clock");
+        assert!(n.admit_tick(&tick(4, 4.0 * h, f64::NAN), h).is_none());
+        assert_eq!((dropped(&n, "out_of_window"), dropped(&n, "non_finite")), (2, 1));
+        assert!(n.admit_tick(&tick(4, 4.0 * h, 0.0), h).is_some());
     }
 
     #[test]
     fn a_late_bundle_is_counted_late() {
         let mut n = node();
         n.last_k = Some(5);
+        n.seen_k = Some(5);
         n.take_bundle(AgentId(2), &bundle(2, 3, 1));
         assert_eq!(n.late, 1);
     }

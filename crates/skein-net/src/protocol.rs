@@ -25,7 +25,7 @@ use skein_core::Mode;
 pub use crate::wire_event::WireEvent;
 
 /// Version of the world/agent schema; a receiver drops payloads of another version.
-pub const NET_VERSION: u16 = 5;
+pub const NET_VERSION: u16 = 6;
 
 /// The key expressions of one run.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -155,8 +155,9 @@ pub struct Command {
     pub map_bytes: u64,
     /// Messages that arrived after the step's deadline so far (they are used one step late).
     pub late: u64,
-    /// Payloads received so far that did not decode or came from an impostor (dropped).
-    pub garbage: u64,
+    /// Payloads this agent's node dropped so far, by kind (`undecodable`, `unauthenticated`,
+    /// `replayed`, `out_of_window`, `too_large`, `queue_full`, …), as it measured them.
+    pub dropped: std::collections::BTreeMap<String, u64>,
     /// Messages the injected faults dropped at this receiver so far.
     pub lost: u64,
     /// Changes of the leader copy (agent 1 only).

@@ -115,7 +115,7 @@ pub enum Security {
         /// The team.
         roster: Roster,
         /// This process.
-        me: Identity,
+        me: Box<Identity>,
     },
     /// Nothing is signed or checked (debugging only: any peer can forge anything). The seal
     /// carries a zero signature, so the wire format is the same.
@@ -252,7 +252,7 @@ impl Sequence {
         Self(now_us())
     }
     /// The next number.
-    pub fn next(&mut self) -> u64 {
+    pub fn advance(&mut self) -> u64 {
         self.0 += 1;
         self.0
     }
@@ -366,7 +366,25 @@ pub fn load_keys(dir: &Path, n: usize, id: u32) -> Result<Security, SecurityErro
     if roster.keys.get(id as usize) != Some(&key.verifying_key()) {
         return Err(SecurityError::Invalid { path, what: format!("is not the key of member {id} in roster.toml") });
     }
-    Ok(Security::Keys { roster, me: Identity { id, key } })
+    Ok(Security::Keys { roster, me: Box::new(Identity { id, key }) })
+}
+
+/// The security of process `id` (0: the world) of a team of `n`: the keys in `keys`, or
+/// insecure when asked (with a warning on stderr), or an error saying how to get keys.
+pub fn select(keys: Option<&Path>, insecure: bool, n: usize, id: u32) -> Result<Security, String> {
+    match (keys, insecure) {
+        (Some(dir), _) => load_keys(dir, n, id).map_err(|e| e.to_string()),
+        (None, true) => {
+            eprintln!(
+                "warning: --insecure: messages are not signed or checked; anyone who can reach this process can forge any of them (debugging only)"
+            );
+            Ok(Security::Insecure { id })
+        }
+        (None, false) => Err(
+            "no keys: pass --keys DIR (made by `skein keys init --scenario S --out DIR`), or --insecure for debugging"
+                .to_string(),
+        ),
+    }
 }
 
 /// Reads a roster for a team of `n` agents.
@@ -411,7 +429,7 @@ mod tests {
 
     fn team() -> (Security, Security, Security) {
         let (roster, ids) = generate(2).unwrap();
-        let s = |i: usize| Security::Keys { roster: roster.clone(), me: ids[i].clone() };
+        let s = |i: usize| Security::Keys { roster: roster.clone(), me: Box::new(ids[i].clone()) };
         (s(0), s(1), s(2))
     }
 
@@ -460,7 +478,7 @@ mod tests {
         assert_eq!(g.admit(&open(start - 2 * CLOCK_SKEW)), Err(DropReason::Replayed));
         // A restarted process starts at its new start time: above everything it sent before.
         let mut s = Sequence::now();
-        assert!(s.next() > now_us() - 1_000_000);
+        assert!(s.advance() > now_us() - 1_000_000);
     }
 
     #[test]

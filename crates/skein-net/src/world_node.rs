@@ -28,8 +28,9 @@ use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
 use crate::config::NetConfig;
-use crate::inbox::{subscribe, subscribe_liveliness};
+use crate::inbox::{subscribe, subscribe_liveliness, Gate, QUEUE_INPUTS};
 use crate::protocol::{decode, encode, Command, Keys, Tick, NET_VERSION};
+use crate::security::{now_us, Kind, Opened, ReplayGuard, Security, Sequence};
 use crate::NetError;
 
 /// How the world process runs.
@@ -47,6 +48,8 @@ pub struct WorldOptions {
     pub command_timeout: Duration,
     /// How long to wait for every agent to come up.
     pub startup_timeout: Duration,
+    /// Keys (the roster and the world's own), or insecure.
+    pub security: Security,
 }
 
 /// Latency statistics of one kind of message, ms (wall clock, loopback or LAN).
@@ -88,8 +91,14 @@ pub struct NetworkSummary {
     pub late_commands: u64,
     /// Messages that arrived after their step's deadline (used late), all agents.
     pub late_messages: u64,
-    /// Payloads that did not decode or came from an impostor, all agents.
+    /// Payloads dropped by the receivers' own checks, all processes (the sum of `dropped`).
     pub garbage: u64,
+    /// Those drops by kind (`unauthenticated`, `replayed`, `undecodable`, `out_of_window`,
+    /// `too_large`, `queue_full`, …), as each receiver measured them: the world's own, plus
+    /// each agent's as last reported in its signed command.
+    pub dropped: std::collections::BTreeMap<String, u64>,
+    /// Agent commands the world refused (not finite, or above the jerk limit).
+    pub commands_rejected: u64,
     /// Times an agent process was lost (its liveliness token vanished).
     pub agents_lost: u64,
     /// Wall-clock seconds of the run.
@@ -97,7 +106,7 @@ pub struct NetworkSummary {
 }
 
 enum WorldInput {
-    Cmd(AgentId, Vec<u8>),
+    Cmd(AgentId, Opened),
     Alive(AgentId, bool),
     Ready(AgentId),
 }
@@ -120,7 +129,13 @@ pub struct RemoteFleet {
     speed: f64,
     started: Instant,
     timeout: Duration,
-    counters: Vec<(u64, u64, u64)>,
+    /// Per agent: late messages, messages lost to injected faults, node drops by kind.
+    counters: Vec<(u64, u64, std::collections::BTreeMap<String, u64>)>,
+    gate: Gate,
+    replay: ReplayGuard,
+    seq: Sequence,
+    j_max: f64,
+    commands_rejected: u64,
     lat_state: Vec<f64>,
     lat_planes: Vec<f64>,
     lat_tick: Vec<f64>,
@@ -137,16 +152,20 @@ impl RemoteFleet {
         let n = sc.n();
         let keys = Keys::new(&opts.run).map_err(NetError::Usage)?;
         let session = zenoh::open(opts.net.zenoh()?).wait().map_err(|e| NetError::Zenoh(format!("open: {e}")))?;
-        let (tx, rx) = mpsc::channel();
-        let id_of = |s: &zenoh::sample::Sample| Keys::id_in(s.key_expr().as_str());
+        let (tx, rx) = mpsc::sync_channel(QUEUE_INPUTS);
+        let gate = Gate::new(opts.security.clone());
+        let tally = gate.tally.clone();
+        let id_of = move |s: &zenoh::sample::Sample| Keys::id_in(s.key_expr().as_str()).filter(|a| a.index() < n);
+        let g = gate.clone();
         let subs = vec![
-            subscribe(&session, keys.all_cmds(), &tx, move |s| {
-                id_of(s).map(|a| WorldInput::Cmd(a, s.payload().to_bytes().into_owned()))
+            subscribe(&session, keys.all_cmds(), &tx, &tally, move |s| {
+                let a = id_of(s)?;
+                g.open(s, Kind::Command, Some(a.0)).map(|o| WorldInput::Cmd(a, o))
             })?,
-            subscribe_liveliness(&session, keys.all_alive(), &tx, move |s| {
+            subscribe_liveliness(&session, keys.all_alive(), &tx, &tally, move |s| {
                 id_of(s).map(|a| WorldInput::Alive(a, s.kind() == SampleKind::Put))
             })?,
-            subscribe_liveliness(&session, keys.all_ready(), &tx, move |s| {
+            subscribe_liveliness(&session, keys.all_ready(), &tx, &tally, move |s| {
                 id_of(s).filter(|_| s.kind() == SampleKind::Put).map(WorldInput::Ready)
             })?,
         ];
@@ -209,7 +228,12 @@ impl RemoteFleet {
             speed: opts.speed,
             started: Instant::now(),
             timeout: opts.command_timeout,
-            counters: vec![(0, 0, 0); n],
+            counters: vec![(0, 0, Default::default()); n],
+            gate,
+            replay: ReplayGuard::new(now_us()),
+            seq: Sequence::now(),
+            j_max: sc.limits.j_max,
+            commands_rejected: 0,
             lat_state: Vec::new(),
             lat_planes: Vec::new(),
             lat_tick: Vec::new(),
@@ -221,7 +245,7 @@ impl RemoteFleet {
     }
 
     /// Tells every agent the run is over and closes the session; returns the network summary.
-    pub fn shutdown(self) -> Result<NetworkSummary, NetError> {
+    pub fn shutdown(mut self) -> Result<NetworkSummary, NetError> {
         let end = Tick {
             version: NET_VERSION,
             k: u64::MAX,
@@ -230,8 +254,16 @@ impl RemoteFleet {
             view: None,
             end: true,
         };
+        let body = encode(&end);
         for p in &self.ticks {
-            p.put(encode(&end)).wait().map_err(|e| NetError::Zenoh(format!("put: {e}")))?;
+            let sealed = self.gate.security().seal(Kind::Tick, self.seq.advance(), &body);
+            p.put(sealed).wait().map_err(|e| NetError::Zenoh(format!("put: {e}")))?;
+        }
+        let mut dropped = self.gate.tally.counts();
+        for (_, _, d) in &self.counters {
+            for (k, v) in d {
+                *dropped.entry(k.clone()).or_default() += v;
+            }
         }
         let summary = NetworkSummary {
             transport: "zenoh",
@@ -240,7 +272,9 @@ impl RemoteFleet {
             tick_to_command: LatencyStats::of(self.lat_tick.clone()),
             late_commands: self.late_commands,
             late_messages: self.counters.iter().map(|c| c.0).sum(),
-            garbage: self.counters.iter().map(|c| c.1).sum(),
+            garbage: dropped.values().sum(),
+            dropped,
+            commands_rejected: self.commands_rejected,
             agents_lost: self.agents_lost,
             wall_time: self.started.elapsed().as_secs_f64(),
         };
@@ -320,8 +354,9 @@ impl Fleet for RemoteFleet {
         let sent = Instant::now();
         for i in 0..n {
             let tick = Tick { version: NET_VERSION, k, t, measured: measured[i], view: views[i].clone(), end: false };
+            let sealed = self.gate.security().seal(Kind::Tick, self.seq.advance(), &encode(&tick));
             // A failed put is a lost tick: the agent misses its command, its failsafe flies.
-            let _ = self.ticks[i].put(encode(&tick)).wait();
+            let _ = self.ticks[i].put(sealed).wait();
             results[i].alive = false;
             results[i].output = AgentOutput::default();
             results[i].compute = 0.0;
@@ -345,13 +380,31 @@ impl Fleet for RemoteFleet {
             match input {
                 WorldInput::Alive(a, up) => self.note_alive(a, up, notes),
                 WorldInput::Ready(a) => self.note_alive(a, true, notes),
-                WorldInput::Cmd(a, bytes) => {
-                    let Some(c) = decode::<Command>(&bytes).filter(|c| c.from == a && a.index() < n) else {
+                WorldInput::Cmd(a, o) => {
+                    self.gate.release(o.body.len());
+                    if let Err(reason) = self.replay.admit(&o) {
+                        self.gate.tally.add(reason.kind());
+                        continue;
+                    }
+                    let Some(c) = decode::<Command>(&o.body) else {
+                        self.gate.tally.add("undecodable");
                         continue;
                     };
+                    if c.from != a {
+                        self.gate.tally.add("unauthenticated");
+                        continue;
+                    }
                     let i = a.index();
                     if c.k != k {
                         continue; // an answer to an earlier step the world has moved past
+                    }
+                    let finite = c.jerk.iter().all(|v| v.is_finite());
+                    if !finite || c.jerk.norm() > self.j_max * (1.0 + 1e-9) {
+                        // Refused, never clamped: the failsafe flies this step.
+                        self.commands_rejected += 1;
+                        self.gate.tally.add(if finite { "out_of_range" } else { "non_finite" });
+                        got[i] = true;
+                        continue;
                     }
                     if !self.alive[i] {
                         self.note_alive(a, true, notes);
@@ -368,7 +421,7 @@ impl Fleet for RemoteFleet {
                     self.modes[i] = c.mode;
                     self.offsets[i] = c.offset;
                     self.needs_view[i] = c.needs_view_next;
-                    self.counters[i] = (c.late, c.garbage, c.lost);
+                    self.counters[i] = (c.late, c.lost, c.dropped);
                     self.lat_state.extend(&c.latency_state);
                     self.lat_planes.extend(&c.latency_planes);
                     if let Some(ch) = &c.leader {
@@ -389,7 +442,7 @@ impl Fleet for RemoteFleet {
     }
 
     fn messages_lost(&self) -> u64 {
-        self.counters.iter().map(|c| c.2).sum()
+        self.counters.iter().map(|c| c.1).sum()
     }
 }
 

@@ -28,10 +28,14 @@ fn four_skein_agent_processes_fly_the_in_process_run() {
     let port_base = 7720;
     let n = sc.n() as u32;
     let mesh = Endpoints { port_base, connect_timeout_ms: 15_000, ..Default::default() };
+    let keys = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("skein-agent-keys-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&keys);
+    skein_net::security::init_keys(&keys, &sc.name, sc.n()).unwrap();
     let mut children = Vec::new();
     for id in 1..=n {
         let child = Command::new(env!("CARGO_BIN_EXE_skein-agent"))
             .args(["--scenario", file.to_str().unwrap(), "--id", &id.to_string()])
+            .args(["--keys", keys.to_str().unwrap()])
             .args(["--port-base", &port_base.to_string(), "--run-name", "agentbin"])
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
@@ -46,6 +50,7 @@ fn four_skein_agent_processes_fly_the_in_process_run() {
         speed: 0.0,
         command_timeout: Duration::from_millis(2000),
         startup_timeout: Duration::from_secs(30),
+        security: skein_net::security::load_keys(&keys, sc.n(), 0).unwrap(),
     };
     let mut remote = MemorySink::default();
     let result = run_world(&opts, &mut remote, |_, _| {});
@@ -54,7 +59,8 @@ fn four_skein_agent_processes_fly_the_in_process_run() {
         assert!(o.status.success(), "skein-agent exited with {}: {}", o.status, String::from_utf8_lossy(&o.stderr));
     }
     let (summary, net) = result.expect("the world ran");
-    assert_eq!(net.garbage, 0);
+    assert_eq!(net.garbage, 0, "{:?}", net.dropped);
+    std::fs::remove_dir_all(&keys).unwrap();
     let mut local = MemorySink::default();
     let in_process = skein_sim::run(&sc, &mut local, |_, _| {});
     assert_eq!(summary.collisions, 0);
@@ -66,9 +72,12 @@ fn four_skein_agent_processes_fly_the_in_process_run() {
 #[test]
 fn bad_input_exits_2_with_one_line() {
     let (_, file) = paper("bad");
-    for args in
-        [vec!["--scenario", file.to_str().unwrap(), "--id", "9"], vec!["--scenario", "/nonexistent.toml", "--id", "1"]]
-    {
+    for args in [
+        vec!["--scenario", file.to_str().unwrap(), "--id", "9"],
+        vec!["--scenario", "/nonexistent.toml", "--id", "1"],
+        vec!["--scenario", file.to_str().unwrap(), "--id", "1"], // no keys and not --insecure
+        vec!["--scenario", file.to_str().unwrap(), "--id", "1", "--keys", "/nonexistent"],
+    ] {
         let o = Command::new(env!("CARGO_BIN_EXE_skein-agent")).args(&args).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");

@@ -94,6 +94,14 @@ pub enum SimEvent {
     /// The vehicle's computer is down: its flight controller brakes it to hover within its
     /// limits (the world's stand-in for an autopilot failsafe).
     FailsafeBraking,
+    /// The agent's command was refused (not finite, or a jerk above the vehicle's limit): the
+    /// world clamps nothing; the flight controller's failsafe flies the vehicle this step.
+    CommandRejected {
+        /// The jerk's norm, m/s³ (NaN if not finite).
+        jerk: f64,
+        /// The limit, m/s³.
+        limit: f64,
+    },
     /// The virtual leader moved faster than twice its speed limit between two control steps:
     /// it was parked at a switch's reference point or placed on a target (it is virtual). Not
     /// flight; trajectory.csv marks the next leader row `leader_jump`.

@@ -115,6 +115,9 @@ pub struct RunSummary {
     pub events: u64,
     /// Received messages the agents dropped (wrong version, unknown sender, non-finite, out of order).
     pub messages_dropped: u64,
+    /// Agent commands the world refused (not finite, or a jerk above the limit); the failsafe
+    /// flew the vehicle at those steps.
+    pub commands_rejected: u64,
     /// Messages the network lost (the scenario's `[faults]`: loss, bursts, silent agents).
     pub messages_lost: u64,
     /// BᵀP per axis (eq. 13).
@@ -195,6 +198,7 @@ pub struct Simulation<F: Fleet = LocalFleet<PerfectLinks>> {
     metrics: Metrics,
     guard_uses: Vec<u64>,
     dropped: u64,
+    commands_rejected: u64,
     events: u64,
     k: usize,
     leader_events: Vec<LeaderEvent>,
@@ -364,6 +368,7 @@ impl<F: Fleet> Simulation<F> {
             },
             guard_uses: vec![0; n],
             dropped: 0,
+            commands_rejected: 0,
             events: 0,
             k: 0,
             leader_events: Vec::new(),
@@ -553,7 +558,18 @@ impl<F: Fleet> Simulation<F> {
             self.epoch_time[i] += r.compute;
             self.bytes_sent += r.bytes_sent;
             self.map_bytes += r.map_bytes;
-            if r.alive {
+            let jerk = r.output.jerk;
+            let limit = self.scenario.limits.j_max;
+            // Commands come from outside the world's process: a jerk that is not finite or
+            // above the limit is refused and counted, never clamped (the failsafe flies).
+            let refused = r.alive && (!jerk.iter().all(|v| v.is_finite()) || jerk.norm() > limit * (1.0 + 1e-9));
+            if refused {
+                self.commands_rejected += 1;
+                let norm = if jerk.iter().all(|v| v.is_finite()) { jerk.norm() } else { f64::NAN };
+                self.emit(sink, t, i as u32 + 1, EventKind::Sim(SimEvent::CommandRejected { jerk: norm, limit }));
+            }
+            let r = &self.results[i];
+            if r.alive && !refused {
                 self.failsafe[i] = None;
                 self.jerks[i] = r.output.jerk;
             } else {
@@ -806,6 +822,7 @@ impl<F: Fleet> Simulation<F> {
             },
             events: self.events,
             messages_dropped: self.dropped,
+            commands_rejected: self.commands_rejected,
             messages_lost: self.fleet.messages_lost(),
             consensus_gain: sc.gain.k,
             epsilon: sc.epsilon,

@@ -408,7 +408,7 @@ impl LinkModel for Mutator {
     fn transmit(&mut self, _t: f64, _from: AgentId, _to: AgentId, msg: &Message, inbox: &mut Vec<Message>) {
         inbox.push(msg.clone());
         // Every proposal, batch, path and map message; one state report in 16.
-        if matches!(msg.payload, Payload::State(_)) && next(&mut self.rng) % 16 != 0 {
+        if matches!(msg.payload, Payload::State(_)) && !next(&mut self.rng).is_multiple_of(16) {
             return;
         }
         for _ in 0..4 {

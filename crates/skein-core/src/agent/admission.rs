@@ -181,8 +181,8 @@ impl Admission {
         self.epoch(c.epoch, epoch)?;
         cap(c.jerks.len(), MAX_PIECES)?;
         finite([c.t0, c.step])?;
-        // +∞: "no plan" (a braking leader); never NaN, never below 0.
-        if c.cost.is_nan() || c.cost < 0.0 {
+        // +∞: "no plan" (a braking leader); never NaN or −∞ (a solver's cost may be −1e-13).
+        if c.cost.is_nan() || c.cost == f64::NEG_INFINITY {
             return Err(DropReason::NonFinite);
         }
         if c.step <= 0.0 || (t - c.t0).abs() > PAST_WINDOW {

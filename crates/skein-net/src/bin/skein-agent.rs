@@ -52,6 +52,12 @@ struct Args {
     /// How long without a tick from the world before giving up, ms.
     #[arg(long, default_value_t = 10000)]
     world_timeout_ms: u64,
+    /// The team's keys: a folder from `skein keys init` (roster.toml and agent-<id>.key).
+    #[arg(long)]
+    keys: Option<PathBuf>,
+    /// No signatures: anyone on the network can forge any message (debugging only).
+    #[arg(long, conflicts_with = "keys")]
+    insecure: bool,
 }
 
 fn main() -> ExitCode {
@@ -71,6 +77,13 @@ fn main() -> ExitCode {
         eprintln!("error: --id {}: the scenario has agents 1..={n}", args.id);
         return ExitCode::from(2);
     }
+    let security = match skein_net::security::select(args.keys.as_deref(), args.insecure, n as usize, args.id) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let endpoints = Endpoints {
         port_base: args.port_base,
         listen: args.listen,
@@ -86,6 +99,7 @@ fn main() -> ExitCode {
         message_deadline: Duration::from_millis(args.message_deadline_ms),
         world_timeout: Duration::from_millis(args.world_timeout_ms),
         rejoin_at: args.rejoin_at,
+        security,
     };
     match run_agent(opts) {
         Ok(AgentExit::Finished) => ExitCode::SUCCESS,
