@@ -375,6 +375,73 @@ fn forged_and_replayed_traffic_from_an_unauthenticated_peer_is_refused_and_the_r
     assert!(total >= sent / 2 && total <= 8 * sent, "{total} dropped of {sent} sent: {net}");
 }
 
+fn rss_kb(pid: u32) -> u64 {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    s.lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next().and_then(|n| n.parse().ok()))
+        .unwrap_or(0)
+}
+
+/// Bounded memory under a flood that passes the seal (`--insecure`, or a team member gone
+/// bad): 100 MB of decodable 1 MB bundles, with steps far ahead and just behind, on agent 2's
+/// key. Before the bounds an agent grew from 16 to 351 MB and never shrank; now every input
+/// queue, the due queue and the bundle size are bounded, and the agent's RSS stays flat.
+#[test]
+fn a_flood_of_decodable_junk_leaves_an_agents_memory_flat() {
+    use skein_core::graph::AgentId;
+    use skein_core::message::{Halfspace, Message, Payload, PlaneBatch};
+    use skein_net::protocol::{encode, Bundle, NET_VERSION};
+    use skein_net::security::{Kind, Security};
+    let dir = tmp("flood");
+    let free = repo().join("scenarios/free-space.toml");
+    let out = dir.join("run");
+    let base = 17380;
+    let mut procs = Procs(Vec::new());
+    for id in 1..=4 {
+        procs.0.push(agent(&free, id, base, &["--insecure"]));
+    }
+    let w = world(&free, &out, base, &["--speed", "2", "--insecure"]);
+    let mut cfg = skein_net::NetConfig::loopback(base, 9, 4, true);
+    cfg.connect.truncate(5);
+    cfg.listen = vec![format!("tcp/127.0.0.1:{}", base + 9)];
+    let session = zenoh::open(cfg.zenoh().unwrap()).wait().unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    let victim = procs.0[0].id();
+    let before = rss_kb(victim);
+    // 64 region batches of 2 kB faces each, ~1 MB a bundle.
+    let batch = PlaneBatch {
+        epoch: 1,
+        round: 1,
+        planes: vec![Halfspace { a: vec![1.0, 0.0, 0.0], b: 1.0 }; 420],
+        covers: Default::default(),
+    };
+    let messages: Vec<Message> = (0..64).map(|_| Message::new(AgentId(2), Payload::Planes(batch.clone()))).collect();
+    let mut bytes = 0;
+    for i in 0..120u64 {
+        let k = if i % 2 == 0 { 1_000_000_000_000 + i as i64 } else { i as i64 };
+        let b = Bundle { version: NET_VERSION, from: AgentId(2), k, sent_at: 0.0, messages: messages.clone() };
+        let body = encode(&b);
+        let sealed = Security::Insecure { id: 2 }.seal(Kind::Bundle, skein_net::security::now_us(), &body);
+        bytes += sealed.len();
+        session.put("skein/free-space/agent/2/out", sealed).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    let after = rss_kb(victim);
+    session.close().wait().unwrap();
+    eprintln!("flood of {} MB: agent 1 RSS {} kB before, {} kB after", bytes >> 20, before, after);
+    assert!(bytes > 100 << 20, "{bytes} bytes sent");
+    assert!(before > 0 && after < before + 30_000, "RSS grew from {before} kB to {after} kB");
+    wait_ok(w, "world");
+    for (i, c) in procs.0.iter_mut().enumerate() {
+        let st = c.wait().unwrap();
+        assert!(st.success(), "agent {} exited with {st}", i + 1);
+    }
+    let net = json(&out.join("network.json"));
+    assert!(net["dropped"]["out_of_window"].as_u64().unwrap_or(0) >= 40, "{net}");
+}
+
 /// A peer that never comes up is an error within the connect timeout, not a hang.
 #[test]
 fn an_agent_whose_peers_never_come_up_fails_within_its_timeout() {

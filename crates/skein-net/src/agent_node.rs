@@ -108,6 +108,9 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
     let keys = Keys::new(&opts.run).map_err(NetError::Usage)?;
     let neighbours = sc.graph.neighbours(id).to_vec();
     let h = sc.control_period();
+    for e in opts.net.exposed() {
+        eprintln!("note: agent {} listens on {e}, which is not loopback: reachable from the network", id.0);
+    }
     let session = zenoh::open(opts.net.zenoh()?).wait().map_err(|e| NetError::Zenoh(format!("open: {e}")))?;
     let (tx, rx) = mpsc::sync_channel::<Input>(QUEUE_INPUTS);
     let gate = Gate::new(opts.security.clone());
@@ -595,7 +598,13 @@ mod tests {
             scenario,
             id: AgentId(1),
             run: "t".into(),
-            net: NetConfig { listen: vec![], connect: vec![], connect_timeout_ms: 10, file: None },
+            net: NetConfig {
+                listen: vec![],
+                connect: vec![],
+                connect_timeout_ms: 10,
+                file: None,
+                fallback_listen: vec![],
+            },
             message_deadline: Duration::from_millis(10),
             world_timeout: Duration::from_millis(10),
             rejoin_at: None,

@@ -21,6 +21,9 @@ pub struct NetConfig {
     /// A Zenoh configuration file (JSON5) to start from instead of the defaults; the
     /// endpoints above, when given, and the scouting settings still override it.
     pub file: Option<PathBuf>,
+    /// Where to listen when neither `listen` nor the file says (this process's loopback
+    /// endpoint).
+    pub fallback_listen: Vec<String>,
 }
 
 /// Process index on a loopback mesh: 0 is the world, 1..=N the agents.
@@ -35,20 +38,38 @@ impl NetConfig {
     pub fn loopback(base_port: u16, me: u32, n: u32, dial_all: bool) -> Self {
         let connect =
             (0..=n).filter(|&p| p != me && (dial_all || p < me)).map(|p| loopback_endpoint(base_port, p)).collect();
-        Self { listen: vec![loopback_endpoint(base_port, me)], connect, connect_timeout_ms: 15_000, file: None }
+        let here = vec![loopback_endpoint(base_port, me)];
+        Self { listen: here.clone(), connect, connect_timeout_ms: 15_000, file: None, fallback_listen: here }
     }
 
-    /// The Zenoh configuration.
+    /// The Zenoh configuration. A file's `mode` is honoured (`peer` or `client`; `router` is
+    /// refused), a file without listen endpoints listens on this process's loopback endpoint
+    /// (never Zenoh's default of every interface), and sections this build would ignore (an
+    /// `auth` section: the authentication features are not built) are an error, not silence.
     pub fn zenoh(&self) -> Result<zenoh::Config, NetError> {
         let mut c = match &self.file {
             Some(f) => zenoh::Config::from_file(f).map_err(|e| NetError::Config(format!("{}: {e}", f.display())))?,
             None => zenoh::Config::default(),
         };
+        let name = self.file.as_ref().map_or_else(String::new, |f| format!("{}: ", f.display()));
+        if let Some(f) = &self.file {
+            let text = std::fs::read_to_string(f).map_err(|e| NetError::Config(format!("{}: {e}", f.display())))?;
+            check_file(&name, &text, &c)?;
+        }
         let json = |v: &[String]| serde_json_list(v);
+        // Zenoh fills in its defaults (every interface) where the file says nothing: the file
+        // has listen endpoints of its own only if they differ from those.
+        let default_listen = zenoh::Config::default().get_json("listen/endpoints").unwrap_or_default();
+        let file_listen = self.file.is_some()
+            && !endpoints(&c, "listen/endpoints").is_empty()
+            && c.get_json("listen/endpoints").unwrap_or_default() != default_listen;
         let mut set = |k: &str, v: String| c.insert_json5(k, &v).map_err(|e| NetError::Config(format!("{k}: {e}")));
-        set("mode", "\"peer\"".into())?;
-        if self.file.is_none() || !self.listen.is_empty() {
-            set("listen/endpoints", json(&self.listen))?;
+        if self.file.is_none() {
+            set("mode", "\"peer\"".into())?;
+        }
+        if !self.listen.is_empty() || !file_listen {
+            let listen = if self.listen.is_empty() { self.fallback_listen.clone() } else { self.listen.clone() };
+            set("listen/endpoints", json(&listen))?;
         }
         if self.file.is_none() || !self.connect.is_empty() {
             set("connect/endpoints", json(&self.connect))?;
@@ -61,6 +82,62 @@ impl NetConfig {
         set("scouting/gossip/enabled", "false".into())?;
         Ok(c)
     }
+
+    /// The endpoints this process will listen on that are not loopback (to be said at start-up).
+    pub fn exposed(&self) -> Vec<String> {
+        let c = match self.zenoh() {
+            Ok(c) => c,
+            Err(_) => return Vec::new(),
+        };
+        endpoints(&c, "listen/endpoints").into_iter().filter(|e| !is_loopback(e)).collect()
+    }
+}
+
+/// Endpoints listed under `key` of a configuration (whatever their JSON shape: a list, or a
+/// map of mode to list).
+fn endpoints(c: &zenoh::Config, key: &str) -> Vec<String> {
+    let Ok(text) = c.get_json(key) else { return Vec::new() };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { return Vec::new() };
+    let mut out = Vec::new();
+    let mut walk = vec![v];
+    while let Some(v) = walk.pop() {
+        match v {
+            serde_json::Value::String(s) => out.push(s),
+            serde_json::Value::Array(a) => walk.extend(a),
+            serde_json::Value::Object(o) => walk.extend(o.into_iter().map(|(_, v)| v)),
+            _ => {}
+        }
+    }
+    out
+}
+
+/// Whether an endpoint such as `tcp/127.0.0.1:7600` or `tcp/[::1]:7600` is on loopback.
+pub fn is_loopback(endpoint: &str) -> bool {
+    let addr = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
+    let addr = addr.split('#').next().unwrap_or(addr);
+    let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h).trim_start_matches('[').trim_end_matches(']');
+    host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
+/// What a user's Zenoh file may not say to skein: a router mode, or sections this build
+/// would silently ignore.
+fn check_file(name: &str, text: &str, c: &zenoh::Config) -> Result<(), NetError> {
+    let mode = c.get_json("mode").unwrap_or_default();
+    if mode.contains("router") {
+        return Err(NetError::Config(format!(
+            "{name}mode \"router\": a skein process is a peer or a client (run a Zenoh router separately and connect to it)"
+        )));
+    }
+    for (section, why) in [
+        ("usrpwd", "user-password authentication (transport.auth.usrpwd) is not built into skein's Zenoh; skein authenticates every message with the team's keys (--keys)"),
+        ("pubkey", "public-key authentication (transport.auth.pubkey) is not built into skein's Zenoh; skein authenticates every message with the team's keys (--keys)"),
+        ("access_control", "access control is not built into skein's Zenoh"),
+    ] {
+        if text.contains(section) {
+            return Err(NetError::Config(format!("{name}{why}; remove that section")));
+        }
+    }
+    Ok(())
 }
 
 /// Where a process's endpoints come from (the command-line flags of `skein agent`, `skein world`
@@ -131,5 +208,38 @@ mod tests {
         let z = a2.zenoh().unwrap();
         let text = format!("{z}");
         assert!(text.contains("127.0.0.1:7601"));
+    }
+
+    fn with_file(text: &str) -> Result<zenoh::Config, NetError> {
+        let f = std::env::temp_dir().join(format!("skein-zcfg-{}-{}.json5", std::process::id(), text.len()));
+        std::fs::write(&f, text).unwrap();
+        let e = Endpoints { port_base: 7600, zenoh_config: Some(f.clone()), ..Default::default() };
+        let r = e.config(2, 3, false).zenoh();
+        std::fs::remove_file(&f).unwrap();
+        r
+    }
+
+    #[test]
+    fn a_users_file_is_honoured_or_refused_never_silently_changed() {
+        // No listen entry: loopback, not every interface.
+        let c = with_file("{ connect: { endpoints: [\"tcp/127.0.0.1:7600\"] } }").unwrap();
+        assert_eq!(endpoints(&c, "listen/endpoints"), vec!["tcp/127.0.0.1:7602"]);
+        // Its mode is kept.
+        let c = with_file("{ mode: \"client\", connect: { endpoints: [\"tcp/127.0.0.1:7447\"] } }").unwrap();
+        assert!(c.get_json("mode").unwrap().contains("client"));
+        let e = with_file("{ mode: \"router\" }").unwrap_err().to_string();
+        assert!(e.contains("router"), "{e}");
+        let e = with_file("{ transport: { auth: { usrpwd: { user: \"a\", password: \"b\" } } } }").unwrap_err();
+        assert!(e.to_string().contains("usrpwd"), "{e}");
+    }
+
+    #[test]
+    fn loopback_endpoints_are_told_apart() {
+        for e in ["tcp/127.0.0.1:7600", "tcp/[::1]:7600", "tcp/localhost:7600", "udp/127.0.0.2:1"] {
+            assert!(is_loopback(e), "{e}");
+        }
+        for e in ["tcp/0.0.0.0:7447", "tcp/192.168.1.10:7447", "tcp/[::]:7447"] {
+            assert!(!is_loopback(e), "{e}");
+        }
     }
 }

@@ -151,6 +151,9 @@ impl RemoteFleet {
         let sc = &opts.scenario;
         let n = sc.n();
         let keys = Keys::new(&opts.run).map_err(NetError::Usage)?;
+        for e in opts.net.exposed() {
+            eprintln!("note: the world listens on {e}, which is not loopback: reachable from the network");
+        }
         let session = zenoh::open(opts.net.zenoh()?).wait().map_err(|e| NetError::Zenoh(format!("open: {e}")))?;
         let (tx, rx) = mpsc::sync_channel(QUEUE_INPUTS);
         let gate = Gate::new(opts.security.clone());
