@@ -21,7 +21,7 @@ fn a_message_from_a_non_neighbour_is_dropped() {
     leader.from = AgentId(0); // the leader's id
     a.send(leader);
     a.step();
-    assert_eq!(a.dropped(), vec![DropReason::NotNeighbour, DropReason::NotNeighbour]);
+    assert_eq!(a.dropped(), vec![DropReason::NotNeighbour, DropReason::BadId { id: 0 }]);
 }
 
 #[test]
@@ -69,14 +69,18 @@ fn a_region_batch_with_no_exchange_running_is_of_the_wrong_epoch() {
 fn a_region_batch_of_another_epoch_is_dropped_and_a_malformed_one_too() {
     let mut a = TestAgent::cycle();
     a.step(); // epoch 0 starts: the exchange runs
-    a.send(batch(5, 2));
+    a.send(batch(1, 2));
+    a.send(batch(5, 2)); // beyond the next epoch: not even looked at
     let mut bad = batch(0, 4);
     if let Payload::Planes(b) = &mut bad.payload {
         b.planes[0].a = vec![1.0, 0.0]; // a 2-D face in a 3-D exchange
     }
     a.send(bad);
     a.step();
-    assert_eq!(a.dropped(), vec![DropReason::WrongEpoch { epoch: 5 }, DropReason::MalformedPlanes]);
+    assert_eq!(
+        a.dropped(),
+        vec![DropReason::WrongEpoch { epoch: 1 }, DropReason::OutOfWindow, DropReason::MalformedPlanes]
+    );
 }
 
 #[test]
@@ -84,7 +88,7 @@ fn a_proposal_outside_the_running_agreement_is_dropped() {
     let mut a = TestAgent::cycle();
     let p = Proposal {
         candidate: Candidate {
-            epoch: 3,
+            epoch: 1,
             cost: 1.0,
             origin: AgentId(2),
             t0: 0.0,
@@ -102,7 +106,7 @@ fn a_proposal_outside_the_running_agreement_is_dropped() {
     };
     a.send(Message::new(AgentId(2), Payload::Proposal(p)));
     a.step();
-    assert_eq!(a.dropped(), vec![DropReason::WrongEpoch { epoch: 3 }]);
+    assert_eq!(a.dropped(), vec![DropReason::WrongEpoch { epoch: 1 }]);
 }
 
 /// `Undecodable` is found by the transport, before the agent: the agent's own routing never
@@ -231,7 +235,7 @@ fn a_malformed_or_oversized_map_batch_is_dropped_and_a_good_one_kept() {
         Payload::Map(vec![MapEntry { hull: vec![[f32::INFINITY, 0.0]], ..entry(1, 0.0) }]),
     ));
     a.step();
-    assert_eq!(a.dropped(), vec![DropReason::MalformedMap, DropReason::MalformedMap]);
+    assert_eq!(a.dropped(), vec![DropReason::TooLarge, DropReason::MalformedMap]);
     assert!(a.agent.map.is_empty(), "nothing of either was kept");
     a.send(Message::new(AgentId(2), Payload::Map(vec![entry(1, 3.0)])));
     a.step();
