@@ -736,4 +736,79 @@ mod tests {
         n.take_bundle(AgentId(2), &bundle(2, 3, 1));
         assert_eq!(n.late, 1);
     }
+
+    /// Bounded-time fuzz of the node's decoders (fixed seed: the same cases in every CI run):
+    /// arbitrary bytes and byte mutations of real sealed ticks, bundles and commands go through
+    /// the seal check, the decoders and the node's bundle intake — no panic, and the due queue
+    /// stays within its bounds.
+    #[test]
+    fn the_node_decoders_survive_arbitrary_and_mutated_payloads() {
+        use proptest::prelude::*;
+        use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+        let mut runner = TestRunner::new_with_rng(
+            Config { cases: 3000, failure_persistence: None, ..Config::default() },
+            TestRng::from_seed(RngAlgorithm::ChaCha, &[17; 32]),
+        );
+        let (roster, ids) = crate::security::generate(4).unwrap();
+        let keyed = Security::Keys { roster, me: Box::new(ids[2].clone()) };
+        let insecure = Security::Insecure { id: 2 };
+        let tick = encode(&Tick {
+            version: NET_VERSION,
+            k: 7,
+            t: 0.035,
+            measured: State::at_rest(Vec3::zeros()),
+            view: None,
+            end: false,
+        });
+        let samples: Vec<(Kind, Vec<u8>)> = vec![
+            (Kind::Bundle, bundle(2, 3, 3)),
+            (Kind::Tick, tick),
+            (
+                Kind::Bundle,
+                encode(&Bundle { version: NET_VERSION, from: AgentId(2), k: 1, sent_at: 0.0, messages: vec![] }),
+            ),
+        ];
+        let strategy = (
+            0..samples.len(),
+            proptest::bool::ANY,
+            proptest::collection::vec((any::<usize>(), any::<u8>(), 0u8..3), 0..8),
+            proptest::collection::vec(any::<u8>(), 0..64),
+        );
+        runner
+            .run(&strategy, |(which, sign, edits, junk)| {
+                let (kind, body) = &samples[which];
+                let s = if sign { &keyed } else { &insecure };
+                for bytes in [mutate(&s.seal(*kind, 99, body), &edits), mutate(body, &edits), junk.clone()] {
+                    let mut n = node();
+                    n.seen_k = Some(3);
+                    for opener in [&keyed, &insecure] {
+                        if let Ok(o) = opener.open(&bytes, *kind, Some(2)) {
+                            n.take(Input::Bundle(AgentId(2), o.clone()));
+                            let _ = n.admit_tick(&o, 0.005);
+                        }
+                    }
+                    n.take_bundle(AgentId(2), &bytes);
+                    let _ = decode::<Tick>(&bytes);
+                    let _ = decode::<Command>(&bytes);
+                    prop_assert!(n.due.len() <= MAX_DUE && n.due_bytes <= MAX_DUE_BYTES);
+                }
+                Ok(())
+            })
+            .unwrap();
+    }
+
+    fn mutate(b: &[u8], edits: &[(usize, u8, u8)]) -> Vec<u8> {
+        let mut b = b.to_vec();
+        for &(pos, byte, op) in edits {
+            let i = pos % (b.len() + 1);
+            match op {
+                0 if i < b.len() => b[i] = byte,
+                1 if i < b.len() => {
+                    b.remove(i);
+                }
+                _ => b.insert(i, byte),
+            }
+        }
+        b
+    }
 }

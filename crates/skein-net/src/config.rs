@@ -56,6 +56,21 @@ impl NetConfig {
             let text = std::fs::read_to_string(f).map_err(|e| NetError::Config(format!("{}: {e}", f.display())))?;
             check_file(&name, &text, &c)?;
         }
+        // Only TCP links are built: say so for any other protocol instead of failing later.
+        for e in self
+            .listen
+            .iter()
+            .chain(&self.connect)
+            .cloned()
+            .chain([endpoints(&c, "listen/endpoints"), endpoints(&c, "connect/endpoints")].into_iter().flatten())
+        {
+            let proto = e.split_once('/').map_or("", |(p, _)| p);
+            if proto != "tcp" {
+                return Err(NetError::Config(format!(
+                    "{name}endpoint {e}: only tcp/ endpoints are built into skein's Zenoh (TLS between machines is not built yet; docs/network.md, \"Security\")"
+                )));
+            }
+        }
         let json = |v: &[String]| serde_json_list(v);
         // Zenoh fills in its defaults (every interface) where the file says nothing: the file
         // has listen endpoints of its own only if they differ from those.
@@ -231,6 +246,11 @@ mod tests {
         assert!(e.contains("router"), "{e}");
         let e = with_file("{ transport: { auth: { usrpwd: { user: \"a\", password: \"b\" } } } }").unwrap_err();
         assert!(e.to_string().contains("usrpwd"), "{e}");
+        let e = with_file("{ listen: { endpoints: [\"tls/127.0.0.1:7447\"] } }").unwrap_err();
+        assert!(e.to_string().contains("only tcp/"), "{e}");
+        let mut flags = NetConfig::loopback(7600, 1, 2, false);
+        flags.listen = vec!["quic/127.0.0.1:7447".into()];
+        assert!(flags.zenoh().unwrap_err().to_string().contains("only tcp/"));
     }
 
     #[test]
