@@ -343,6 +343,13 @@ fn forged_and_replayed_traffic_from_an_unauthenticated_peer_is_refused_and_the_r
         while let Ok(Some(s)) = out_sub.try_recv() {
             captured.push(("skein/free-space/agent/2/out".into(), s.payload().to_bytes().into_owned()));
         }
+        // A forged liveliness token of agent 3 that comes and goes (tokens are not signed:
+        // they must not make the world give up on a live agent).
+        if round % 5 == 0 {
+            let token = session.liveliness().declare_token("skein/free-space/alive/3").wait().unwrap();
+            std::thread::sleep(Duration::from_millis(5));
+            drop(token);
+        }
         for (key, bytes) in captured.iter().rev().take(20) {
             session.put(key.as_str(), bytes.clone()).wait().unwrap();
             sent += 1;

@@ -125,6 +125,11 @@ pub struct RemoteFleet {
     leaders: Vec<VirtualLeader>,
     commons: Vec<Option<CommonSnapshot>>,
     /// Liveliness per agent, and whether it was announced lost.
+    ///
+    /// After the start this is decided by signed commands alone: an agent is lost when it
+    /// misses the command timeout and back when a signed command of its arrives (any step).
+    /// Liveliness tokens are not signed, so a forged token that vanishes cannot make the world
+    /// stop waiting for a live agent or record it lost.
     alive: Vec<bool>,
     speed: f64,
     started: Instant,
@@ -377,12 +382,17 @@ impl Fleet for RemoteFleet {
                 Ok(x) => x,
                 Err(_) => {
                     self.late_commands += 1;
+                    for (i, g) in got.iter().enumerate() {
+                        if !g {
+                            self.note_alive(AgentId::from_index(i), false, notes);
+                        }
+                    }
                     break;
                 }
             };
             match input {
-                WorldInput::Alive(a, up) => self.note_alive(a, up, notes),
-                WorldInput::Ready(a) => self.note_alive(a, true, notes),
+                // Unsigned: not evidence of anything once the run has started.
+                WorldInput::Alive(..) | WorldInput::Ready(_) => {}
                 WorldInput::Cmd(a, o) => {
                     self.gate.release(o.body.len());
                     if let Err(reason) = self.replay.admit(&o) {
@@ -398,6 +408,9 @@ impl Fleet for RemoteFleet {
                         continue;
                     }
                     let i = a.index();
+                    if !self.alive[i] {
+                        self.note_alive(a, true, notes);
+                    }
                     if c.k != k {
                         continue; // an answer to an earlier step the world has moved past
                     }
@@ -408,9 +421,6 @@ impl Fleet for RemoteFleet {
                         self.gate.tally.add(if finite { "out_of_range" } else { "non_finite" });
                         got[i] = true;
                         continue;
-                    }
-                    if !self.alive[i] {
-                        self.note_alive(a, true, notes);
                     }
                     got[i] = true;
                     self.lat_tick.push(sent.elapsed().as_secs_f64());
