@@ -67,7 +67,7 @@ impl NetConfig {
             let proto = e.split_once('/').map_or("", |(p, _)| p);
             if proto != "tcp" {
                 return Err(NetError::Config(format!(
-                    "{name}endpoint {e}: only tcp/ endpoints are built into skein's Zenoh (TLS between machines is not built yet; docs/network.md, \"Security\")"
+                    "{name}endpoint {e}: only tcp/ endpoints are built into skein's Zenoh (not TLS: Zenoh 1.10's TLS link is unsound, eclipse-zenoh/zenoh#2557; docs/network.md, \"Security\")"
                 )));
             }
         }
