@@ -18,6 +18,7 @@ fn fifty_seeded_random_runs_have_no_collision_and_no_limit_violation() {
         assert_eq!(row.agent_collisions + row.obstacle_contacts, 0, "case {}: {row:?}", row.index);
         assert_eq!(row.limit_violations, 0, "case {}: {row:?}", row.index);
         assert_eq!(row.decision_mismatches, 0, "case {}", row.index);
+        assert_eq!(row.messages_dropped, 0, "case {}: the agents refused a teammate's message", row.index);
         assert!(row.max_ratio <= 1.0 + 1e-9, "case {}: {}", row.index, row.max_ratio);
         assert!(row.min_pair_distance >= 0.2, "case {}", row.index);
     }
@@ -37,6 +38,7 @@ fn traps_doorways_and_rooms_are_flown_without_contact_or_violation() {
             assert_eq!(row.agent_collisions + row.obstacle_contacts, 0, "{family:?} case {}: {row:?}", row.index);
             assert_eq!(row.limit_violations, 0, "{family:?} case {}: {row:?}", row.index);
             assert_eq!(row.decision_mismatches, 0, "{family:?} case {}", row.index);
+            assert_eq!(row.messages_dropped, 0, "{family:?} case {}", row.index);
             assert!(!row.success || row.targets_reached == row.targets_total, "{family:?} case {}", row.index);
         }
     }

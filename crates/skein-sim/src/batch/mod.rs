@@ -171,10 +171,12 @@ pub struct BatchRow {
     pub targets_total: usize,
     /// Of the bytes, the known map's news per agent per cycle.
     pub map_bytes_per_agent_per_cycle: f64,
+    /// Received messages the agents refused (admission; 0 on a fault-free run).
+    pub messages_dropped: u64,
 }
 
 /// CSV header of [`BatchRow`].
-pub const CSV_HEADER: &str = "index,kind,parameter,method,agents,templates,success,targets_reached,agent_collisions,obstacle_contacts,limit_violations,time_to_goal,formation_error_rms,time_consensus,time_switching,time_goal_seeking,switches,min_pair_distance,min_obstacle_clearance,max_ratio,decision_mismatches,cycle_ms_mean,cycle_ms_p99,bytes_per_agent_per_cycle,sim_time,leader_targets_reached,targets_total,map_bytes_per_agent_per_cycle";
+pub const CSV_HEADER: &str = "index,kind,parameter,method,agents,templates,success,targets_reached,agent_collisions,obstacle_contacts,limit_violations,time_to_goal,formation_error_rms,time_consensus,time_switching,time_goal_seeking,switches,min_pair_distance,min_obstacle_clearance,max_ratio,decision_mismatches,cycle_ms_mean,cycle_ms_p99,bytes_per_agent_per_cycle,sim_time,leader_targets_reached,targets_total,map_bytes_per_agent_per_cycle,messages_dropped";
 
 fn opt(v: Option<f64>) -> String {
     v.map_or(String::new(), |x| format!("{x:.6}"))
@@ -184,7 +186,7 @@ impl BatchRow {
     /// One CSV line (no newline).
     pub fn csv(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{:.6},{:.3},{:.3},{:.3},{},{:.6},{},{:.6},{},{},{},{:.1},{:.3},{},{},{:.1}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{:.6},{:.3},{:.3},{:.3},{},{:.6},{},{:.6},{},{},{},{:.1},{:.3},{},{},{:.1},{}",
             self.index,
             self.kind,
             self.parameter,
@@ -212,7 +214,8 @@ impl BatchRow {
             self.sim_time,
             self.leader_targets_reached,
             self.targets_total,
-            self.map_bytes_per_agent_per_cycle
+            self.map_bytes_per_agent_per_cycle,
+            self.messages_dropped
         )
     }
 }
@@ -258,6 +261,7 @@ pub fn run_case(case: &Case, method: Method, reproducible: bool) -> Result<Batch
         leader_targets_reached: s.leader_targets_reached,
         targets_total: s.targets_total,
         map_bytes_per_agent_per_cycle: s.map_bytes_per_agent_per_cycle,
+        messages_dropped: s.messages_dropped,
     })
 }
 
