@@ -52,7 +52,7 @@ struct Args {
     /// How long without a tick from the world before giving up, ms.
     #[arg(long, default_value_t = 10000)]
     world_timeout_ms: u64,
-    /// The team's keys: a folder from `skein keys init` (roster.toml and agent-<id>.key).
+    /// The team's keys: a folder from `skein keys init` (roster.toml and `agent-<id>.key`).
     #[arg(long)]
     keys: Option<PathBuf>,
     /// No signatures: anyone on the network can forge any message (debugging only).
