@@ -1,12 +1,18 @@
 //! Identity, message authentication and replay protection (docs/network.md, "Security").
 //!
 //! Every process of a run — the world (id 0) and agents 1..=N — has an Ed25519 key pair
-//! (`ed25519-dalek`); the **roster** lists every member's public key and a random run id.
-//! Every payload on the wire (tick, command, bundle) is **sealed**:
+//! (`ed25519-dalek`); the **roster** lists every member's public key and a random run id; the
+//! members share a random **team key** (never in the roster). Every payload on the wire (tick,
+//! command, bundle) is **sealed**:
 //!
 //! ```text
-//! sealed = postcard(SEAL_VERSION, run_id, signer, kind, seq, body) ‖ Ed25519 signature (64 bytes)
+//! sealed = postcard(SEAL_VERSION, run_id, signer, kind, seq, ChaCha20-Poly1305(team key,
+//!          nonce = signer ‖ seq, aad = the header before it, body)) ‖ Ed25519 signature (64 bytes)
 //! ```
+//!
+//! so only the team can read a payload (confidentiality, without Zenoh's TLS link: see
+//! docs/network.md) and only its signer can have made it (authenticity); the nonce never repeats
+//! because a signer's `seq` only grows.
 //!
 //! The receiver checks, in this order and before it decodes the body: the size
 //! ([`MAX_PAYLOAD`]), the envelope, the run id, that the signer is a roster member allowed to
@@ -24,12 +30,14 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use chacha20poly1305::aead::{Aead, KeyInit, Payload};
+use chacha20poly1305::{ChaCha20Poly1305, Key, Nonce};
 use ed25519_dalek::{Signature, Signer, SigningKey, Verifier, VerifyingKey};
 use serde::{Deserialize, Serialize};
 use skein_core::agent::DropReason;
 
 /// Version of the envelope.
-pub const SEAL_VERSION: u16 = 1;
+pub const SEAL_VERSION: u16 = 2;
 /// The world's id in the roster.
 pub const WORLD: u32 = 0;
 /// Largest payload a receiver looks at, bytes (a bundle with a 64-agent region is ~50 kB).
@@ -37,8 +45,8 @@ pub const MAX_PAYLOAD: usize = 1 << 20;
 /// How much older than the receiver's own start a sequence number may be, µs (the clocks of
 /// the team's computers must agree to within this; NTP does).
 pub const CLOCK_SKEW: u64 = 60_000_000;
-/// Bytes a seal adds to a payload (header ≤ 37, signature 64).
-pub const SEAL_OVERHEAD: usize = 101;
+/// Bytes a seal adds to a payload (header ≤ 37, AEAD tag 16, signature 64).
+pub const SEAL_OVERHEAD: usize = 117;
 
 /// What a sealed payload is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -93,12 +101,13 @@ impl fmt::Debug for Roster {
     }
 }
 
-/// One member's private key. Never printed (Debug shows the id only).
+/// One member's private key and the team key. Never printed (Debug shows the id only).
 #[derive(Clone)]
 pub struct Identity {
     /// Roster id (0: the world).
     pub id: u32,
     key: SigningKey,
+    team: [u8; 32],
 }
 
 impl fmt::Debug for Identity {
@@ -167,7 +176,19 @@ impl Security {
 
     /// Seals `body` as a `kind` with sequence number `seq`.
     pub fn seal(&self, kind: Kind, seq: u64, body: &[u8]) -> Vec<u8> {
-        let h = Header { version: SEAL_VERSION, run_id: self.run_id(), signer: self.id(), kind, seq, body };
+        let (run_id, signer) = (self.run_id(), self.id());
+        let sealed_body;
+        let body = match self {
+            Security::Keys { me, .. } => {
+                let aad = aad(run_id, signer, kind, seq);
+                sealed_body = aead(&me.team)
+                    .encrypt(&nonce(signer, seq), Payload { msg: body, aad: &aad })
+                    .expect("encryption of a bounded payload does not fail");
+                &sealed_body[..]
+            }
+            Security::Insecure { .. } => body,
+        };
+        let h = Header { version: SEAL_VERSION, run_id, signer, kind, seq, body };
         let mut out = postcard::to_allocvec(&h).expect("a header always serialises");
         let sig = match self {
             Security::Keys { me, .. } => me.key.sign(&out).to_bytes(),
@@ -198,13 +219,37 @@ impl Security {
         if h.kind != kind || !allowed || h.run_id != self.run_id() {
             return Err(DropReason::Unauthenticated);
         }
-        if let Security::Keys { roster, .. } = self {
-            let key = roster.keys.get(h.signer as usize).ok_or(DropReason::Unauthenticated)?;
-            let sig = Signature::from_slice(sig).map_err(|_| DropReason::Unauthenticated)?;
-            key.verify(signed, &sig).map_err(|_| DropReason::Unauthenticated)?;
-        }
-        Ok(Opened { signer: h.signer, kind: h.kind, seq: h.seq, body: h.body.to_vec() })
+        let body = match self {
+            Security::Keys { roster, me } => {
+                let key = roster.keys.get(h.signer as usize).ok_or(DropReason::Unauthenticated)?;
+                let sig = Signature::from_slice(sig).map_err(|_| DropReason::Unauthenticated)?;
+                key.verify(signed, &sig).map_err(|_| DropReason::Unauthenticated)?;
+                let aad = aad(h.run_id, h.signer, h.kind, h.seq);
+                aead(&me.team)
+                    .decrypt(&nonce(h.signer, h.seq), Payload { msg: h.body, aad: &aad })
+                    .map_err(|_| DropReason::Unauthenticated)?
+            }
+            Security::Insecure { .. } => h.body.to_vec(),
+        };
+        Ok(Opened { signer: h.signer, kind: h.kind, seq: h.seq, body })
     }
+}
+
+fn aead(team: &[u8; 32]) -> ChaCha20Poly1305 {
+    ChaCha20Poly1305::new(Key::from_slice(team))
+}
+
+/// The nonce of a payload: its signer and sequence number (unique: a signer's `seq` only grows).
+fn nonce(signer: u32, seq: u64) -> Nonce {
+    let mut n = [0u8; 12];
+    n[..4].copy_from_slice(&signer.to_be_bytes());
+    n[4..].copy_from_slice(&seq.to_be_bytes());
+    *Nonce::from_slice(&n)
+}
+
+/// What the AEAD binds besides the body: the header's fields.
+fn aad(run_id: [u8; 16], signer: u32, kind: Kind, seq: u64) -> Vec<u8> {
+    postcard::to_allocvec(&(SEAL_VERSION, run_id, signer, kind, seq)).expect("a header always serialises")
 }
 
 /// Per (signer, kind), the newest sequence number taken; refuses anything not newer, and
@@ -268,11 +313,13 @@ pub fn now_us() -> u64 {
 pub fn generate(n: usize) -> Result<(Roster, Vec<Identity>), SecurityError> {
     let mut run_id = [0u8; 16];
     getrandom::getrandom(&mut run_id).map_err(|e| SecurityError::Random(e.to_string()))?;
+    let mut team = [0u8; 32];
+    getrandom::getrandom(&mut team).map_err(|e| SecurityError::Random(e.to_string()))?;
     let mut ids = Vec::with_capacity(n + 1);
     for id in 0..=n as u32 {
         let mut seed = [0u8; 32];
         getrandom::getrandom(&mut seed).map_err(|e| SecurityError::Random(e.to_string()))?;
-        ids.push(Identity { id, key: SigningKey::from_bytes(&seed) });
+        ids.push(Identity { id, key: SigningKey::from_bytes(&seed), team });
     }
     let keys = ids.iter().map(|i| i.key.verifying_key()).collect();
     Ok((Roster { run_id, keys }, ids))
@@ -310,7 +357,8 @@ pub fn init_keys(dir: &Path, scenario: &str, n: usize) -> Result<Roster, Securit
         move |source| SecurityError::Io { path: path.to_path_buf(), source }
     }
     let roster_path = dir.join("roster.toml");
-    if roster_path.exists() || (0..=n as u32).any(|i| key_file(dir, i).exists()) {
+    let team_path = dir.join("team.key");
+    if roster_path.exists() || team_path.exists() || (0..=n as u32).any(|i| key_file(dir, i).exists()) {
         return Err(SecurityError::Exists(dir.to_path_buf()));
     }
     std::fs::create_dir_all(dir).map_err(io(dir))?;
@@ -318,6 +366,9 @@ pub fn init_keys(dir: &Path, scenario: &str, n: usize) -> Result<Roster, Securit
     for me in &ids {
         let path = key_file(dir, me.id);
         write_private(&path, format!("{}\n", hex(&me.key.to_bytes())).as_bytes()).map_err(io(&path))?;
+    }
+    if let Some(me) = ids.first() {
+        write_private(&team_path, format!("{}\n", hex(&me.team)).as_bytes()).map_err(io(&team_path))?;
     }
     let file = RosterFile {
         scenario: scenario.to_string(),
@@ -366,7 +417,13 @@ pub fn load_keys(dir: &Path, n: usize, id: u32) -> Result<Security, SecurityErro
     if roster.keys.get(id as usize) != Some(&key.verifying_key()) {
         return Err(SecurityError::Invalid { path, what: format!("is not the key of member {id} in roster.toml") });
     }
-    Ok(Security::Keys { roster, me: Box::new(Identity { id, key }) })
+    let team_path = dir.join("team.key");
+    let text =
+        std::fs::read_to_string(&team_path).map_err(|source| SecurityError::Io { path: team_path.clone(), source })?;
+    let team: [u8; 32] = unhex(text.trim())
+        .and_then(|v| v.try_into().ok())
+        .ok_or_else(|| SecurityError::Invalid { path: team_path, what: "must hold 64 hex digits".into() })?;
+    Ok(Security::Keys { roster, me: Box::new(Identity { id, key, team }) })
 }
 
 /// The security of process `id` (0: the world) of a team of `n`: the keys in `keys`, or
@@ -462,6 +519,26 @@ mod tests {
         assert_eq!(world.open(&[1, 2, 3], Kind::Command, Some(1)), Err(DropReason::Undecodable));
         assert_eq!(world.open(&vec![0; MAX_PAYLOAD + 1], Kind::Command, Some(1)), Err(DropReason::TooLarge));
         assert!(a1.seal(Kind::Command, u64::MAX, &[0; 1000]).len() <= 1000 + SEAL_OVERHEAD + 2);
+    }
+
+    #[test]
+    fn only_the_team_can_read_a_payload() {
+        let (world, a1, _) = team();
+        let secret = b"the team's plan: 0123456789";
+        let sealed = a1.seal(Kind::Bundle, 5, secret);
+        assert!(!sealed.windows(10).any(|w| w == &secret[..10]), "the body is not in the clear");
+        assert_eq!(world.open(&sealed, Kind::Bundle, Some(1)).unwrap().body, secret);
+        // The same roster and signing key but another team key (a member of another team).
+        let (roster, ids) = generate(2).unwrap();
+        let (_, others) = generate(2).unwrap();
+        let mut mixed = ids[1].clone();
+        mixed.team = others[1].team;
+        let writer = Security::Keys { roster: roster.clone(), me: Box::new(mixed) };
+        let reader = Security::Keys { roster, me: Box::new(ids[0].clone()) };
+        assert_eq!(
+            reader.open(&writer.seal(Kind::Bundle, 5, secret), Kind::Bundle, Some(1)),
+            Err(DropReason::Unauthenticated)
+        );
     }
 
     #[test]
