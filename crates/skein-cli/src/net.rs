@@ -111,7 +111,6 @@ pub fn world(
             "transport": "zenoh",
             "garbage": netsum.garbage,
             "dropped": netsum.dropped,
-            "commands_rejected": netsum.commands_rejected,
         });
     }
     let extra = vec![("network.json".to_string(), serde_json::to_string_pretty(&netjson).map_err(failure)? + "\n")];

@@ -97,8 +97,6 @@ pub struct NetworkSummary {
     /// `too_large`, `queue_full`, …), as each receiver measured them: the world's own, plus
     /// each agent's as last reported in its signed command.
     pub dropped: std::collections::BTreeMap<String, u64>,
-    /// Agent commands the world refused (not finite, or above the jerk limit).
-    pub commands_rejected: u64,
     /// Times an agent process was lost (its liveliness token vanished).
     pub agents_lost: u64,
     /// Wall-clock seconds of the run.
@@ -139,8 +137,6 @@ pub struct RemoteFleet {
     gate: Gate,
     replay: ReplayGuard,
     seq: Sequence,
-    j_max: f64,
-    commands_rejected: u64,
     lat_state: Vec<f64>,
     lat_planes: Vec<f64>,
     lat_tick: Vec<f64>,
@@ -240,8 +236,6 @@ impl RemoteFleet {
             gate,
             replay: ReplayGuard::new(now_us()),
             seq: Sequence::now(),
-            j_max: sc.limits.j_max,
-            commands_rejected: 0,
             lat_state: Vec::new(),
             lat_planes: Vec::new(),
             lat_tick: Vec::new(),
@@ -282,7 +276,6 @@ impl RemoteFleet {
             late_messages: self.counters.iter().map(|c| c.0).sum(),
             garbage: dropped.values().sum(),
             dropped,
-            commands_rejected: self.commands_rejected,
             agents_lost: self.agents_lost,
             wall_time: self.started.elapsed().as_secs_f64(),
         };
@@ -414,14 +407,8 @@ impl Fleet for RemoteFleet {
                     if c.k != k {
                         continue; // an answer to an earlier step the world has moved past
                     }
-                    let finite = c.jerk.iter().all(|v| v.is_finite());
-                    if !finite || c.jerk.norm() > self.j_max * (1.0 + 1e-9) {
-                        // Refused, never clamped: the failsafe flies this step.
-                        self.commands_rejected += 1;
-                        self.gate.tally.add(if finite { "out_of_range" } else { "non_finite" });
-                        got[i] = true;
-                        continue;
-                    }
+                    // A jerk that is not finite or above the limit is refused (and counted) by
+                    // the simulation's step, the same for both transports.
                     got[i] = true;
                     self.lat_tick.push(sent.elapsed().as_secs_f64());
                     let r = &mut results[i];
