@@ -80,3 +80,37 @@ proptest! {
         }
     }
 }
+
+/// Regression (CI, stop 26): proptest found a 4-D scene in which the inscribed-ellipsoid step
+/// reported an empty interior: two identical corner boxes, one moving box, and a static box
+/// that leaves the domain, with the seed 0.42 m from it.
+#[test]
+fn regression_4d_scene_with_a_box_leaving_the_domain_had_an_empty_interior() {
+    let raw = [
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        (4.1470489220099465, 3.4865958414605895, 0.0, 0.0, 0.0, 0.0),
+        (
+            3.702011320253146,
+            0.49615941711893297,
+            0.27349123332338193,
+            0.4208006079800216,
+            0.7243903023810777,
+            0.5458735815168826,
+        ),
+        (5.353140857245989, 1.566418320011732, 0.0, 0.771440469996956, 0.0, 0.0),
+    ];
+    let vel = [(0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.8877677880759436, -0.8896941285068651), (0.0, 0.0)];
+    let (sx, sy, sz) = (5.950388432839735, 2.0877100991914697, 0.7228533063906902);
+    let tau = 2.0;
+    let bx = boxes(&raw);
+    let domain = domain_4d(&Vector3::zeros(), &Vector3::new(6.0, 5.0, 2.0), tau);
+    let obs: Vec<Obstacle<4>> = bx
+        .iter()
+        .zip(&vel)
+        .map(|((lo, hi), &(vx, vy))| sweep(&Obstacle::from_box(lo, hi), &Vector3::new(vx, vy, 0.0), tau))
+        .collect();
+    let seeds = [Vector4::new(sx, sy, sz, 0.0), Vector4::new(sx, sy, sz, 0.1)];
+    let r = iris(&domain, &obs, &seeds, &IrisOptions::default()).expect("a region");
+    check(&r, &obs, &seeds).unwrap();
+}
