@@ -176,7 +176,7 @@ pub const PASSAGE_CLAIMS: usize = 256;
 /// Where goal seeking ends, in which template: a point past a bottleneck on the leader's route
 /// where a template fits around it, or the formation at the target moved clear of a known
 /// obstacle.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Stage {
     /// The template to form there.
     pub formation: FormationId,
@@ -184,6 +184,47 @@ pub struct Stage {
     pub c: Vec3,
     /// Why goal seeking ends there.
     pub kind: StageKind,
+    /// Goals moved off their slot around `c`, by slot, in increasing slot order (an
+    /// [`StageKind::Arrival`] stage when no whole placement within reach is clear; at most one
+    /// per slot). Empty otherwise.
+    pub moved: Vec<MovedGoal>,
+}
+
+/// One goal of a [`Stage`] moved off its slot: slot `slot` of the stage's template ends at `at`
+/// (m) instead of c + Δp_slot (agent/arrival.rs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MovedGoal {
+    /// The slot, an index into the template's offsets.
+    pub slot: u32,
+    /// Where its goal is, m.
+    pub at: Vec3,
+}
+
+impl Stage {
+    /// The goal of slot `k` of `template` (the stage's own template): its moved point, or its
+    /// slot around c (m); None for a slot the template does not have.
+    pub fn goal(&self, template: &crate::formation::FormationTemplate, k: usize) -> Option<Vec3> {
+        let slot = self.c + template.offsets.get(k)?;
+        Some(self.moved.iter().find(|m| m.slot as usize == k).map_or(slot, |m| m.at))
+    }
+
+    /// Every goal of `template` at this stage, by slot, m.
+    pub fn goals(&self, template: &crate::formation::FormationTemplate) -> Vec<Vec3> {
+        (0..template.offsets.len()).filter_map(|k| self.goal(template, k)).collect()
+    }
+
+    /// The largest distance of a moved goal from its slot around c, m (0 when none moved).
+    pub fn shift(&self, template: &crate::formation::FormationTemplate) -> f64 {
+        let off = |m: &MovedGoal| template.offsets.get(m.slot as usize).map(|o| (m.at - self.c - o).norm());
+        self.moved.iter().filter_map(off).fold(0.0, f64::max)
+    }
+
+    /// Whether the moved goals are well formed for a template of `slots` slots: finite, slots
+    /// in range and strictly increasing (so at most one per slot).
+    pub fn moved_valid(&self, slots: usize) -> bool {
+        self.moved.iter().all(|m| (m.slot as usize) < slots && m.at.iter().all(|v| v.is_finite()))
+            && self.moved.windows(2).all(|w| w[0].slot < w[1].slot)
+    }
 }
 
 /// Why goal seeking ends at a [`Stage`] (the order is the agreement's: a passage stage first).

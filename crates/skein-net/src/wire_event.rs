@@ -129,6 +129,7 @@ enum AgentEventDef {
         from: [f64; 3],
         c: [f64; 3],
         goal: [f64; 3],
+        shift: f64,
     },
     PassageWait {
         entry: [f64; 2],
@@ -223,6 +224,7 @@ mod tests {
                 from: [0.0, 2.0, 3.0],
                 c: [1.0, 2.0, 3.0],
                 goal: [1.5, 2.0, 3.0],
+                shift: 0.4,
             },
             AgentEvent::PassageWait { entry: [4.0, 3.0], behind: 2 },
             AgentEvent::OffSlotAtStart { distance: 3.0, slot: [3.5, 2.5, 1.0] },

@@ -10,9 +10,10 @@
 //!   around the target: ‖p_i(t) − (g_k + Δp_i(t))‖ ≤ tolerance, with Δp_i the slot offset the
 //!   agent flies or heads for (in formation flight its slot in the formation; while goal
 //!   seeking, its goal is g_k + Δp_i by construction). When a goal around g_k lay in a known
-//!   obstacle and the team agreed on a placement moved clear of it (`goal_moved`, at most 2 m),
-//!   g_k is that placement's reference point from then on, and `team[k].goal_moved` says by
-//!   how much it moved.
+//!   obstacle and the team agreed on a placement moved clear of it, g_k is that placement's
+//!   reference point from then on, each follower is measured at the goal it heads for (its
+//!   offset is its goal's from g_k, also when single goals were moved), and `team[k].goal_moved`
+//!   bounds how far any goal moved.
 //!
 //! A follower whose computer is down (flown by its failsafe) is not live and is not waited
 //! for; the summary says how many followers were live when each target was reached.
@@ -109,15 +110,17 @@ impl TeamArrival {
         None
     }
 
-    /// The team's placement for the target being pursued moved from `from` to `to` (m): its
-    /// followers are measured against their slots around `to` from now on. A move from anywhere
-    /// else (a stage past a bottleneck, not a target) changes nothing.
-    pub fn moved(&mut self, from: Vec3, to: Vec3) {
+    /// The team's placement for the target being pursued moved from `from` to `to` (m), with
+    /// single goals moved up to `shift` (m) off their slots around `to`: its followers are
+    /// measured against the goals they head for around `to` from now on, and `goal_moved` is
+    /// the bound |to − target| + shift on how far any goal moved (never an understatement). A
+    /// move from anywhere else (a stage past a bottleneck, not a target) changes nothing.
+    pub fn moved(&mut self, from: Vec3, to: Vec3, shift: f64) {
         let k = self.next;
         let (Some(centre), Some(target)) = (self.centres.get_mut(k), self.targets.get(k)) else { return };
         if (*centre - from).norm() <= 1e-9 {
             *centre = to;
-            self.results[k].goal_moved = Some((to - target).norm());
+            self.results[k].goal_moved = Some((to - target).norm() + shift.max(0.0));
         }
     }
 

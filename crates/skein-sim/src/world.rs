@@ -621,8 +621,8 @@ impl<F: Fleet> Simulation<F> {
                     AgentEvent::PathPlanFailed { .. } => self.path_failures += 1,
                     AgentEvent::DeadlockDetour { .. } => self.detours += 1,
                     AgentEvent::RouteNotFound { .. } => self.routes_not_found += 1,
-                    AgentEvent::GoalMoved { from, c, .. } => {
-                        self.arrival.moved(Vec3::from(*from), Vec3::from(*c));
+                    AgentEvent::GoalMoved { from, c, shift, .. } => {
+                        self.arrival.moved(Vec3::from(*from), Vec3::from(*c), *shift);
                     }
                     AgentEvent::MapTrimmed { dropped } => self.map_trimmed += *dropped as u64,
                     AgentEvent::SwitchStarted { from, to, .. } if i == 0 => {

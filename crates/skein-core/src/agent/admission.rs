@@ -13,7 +13,7 @@
 //! | ids | every agent id (a candidate's origin, a passage claim, a set member) in 1..=N, a template id below the templates ([`DropReason::BadId`]) |
 //! | time | report stamps and alarms at most one control period ahead of the receiver's clock and at most [`PAST_WINDOW`] behind; plan starts within [`PAST_WINDOW`] either way; epochs at most one ahead of the receiver's ([`DropReason::OutOfWindow`]) |
 //! | state | a reported state within the world bounds grown by [`BOUNDS_SLACK`] and within the vehicle limits times 1 + [`LIMIT_TOLERANCE`] ([`DropReason::OutOfRange`]) |
-//! | lengths | faces ≤ [`MAX_FACES`], plan pieces ≤ [`MAX_PIECES`], paths ≤ N, agent sets ≤ ⌈N/64⌉ words, a verdict per template, route ≤ [`ROUTE_POINTS`], claims ≤ [`PASSAGE_CLAIMS`], map ≤ [`MAP_BATCH`] ([`DropReason::TooLarge`]) |
+//! | lengths | faces ≤ [`MAX_FACES`], plan pieces ≤ [`MAX_PIECES`], paths ≤ N, agent sets ≤ ⌈N/64⌉ words, a verdict per template, route ≤ [`ROUTE_POINTS`], a stage's moved goals ≤ N (slots below N, increasing, inside the bounds grown by [`BOUNDS_SLACK`]), claims ≤ [`PASSAGE_CLAIMS`], map ≤ [`MAP_BATCH`] ([`DropReason::TooLarge`]) |
 //!
 //! The time window is what stops a replayed or forged far-future report from locking out a
 //! neighbour's real ones (reports are taken only if newer); the id check comes before any id is
@@ -208,6 +208,12 @@ impl Admission {
         if let Some(st) = &p.stage {
             finite(st.c.iter().copied())?;
             self.template(st.formation.0)?;
+            // Every template has one slot per agent.
+            cap(st.moved.len(), self.team)?;
+            if !st.moved_valid(self.team) {
+                return Err(DropReason::OutOfRange);
+            }
+            st.moved.iter().try_for_each(|m| self.position(&m.at))?;
         }
         cap(p.passages.len(), PASSAGE_CLAIMS.min(self.team))?;
         for cl in &p.passages {

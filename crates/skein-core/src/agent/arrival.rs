@@ -18,14 +18,21 @@
 //! order ([`crate::cycle::Agreement`]), so every agent re-aims at the same one at the same commit
 //! (`goal_moved`; slots re-assigned from the current goals when the scenario assigns slots).
 //!
+//! When no whole placement within reach is clear (a dense forest around a large formation:
+//! `skein batch large`, 32 agents among 32 pillars, had two goals in a pillar and none clear),
+//! the placement stays and only its **blocked goals move**, slot by slot, each to the nearest
+//! clear point within [`ARRIVAL_REACH`] of its slot that keeps the template's slot spacing from
+//! every other goal. The moved goals travel in the stage ([`crate::message::MovedGoal`]) and are
+//! part of the stages' total order, so the team agrees on them as on the placement.
+//!
 //! **Progress.** Clear is stricter than blocked (the routes' inflation is at least the regions',
 //! plus the room), so a placement is never replaced on the map it was found clear on: it is
 //! replaced only after the map has grown there, and a bounded map grows finitely often. The phase
 //! ends when every agent is in its T_i, as any goal-seeking phase.
 //!
 //! **Honesty.** Reaching the moved placement is reaching the target (every live follower at its
-//! goal), and the summary says by how much the team's goals were moved (`team[k].goal_moved`,
-//! never more than [`ARRIVAL_REACH`]).
+//! goal), and the summary says by how much the team's goals were moved (`team[k].goal_moved`:
+//! the placement's move plus the largest single goal's, an upper bound on any goal's move).
 
 use std::f64::consts::TAU;
 
@@ -33,7 +40,7 @@ use crate::cycle::{by_priority, Baseline};
 use crate::dynamics::Vec3;
 use crate::formation::FormationTemplate;
 use crate::leader::LeaderPlanner;
-use crate::message::{Stage, StageKind};
+use crate::message::{MovedGoal, Stage, StageKind};
 
 use super::guide::{grid_for, plane_bounds};
 use super::{Agent, Flight};
@@ -48,7 +55,7 @@ pub const ARRIVAL_ROOM: f64 = 0.1;
 impl<P: LeaderPlanner> Agent<P> {
     /// A goal-seeking agent's new placement for the proposal, when a goal of the one it heads for
     /// is blocked on its map (module docs); None when none is, for a baseline, without routes,
-    /// or when no placement within reach is clear.
+    /// or when neither a whole placement nor single goals within reach are clear.
     pub(super) fn arrival_move(&mut self) -> Option<Stage> {
         let cs = self.cycle.as_ref()?;
         if cs.p.baseline != Baseline::Framework {
@@ -57,45 +64,165 @@ impl<P: LeaderPlanner> Agent<P> {
         let rs = cs.p.route?;
         let rp = self.params.regions.as_ref()?;
         let Flight::GoalSeeking(sw) = &self.flight else { return None };
-        let (to, c) = (sw.to, sw.c);
         let formations = &self.params.formations;
-        let current = formations.get(to.0 as usize)?;
+        let current = formations.get(sw.to.0 as usize)?;
+        let here = Stage { formation: sw.to, c: sw.c, kind: StageKind::Arrival, moved: sw.moved.clone() };
+        let c = here.c;
         let (lo, hi) = plane_bounds(rp);
         let margin = |q: &Vec3| (q.x - lo[0]).min(hi[0] - q.x).min(q.y - lo[1]).min(hi[1] - q.y);
         let tight = rp.spec.inflate.min(rs.inflate);
         let grid = grid_for(&mut self.workspace.route_grids, &self.map, lo, hi, c.z, &rs);
         let map = &self.map;
         // The grid (obstacles grown by the routes' inflation) rules out most goals at a lookup.
-        let blocked = current
-            .offsets
-            .iter()
-            .map(|o| c + o)
-            .any(|q| margin(&q) < tight || (grid.is_blocked([q.x, q.y]) && map.distance(&q, rs.inflate) < tight));
-        if !blocked {
+        let blocked =
+            |q: &Vec3| margin(q) < tight || (grid.is_blocked([q.x, q.y]) && map.distance(q, rs.inflate) < tight);
+        let goals = here.goals(current);
+        if !goals.iter().any(blocked) {
             return None;
         }
         let room = rs.inflate + ARRIVAL_ROOM;
+        let clear_point = |q: &Vec3| margin(q) >= room && grid.clearance_at([q.x, q.y]) >= ARRIVAL_ROOM;
+        let clear_far = |q: &Vec3| map.distance(q, rs.inflate) >= room;
         let clear = |t: &FormationTemplate, p: &Vec3| {
             let goals = || t.offsets.iter().map(|o| p + o);
-            goals().all(|q| margin(&q) >= room && grid.clearance_at([q.x, q.y]) >= ARRIVAL_ROOM)
-                && goals().all(|q| map.distance(&q, rs.inflate) >= room)
+            goals().all(|q| clear_point(&q)) && goals().all(|q| clear_far(&q))
         };
-        let order = by_priority(formations);
+        let ring = |r: f64| {
+            let n = if r <= 0.0 { 1 } else { (TAU * r / RING_STEP).ceil() as usize };
+            (0..n).map(move |a| {
+                let th = a as f64 * TAU / n as f64;
+                Vec3::new(r * th.cos(), r * th.sin(), 0.0)
+            })
+        };
         let rings = (ARRIVAL_REACH / RING_STEP).round() as usize;
+        let order = by_priority(formations);
         for k in 0..=rings {
             let r = k as f64 * RING_STEP;
-            let n = if k == 0 { 1 } else { (TAU * r / RING_STEP).ceil() as usize };
             for f in &order {
                 let t = &formations[f.0 as usize];
-                let found = (0..n).map(|a| a as f64 * TAU / n as f64).find_map(|th| {
-                    let p = c + Vec3::new(r * th.cos(), r * th.sin(), 0.0);
-                    clear(t, &p).then_some(p)
-                });
-                if let Some(p) = found {
-                    return Some(Stage { formation: *f, c: p, kind: StageKind::Arrival });
+                if let Some(p) = ring(r).map(|d| c + d).find(|p| clear(t, p)) {
+                    return Some(Stage { formation: *f, c: p, kind: StageKind::Arrival, moved: Vec::new() });
                 }
             }
         }
-        None
+        // No whole placement is clear (a dense forest around a large formation): keep this one
+        // and move only its blocked goals, each to the nearest clear point within reach that
+        // keeps the template's slot spacing from every other goal, slot by slot.
+        let spacing = current.min_slot_spacing().min(ARRIVAL_REACH);
+        let mut goals = goals;
+        let mut moved = Vec::new();
+        for k in 0..goals.len() {
+            if !blocked(&goals[k]) {
+                if let Some(m) = here.moved.iter().find(|m| m.slot as usize == k) {
+                    moved.push(*m);
+                }
+                continue;
+            }
+            let q = c + current.offsets[k];
+            let apart =
+                |p: &Vec3, goals: &[Vec3]| goals.iter().enumerate().all(|(j, g)| j == k || (p - g).norm() >= spacing);
+            let at = (0..=rings)
+                .flat_map(|i| ring(i as f64 * RING_STEP))
+                .map(|d| q + d)
+                .find(|p| clear_point(p) && clear_far(p) && apart(p, &goals))?;
+            goals[k] = at;
+            moved.push(MovedGoal { slot: k as u32, at });
+        }
+        Some(Stage { formation: sw.to, c, kind: StageKind::Arrival, moved })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::flight::Switch;
+    use super::super::tests::TestAgent;
+    use super::*;
+    use crate::formation::FormationId;
+    use crate::planner::switching::DeadlockMonitor;
+    use crate::region::sensing::{sense, MovingObstacle};
+    use crate::region::Obstacle;
+
+    /// 0.1 m pillars every 0.5 m over the whole world: no placement of the square (slots 0.8 m
+    /// apart) or of the line has every goal ≥ 0.21 m from the pillars, but single points at the
+    /// cells' centres are clear.
+    fn lattice() -> Vec<MovingObstacle> {
+        let mut v = Vec::new();
+        // From edge to edge: the strips along the world's bounds are no way out either.
+        for i in 0..=12 {
+            for j in 0..=10 {
+                let (x, y) = (0.5 * i as f64, 0.5 * j as f64);
+                let shape =
+                    Obstacle::from_box(&Vec3::new(x - 0.05, y - 0.05, 0.0), &Vec3::new(x + 0.05, y + 0.05, 2.5));
+                v.push(MovingObstacle { shape, velocity: Vec3::zeros() });
+            }
+        }
+        v
+    }
+
+    fn seeking_at(a: &mut TestAgent, c: Vec3, moved: Vec<MovedGoal>) {
+        let goal = c + a.agent.params.formations[0].offset(0);
+        a.agent.flight = Flight::GoalSeeking(Switch {
+            to: FormationId(0),
+            slots: vec![0, 1, 2, 3],
+            goal,
+            c,
+            moved,
+            started: 0.0,
+            plan: None,
+            monitor: DeadlockMonitor::new(1.0, 1.0, 1.0),
+            guide: None,
+            passage: None,
+            hold: None,
+        });
+    }
+
+    /// Issue 16 (`skein batch large`, case 4: 32 agents in a forest never reached the second
+    /// target: two goals in a pillar and no whole placement within 2 m clear).
+    #[test]
+    fn when_no_whole_placement_is_clear_only_the_blocked_goals_move() {
+        let mut a = TestAgent::cycle();
+        // Slot 0 of the square around c lies on the pillar at (3.0, 2.5); the other three are
+        // 0.15 m or more from every pillar: not blocked, not clear.
+        let c = Vec3::new(2.6, 2.1, 1.0);
+        a.agent.map.observe(&sense(&lattice(), &[], 0.0, &c, 3.0, 2.0));
+        seeking_at(&mut a, c, Vec::new());
+        let st = a.agent.arrival_move().expect("a placement");
+        assert_eq!((st.formation, st.c, st.kind), (FormationId(0), c, StageKind::Arrival), "the placement stays");
+        assert_eq!(st.moved.len(), 1, "only the blocked goal moves: {:?}", st.moved);
+        let square = &a.agent.params.formations[0];
+        let m = st.moved[0];
+        assert_eq!(m.slot, 0);
+        let shift = (m.at - c - square.offset(0)).norm();
+        assert!(shift > 0.0 && shift <= ARRIVAL_REACH && (st.shift(square) - shift).abs() < 1e-12);
+        let inflate = crate::planner::route::RouteSettings::default().inflate;
+        assert!(a.agent.map.distance(&m.at, inflate) >= inflate + ARRIVAL_ROOM, "clear of every pillar");
+        let goals = st.goals(square);
+        for (j, g) in goals.iter().enumerate().skip(1) {
+            assert!((g - m.at).norm() >= square.min_slot_spacing() - 1e-12, "apart from goal {j}");
+        }
+        // Adopted, the placement is not moved again on the same map (progress).
+        seeking_at(&mut a, c, st.moved.clone());
+        assert_eq!(a.agent.arrival_move(), None);
+    }
+
+    /// The whole-placement search still comes first: with one pillar on a slot, a whole
+    /// placement (here the line, around the same point) is taken and no goal is moved alone.
+    #[test]
+    fn one_pillar_on_a_slot_moves_the_whole_placement() {
+        let mut a = TestAgent::cycle();
+        let c = Vec3::new(2.6, 2.1, 1.0);
+        let pillar = Obstacle::from_box(&Vec3::new(2.95, 2.45, 0.0), &Vec3::new(3.05, 2.55, 2.5));
+        a.agent.map.observe(&sense(
+            &[MovingObstacle { shape: pillar, velocity: Vec3::zeros() }],
+            &[],
+            0.0,
+            &c,
+            3.0,
+            2.0,
+        ));
+        seeking_at(&mut a, c, Vec::new());
+        let st = a.agent.arrival_move().expect("a placement");
+        assert!(st.moved.is_empty() && (st.c != c || st.formation != FormationId(0)), "{st:?}");
+        assert!((st.c - c).norm() <= ARRIVAL_REACH);
     }
 }

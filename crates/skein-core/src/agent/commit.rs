@@ -160,7 +160,9 @@ impl<P: LeaderPlanner> Agent<P> {
                 Commit::Complete
             }
             // A stage agreed: the plans are made below, towards it, as at any start.
-            Step5::Continue if view_ok && self.restage(t, agreed.as_ref().and_then(|p| p.stage), out) => Commit::Stage,
+            Step5::Continue if view_ok && self.restage(t, agreed.as_ref().and_then(|p| p.stage.as_ref()), out) => {
+                Commit::Stage
+            }
             Step5::Continue => {
                 if let Some(p) = agreed.as_ref().filter(|_| view_ok) {
                     self.right_of_way(&p.passages, measured, out);
@@ -227,7 +229,7 @@ impl<P: LeaderPlanner> Agent<P> {
     /// there is none).
     fn goal_seek_to(&self, agreed: Option<&Proposal>, here: Vec3) -> (FormationId, Vec3) {
         let framework = self.cycle.as_ref().is_some_and(|cs| cs.p.baseline == cycle::Baseline::Framework);
-        match agreed.and_then(|p| p.stage).filter(|_| framework) {
+        match agreed.and_then(|p| p.stage.as_ref()).filter(|_| framework) {
             Some(st) => (st.formation, st.c),
             None => (cycle::best_template(&self.params.formations), self.current_target().unwrap_or(here)),
         }
@@ -246,30 +248,37 @@ impl<P: LeaderPlanner> Agent<P> {
     /// template (slots re-assigned from the current goals when the scenario assigns slots). The
     /// others' plans stay as they are: nobody's motion changes at this instant, only where the
     /// next plans lead. Returns whether it did.
-    fn restage(&mut self, t: f64, stage: Option<Stage>, out: &mut AgentOutput) -> bool {
+    fn restage(&mut self, t: f64, stage: Option<&Stage>, out: &mut AgentOutput) -> bool {
         let me = self.params.id.index();
         let (Some(st), Some(cs)) = (stage, &mut self.cycle) else { return false };
         let Flight::GoalSeeking(sw) = &mut self.flight else { return false };
         let arrival = st.kind == StageKind::Arrival;
-        let same = st.c == sw.c && st.formation == sw.to;
-        if same || (!arrival && cs.staged) || (st.formation.0 as usize) >= self.params.formations.len() {
+        let same = st.c == sw.c && st.formation == sw.to && st.moved == sw.moved;
+        let (Some(old), Some(new)) =
+            (self.params.formations.get(sw.to.0 as usize), self.params.formations.get(st.formation.0 as usize))
+        else {
+            return false;
+        };
+        if same || (!arrival && cs.staged) || !st.moved_valid(new.offsets.len()) {
             return false;
         }
         cs.staged |= !arrival;
-        let (old, new) = (&self.params.formations[sw.to.0 as usize], &self.params.formations[st.formation.0 as usize]);
+        let here = Stage { formation: sw.to, c: sw.c, kind: st.kind, moved: std::mem::take(&mut sw.moved) };
+        let goals = st.goals(new);
         let slots = if cs.p.assign_slots {
-            let at: Vec<Vec3> = sw.slots.iter().map(|&k| sw.c + old.offset(k)).collect();
-            crate::formation::assign_slots(&at, &new.slots(&st.c))
+            let at: Vec<Vec3> = sw.slots.iter().filter_map(|&k| here.goal(old, k)).collect();
+            crate::formation::assign_slots(&at, &goals)
         } else {
             (0..sw.slots.len()).collect()
         };
-        let Some(&slot) = slots.get(me) else { return false };
-        sw.goal = st.c + new.offset(slot);
+        let Some(goal) = slots.get(me).and_then(|&k| goals.get(k)) else { return false };
+        sw.goal = *goal;
         let from = sw.c;
-        (sw.to, sw.c, sw.slots) = (st.formation, st.c, slots);
+        (sw.to, sw.c, sw.slots, sw.moved) = (st.formation, st.c, slots, st.moved.clone());
         sw.guide = None;
         sw.monitor = cs.p.deadlock.for_agent(me);
-        self.offset = new.offset(slot);
+        // The offset is the goal's from c, so that the team is measured at the goals it heads for.
+        self.offset = sw.goal - st.c;
         let (formation, c, goal) = (new.name.clone(), [st.c.x, st.c.y, st.c.z], [sw.goal.x, sw.goal.y, sw.goal.z]);
         if arrival {
             // Still this phase's target, now at the moved placement: the leader, counted at
@@ -277,7 +286,8 @@ impl<P: LeaderPlanner> Agent<P> {
             if let Some(k) = self.leader.targets().iter().position(|q| *q == from) {
                 self.leader.move_target(k, st.c);
             }
-            out.events.push(AgentEvent::GoalMoved { formation, from: [from.x, from.y, from.z], c, goal });
+            let shift = st.shift(new);
+            out.events.push(AgentEvent::GoalMoved { formation, from: [from.x, from.y, from.z], c, goal, shift });
             return true;
         }
         out.events.push(AgentEvent::GoalSeekingStaged { formation, c, goal });
@@ -422,8 +432,19 @@ impl<P: LeaderPlanner> Agent<P> {
         };
         self.offset = new.offset(slots[me]);
         let monitor = cs.p.deadlock.for_agent(me);
-        let switch =
-            Switch { to, slots, goal, c, started: t, plan: None, monitor, guide: None, passage: None, hold: None };
+        let switch = Switch {
+            to,
+            slots,
+            goal,
+            c,
+            moved: Vec::new(),
+            started: t,
+            plan: None,
+            monitor,
+            guide: None,
+            passage: None,
+            hold: None,
+        };
         self.flight = if goal_seek { Flight::GoalSeeking(switch) } else { Flight::Switching(switch) };
         // The reference point: the leader waits at rest at c for the consensus law to resume.
         self.leader.park(t, c);

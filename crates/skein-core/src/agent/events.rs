@@ -317,8 +317,9 @@ pub enum AgentEvent {
         goal: [f64; 3],
     },
     /// A goal of the placement goal seeking headed for lies in a known obstacle: the team heads
-    /// for `formation` around `c` (m) instead, the nearest clear placement to `from` (m), agreed
-    /// (agent/arrival.rs). Reaching it is reaching the target.
+    /// for `formation` around `c` (m) instead, the nearest clear placement to `from` (m), or the
+    /// same placement with its blocked goals moved (`shift`), agreed (agent/arrival.rs).
+    /// Reaching it is reaching the target.
     GoalMoved {
         /// The template formed there.
         formation: String,
@@ -328,6 +329,9 @@ pub enum AgentEvent {
         c: [f64; 3],
         /// This agent's new goal, m.
         goal: [f64; 3],
+        /// The largest distance of a goal of the placement from its slot around `c`, m (0 unless
+        /// single goals were moved because no whole placement within reach was clear).
+        shift: f64,
     },
     /// A goal-seeking agent gives way at the passage whose entry is `entry` (m, horizontal) to
     /// `behind`, the first of the claims ahead of it, and waits outside (agent/passage.rs).

@@ -18,7 +18,7 @@
 
 use crate::dynamics::Vec3;
 use crate::formation::FormationId;
-use crate::message::PassageClaim;
+use crate::message::{MovedGoal, PassageClaim};
 use crate::planner::switching::DeadlockMonitor;
 use crate::trajectory::Trajectory;
 
@@ -31,10 +31,12 @@ pub struct Switch {
     pub to: FormationId,
     /// Slot of each agent (by index) in it.
     pub slots: Vec<usize>,
-    /// This agent's goal: its slot around `c`, m.
+    /// This agent's goal: its slot around `c`, or its moved goal, m.
     pub goal: Vec3,
     /// The reference point of the switch (the leader waits at rest there), m.
     pub c: Vec3,
+    /// The placement's goals moved off their slots (an agreed arrival stage, agent/arrival.rs).
+    pub moved: Vec<MovedGoal>,
     /// When it started, s.
     pub started: f64,
     /// The agent's own plan, once one was made.
@@ -176,6 +178,7 @@ mod tests {
             slots: vec![0, 1],
             goal: Vec3::zeros(),
             c: Vec3::zeros(),
+            moved: Vec::new(),
             started: 0.0,
             plan: None,
             monitor: DeadlockMonitor::new(1.0, 0.5, 1.6),

@@ -256,7 +256,12 @@ impl<P: LeaderPlanner> Agent<P> {
                     })
             });
             if let Some(c) = found {
-                return ((c - target).norm() >= 1.0).then_some(Stage { formation: f, c, kind: StageKind::Passage });
+                return ((c - target).norm() >= 1.0).then_some(Stage {
+                    formation: f,
+                    c,
+                    kind: StageKind::Passage,
+                    moved: Vec::new(),
+                });
             }
         }
         None

@@ -247,16 +247,20 @@ fn claims_valid(claims: &[PassageClaim], heard: &AgentSet) -> bool {
 }
 
 /// The better of two stages for the agreement (see [`Agreement::receive`]).
-fn better_stage(a: Option<Stage>, b: Option<Stage>) -> Option<Stage> {
+fn better_stage<'a>(a: Option<&'a Stage>, b: Option<&'a Stage>) -> Option<&'a Stage> {
     match (a, b) {
         (Some(x), Some(y)) => {
-            let key = |s: &Stage| (s.kind, s.formation, s.c.x, s.c.y, s.c.z);
-            let (kx, ky) = (key(&x), key(&y));
-            let order = (kx.0, kx.1)
-                .cmp(&(ky.0, ky.1))
-                .then(kx.2.total_cmp(&ky.2))
-                .then(kx.3.total_cmp(&ky.3))
-                .then(kx.4.total_cmp(&ky.4));
+            let point = |p: &Vec3, q: &Vec3| p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y)).then(p.z.total_cmp(&q.z));
+            // Fewer moved goals first, then slot by slot.
+            let moved = || {
+                x.moved.len().cmp(&y.moved.len()).then_with(|| {
+                    x.moved.iter().zip(&y.moved).fold(std::cmp::Ordering::Equal, |o, (p, q)| {
+                        o.then(p.slot.cmp(&q.slot)).then_with(|| point(&p.at, &q.at))
+                    })
+                })
+            };
+            let order =
+                (x.kind, x.formation).cmp(&(y.kind, y.formation)).then_with(|| point(&x.c, &y.c)).then_with(moved);
             Some(if order.is_le() { x } else { y })
         }
         (x, None) => x,
@@ -295,7 +299,11 @@ impl Agreement {
             && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()))
             && p.verdict.at.iter().flatten().all(|q| q.iter().all(|v| v.is_finite()))
             && p.route.iter().all(|q| q.iter().all(|v| v.is_finite()))
-            && p.stage.is_none_or(|st| st.c.iter().all(|v| v.is_finite()) && (st.formation.0 as usize) < templates)
+            && p.stage.as_ref().is_none_or(|st| {
+                st.c.iter().all(|v| v.is_finite())
+                    && (st.formation.0 as usize) < templates
+                    && st.moved_valid(usize::MAX)
+            })
             && claims_valid(&p.passages, &p.heard);
         if c.epoch != self.epoch()
             || !finite
@@ -324,9 +332,9 @@ impl Agreement {
         }
         // The stage: any found beats none; of two, the lower (kind, template id, point) — a total
         // order, so the flood settles on the same one whatever the order messages came in.
-        let stage = better_stage(self.proposal.stage, p.stage);
-        if stage != self.proposal.stage {
-            self.proposal.stage = stage;
+        let stage = better_stage(self.proposal.stage.as_ref(), p.stage.as_ref());
+        if stage != self.proposal.stage.as_ref() {
+            self.proposal.stage = stage.cloned();
             self.dirty = true;
         }
         // The passage claims: a union by agent (each agent's claim of an epoch is one value).
@@ -383,7 +391,7 @@ pub fn path_message(epoch: u64, origin: crate::graph::AgentId, tr: &Trajectory) 
 mod tests {
     use super::*;
     use crate::dynamics::State;
-    use crate::message::StageKind;
+    use crate::message::{MovedGoal, StageKind};
 
     fn templates() -> Vec<FormationTemplate> {
         vec![FormationTemplate::grid("square", 2, 4, 0.8), FormationTemplate::line("line", 1, 4, 0.4)]
@@ -475,16 +483,18 @@ mod tests {
 
     #[test]
     fn stages_settle_on_the_same_one_whatever_the_order_and_bad_ones_are_refused() {
-        let at = |kind, f: u32, x: f64| Some(Stage { formation: FormationId(f), c: Vec3::new(x, 0.0, 1.0), kind });
+        let at = |kind, f: u32, x: f64| {
+            Some(Stage { formation: FormationId(f), c: Vec3::new(x, 0.0, 1.0), kind, moved: vec![] })
+        };
         let st = |f: u32, x: f64| at(StageKind::Passage, f, x);
         let with = |origin: u32, stage: Option<Stage>| Proposal { stage, ..proposal(3, origin, 1.0, true, 0) };
         let stages = [None, st(1, 2.0), at(StageKind::Arrival, 0, 0.0), st(0, 5.0), st(0, 4.0)];
         // Every order of arrival gives the same agreed stage: the passage stage in template 0
         // at x = 4 (a passage stage before an arrival placement).
         for first in 0..stages.len() {
-            let mut a = Agreement::new(with(1, stages[first]));
+            let mut a = Agreement::new(with(1, stages[first].clone()));
             for k in (0..stages.len()).rev().filter(|&k| k != first) {
-                assert!(a.receive(&with(2, stages[k]), 2));
+                assert!(a.receive(&with(2, stages[k].clone()), 2));
             }
             assert_eq!(a.proposal().stage, st(0, 4.0), "first {first}");
         }
@@ -493,6 +503,24 @@ mod tests {
         assert!(!a.receive(&with(2, st(2, 1.0)), 2));
         assert!(!a.receive(&with(2, st(0, f64::NAN)), 2));
         assert_eq!(a.proposal().stage, None);
+        // Arrival placements at the same point that move different goals: fewer moved goals
+        // first, then by slot and point, in any order; moved goals out of order are refused.
+        let mv = |moved: &[(u32, f64)]| {
+            let moved = moved.iter().map(|&(slot, x)| MovedGoal { slot, at: Vec3::new(x, 1.0, 1.0) }).collect();
+            Some(Stage { formation: FormationId(0), c: Vec3::new(0.0, 0.0, 1.0), kind: StageKind::Arrival, moved })
+        };
+        let moved = [mv(&[(1, 2.0), (3, 0.5)]), mv(&[(2, 0.0)]), mv(&[(1, 0.3)]), mv(&[(1, 0.2), (2, 0.0)])];
+        for first in 0..moved.len() {
+            let mut a = Agreement::new(with(1, moved[first].clone()));
+            for k in (0..moved.len()).filter(|&k| k != first) {
+                a.receive(&with(2, moved[k].clone()), 2);
+            }
+            assert_eq!(a.proposal().stage, mv(&[(1, 0.3)]), "first {first}");
+        }
+        let mut a = Agreement::new(with(1, None));
+        assert!(!a.receive(&with(2, mv(&[(2, 0.0), (1, 0.0)])), 2));
+        assert!(!a.receive(&with(2, mv(&[(1, 0.0), (1, 0.5)])), 2));
+        assert!(!a.receive(&with(2, mv(&[(1, f64::INFINITY)])), 2));
     }
 
     #[test]
