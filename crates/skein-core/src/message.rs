@@ -93,8 +93,13 @@ pub enum Payload {
     /// inside its switching set.
     Proposal(Proposal),
     /// Planned trajectories of agents in the switching or goal-seeking modes (the sender's own
-    /// and those it relays), for the others' collision-avoidance corridors.
+    /// and those it relays), for the others' collision-avoidance corridors. Over the network
+    /// each carries its author's signature, relayed with it (docs/network.md, "Security").
     Paths(Vec<Candidate>),
+    /// Where agents found down stop (at rest there), made by whoever found them down and
+    /// relayed: plans *about* an agent, not by it, so that a real plan of the same epoch
+    /// replaces them (agent/paths.rs).
+    Stops(Vec<Candidate>),
     /// Obstacles of the sender's known map that are new or grew (at most
     /// [`crate::agent::MAP_BATCH`]), for the neighbours' maps (`agent/known_map.rs`).
     Map(Vec<MapEntry>),

@@ -418,6 +418,7 @@ impl LinkModel for Mutator {
                     Payload::Planes(_) => "planes",
                     Payload::Proposal(_) => "proposal",
                     Payload::Paths(_) => "paths",
+                    Payload::Stops(_) => "stops",
                     Payload::Map(_) => "map",
                 };
                 *self.by_payload.borrow_mut().entry(kind).or_default() += 1;

@@ -89,7 +89,7 @@ impl Admission {
                 Ok(())
             }
             Payload::Proposal(p) => self.proposal(p, t, epoch),
-            Payload::Paths(list) => {
+            Payload::Paths(list) | Payload::Stops(list) => {
                 cap(list.len(), self.team)?;
                 list.iter().try_for_each(|c| self.candidate(c, t, epoch))
             }

@@ -357,6 +357,11 @@ impl<P: LeaderPlanner> Agent<P> {
                     cs.paths.receive(list, self.params.id);
                 }
             }
+            Payload::Stops(list) => {
+                if let Some(cs) = &mut self.cycle {
+                    cs.paths.receive_stops(list, self.params.id);
+                }
+            }
             Payload::Map(list) => {
                 // All checked before any is used.
                 if list.len() > MAP_BATCH || list.iter().any(|e| KnownMap::check(e).is_err()) {
@@ -452,6 +457,9 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         if let Some(list) = cs.paths.take_relay() {
             out.outbox.push(Message::new(me, Payload::Paths(list)));
+        }
+        if let Some(list) = cs.paths.take_stops() {
+            out.outbox.push(Message::new(me, Payload::Stops(list)));
         }
         // The map's news, once per epoch (between the region rounds and the commit), only where
         // routes use it.

@@ -1,7 +1,12 @@
 //! The other agents' plans as this agent knows them, for the linear safe corridors of the
 //! switching planner (Sect. 4.3, docs/planners.md): per team member its latest plan — broadcast
-//! by its author, relayed by others, or predicted from shared data at a switch's start — and the
-//! queue of plans to relay to the neighbours in this step.
+//! by its author, relayed by others, predicted from shared data at a switch's start, or its stop
+//! when someone found it down — and the queues of plans and stops to relay to the neighbours in
+//! this step.
+//!
+//! Of two plans of one epoch, the author's own beats a stop, which beats a prediction: only the
+//! author's plans carry its signature over the network (docs/network.md, "Security"), so a stop
+//! forged by a team member about a live agent is replaced by that agent's next plan.
 
 use crate::cycle;
 use crate::dynamics::State;
@@ -16,8 +21,10 @@ use super::admission::MAX_PIECES;
 pub struct KnownPath {
     /// The epoch it was made (or predicted) in.
     pub epoch: u64,
-    /// Whether it is that agent's real plan rather than the formation's prediction.
+    /// Whether it is that agent's real plan or stop rather than the formation's prediction.
     pub real: bool,
+    /// Whether it is a stop made by someone who found the agent down, not the agent's own plan.
+    pub stop: bool,
     /// The plan.
     pub path: Trajectory,
 }
@@ -27,12 +34,13 @@ pub struct KnownPath {
 pub struct PathBook {
     paths: Vec<Option<KnownPath>>,
     relay: Vec<Candidate>,
+    relay_stops: Vec<Candidate>,
 }
 
 impl PathBook {
     /// No plans known for a team of `team`.
     pub fn new(team: usize) -> Self {
-        Self { paths: vec![None; team], relay: Vec::new() }
+        Self { paths: vec![None; team], relay: Vec::new(), relay_stops: Vec::new() }
     }
 
     /// The plan known for member `j` (by index).
@@ -53,26 +61,42 @@ impl PathBook {
     }
 
     /// Takes the plans of a `Paths` message: each finite one of another member that is newer
-    /// than the one known (a later epoch, or the real plan of the epoch of a prediction) is
-    /// kept and queued to be relayed. Plans of `me`, of ids outside the team (the leader's 0
-    /// among them) and malformed ones are skipped.
+    /// than the one known (a later epoch, or the real plan of the epoch of a prediction or a
+    /// stop) is kept and queued to be relayed. Plans of `me`, of ids outside the team (the
+    /// leader's 0 among them) and malformed ones are skipped.
     pub fn receive(&mut self, list: &[Candidate], me: AgentId) {
         for c in list {
-            let finite = c.start.is_finite()
-                && c.t0.is_finite()
-                && c.step > 0.0
-                && c.jerks.len() <= MAX_PIECES
-                && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()));
-            let Some(i) = c.origin.0.checked_sub(1).map(|i| i as usize) else { continue };
-            if c.origin == me || i >= self.paths.len() || !finite {
-                continue;
-            }
-            let newer = match &self.paths[i] {
-                None => true,
-                Some(k) => c.epoch > k.epoch || (c.epoch == k.epoch && !k.real),
-            };
-            if newer {
-                self.paths[i] = Some(KnownPath { epoch: c.epoch, real: true, path: cycle::candidate_trajectory(c) });
+            self.take(c, me, false);
+        }
+    }
+
+    /// Takes the stops of a `Stops` message as [`PathBook::receive`] takes plans, except that a
+    /// stop replaces a plan of its own epoch only when that is a prediction.
+    pub fn receive_stops(&mut self, list: &[Candidate], me: AgentId) {
+        for c in list {
+            self.take(c, me, true);
+        }
+    }
+
+    fn take(&mut self, c: &Candidate, me: AgentId, stop: bool) {
+        let finite = c.start.is_finite()
+            && c.t0.is_finite()
+            && c.step > 0.0
+            && c.jerks.len() <= MAX_PIECES
+            && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()));
+        let Some(i) = c.origin.0.checked_sub(1).map(|i| i as usize) else { return };
+        if c.origin == me || i >= self.paths.len() || !finite {
+            return;
+        }
+        let newer = match &self.paths[i] {
+            None => true,
+            Some(k) => c.epoch > k.epoch || (c.epoch == k.epoch && (!k.real || (k.stop && !stop))),
+        };
+        if newer {
+            self.paths[i] = Some(KnownPath { epoch: c.epoch, real: true, stop, path: cycle::candidate_trajectory(c) });
+            if stop {
+                self.relay_stops.push(c.clone());
+            } else {
                 self.relay.push(c.clone());
             }
         }
@@ -82,7 +106,7 @@ impl PathBook {
     /// queues each to be relayed as at rest where it stops, for `horizon` s from `t` (s).
     pub fn relay_down(&mut self, epoch: u64, t: f64, horizon: f64, fixed: Vec<(usize, Trajectory)>) {
         for (j, tr) in fixed {
-            self.relay.push(Candidate {
+            self.relay_stops.push(Candidate {
                 epoch,
                 cost: 0.0,
                 origin: AgentId::from_index(j),
@@ -91,7 +115,7 @@ impl PathBook {
                 step: horizon,
                 jerks: vec![crate::dynamics::Vec3::zeros()],
             });
-            self.set(j, KnownPath { epoch, real: true, path: tr });
+            self.set(j, KnownPath { epoch, real: true, stop: true, path: tr });
         }
     }
 
@@ -111,9 +135,9 @@ impl PathBook {
             let hold = down.iter().find(|(k, _)| *k == j).map(|(_, tr)| tr.clone());
             let relayed = path.as_ref().filter(|k| k.real && lost(j));
             *path = match (hold, relayed) {
-                (Some(tr), _) => Some(KnownPath { epoch, real: true, path: tr }),
+                (Some(tr), _) => Some(KnownPath { epoch, real: true, stop: true, path: tr }),
                 (None, Some(p)) => Some(p.clone()),
-                (None, None) => Some(KnownPath { epoch, real: false, path: predicted(j) }),
+                (None, None) => Some(KnownPath { epoch, real: false, stop: false, path: predicted(j) }),
             };
         }
     }
@@ -121,6 +145,11 @@ impl PathBook {
     /// The plans to relay in this step, if any (the queue is emptied).
     pub fn take_relay(&mut self) -> Option<Vec<Candidate>> {
         (!self.relay.is_empty()).then(|| std::mem::take(&mut self.relay))
+    }
+
+    /// The stops to relay in this step, if any (the queue is emptied).
+    pub fn take_stops(&mut self) -> Option<Vec<Candidate>> {
+        (!self.relay_stops.is_empty()).then(|| std::mem::take(&mut self.relay_stops))
     }
 }
 
@@ -160,6 +189,32 @@ mod tests {
         b.receive(&[cand(0, 1), cand(9, 1), cand(1, 1)], AgentId(1));
         assert!(b.iter().all(|(_, p)| p.is_none()), "leader, outside the team and own: all skipped");
         assert!(b.take_relay().is_none());
+    }
+
+    /// Issue 17: a stop made about a live agent (by a team member that forged it, or that
+    /// wrongly thought it down) is replaced by the agent's own plan of the same epoch; a stop
+    /// replaces a prediction and an older plan, but not the agent's own plan of its epoch.
+    #[test]
+    fn the_authors_plan_beats_a_stop_of_its_epoch_which_beats_a_prediction() {
+        let mut b = PathBook::new(3);
+        b.receive_stops(&[cand(2, 5)], AgentId(1));
+        assert!(b.get(1).is_some_and(|k| k.stop && k.real));
+        assert_eq!(b.take_stops().map(|r| r.len()), Some(1), "stops are relayed as stops");
+        assert!(b.take_relay().is_none());
+        b.receive(&[cand(2, 5)], AgentId(1));
+        assert!(b.get(1).is_some_and(|k| !k.stop), "the author's own plan of the epoch");
+        b.receive_stops(&[cand(2, 5)], AgentId(1));
+        assert!(b.get(1).is_some_and(|k| !k.stop), "a stop of the same epoch does not replace it");
+        b.receive_stops(&[cand(2, 6)], AgentId(1));
+        assert!(b.get(1).is_some_and(|k| k.stop && k.epoch == 6), "a later stop does");
+        b.predict(
+            7,
+            &[],
+            |_| false,
+            |_| Trajectory::from_jerks(0.0, State::at_rest(Vec3::zeros()), &[(0.1, Vec3::zeros())]),
+        );
+        b.receive_stops(&[cand(2, 7)], AgentId(1));
+        assert!(b.get(1).is_some_and(|k| k.stop && k.epoch == 7), "a stop replaces a prediction");
     }
 
     #[test]

@@ -109,10 +109,10 @@ fn rule_3_a_lost_neighbours_stop_is_relayed() {
         a.step();
         if a.out.events.iter().any(|e| matches!(e, AgentEvent::AgentLost { agent: 4, .. })) {
             let relayed = a.out.outbox.iter().any(|m| match &m.payload {
-                Payload::Paths(list) => list.iter().any(|c| c.origin == AgentId(4) && c.start.v == Vec3::zeros()),
+                Payload::Stops(list) => list.iter().any(|c| c.origin == AgentId(4) && c.start.v == Vec3::zeros()),
                 _ => false,
             });
-            assert!(relayed, "the stop of 4 goes out in the step it is lost");
+            assert!(relayed, "the stop of 4 goes out, as a stop, in the step it is lost");
             return;
         }
     }
