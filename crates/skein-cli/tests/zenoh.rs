@@ -252,7 +252,7 @@ fn forged_and_replayed_traffic_from_an_unauthenticated_peer_is_refused_and_the_r
         jerks: vec![Vec3::zeros()],
     };
     let bundle = |from: u32, msgs: Vec<Message>| {
-        encode(&Bundle { version: NET_VERSION, from: AgentId(from), k: 5, sent_at: 0.0, messages: msgs })
+        encode(&Bundle { version: NET_VERSION, from: AgentId(from), k: 5, sent_at: 0.0, messages: msgs, seals: vec![] })
     };
     let tick = |k: u64, end: bool| {
         encode(&Tick {
@@ -427,7 +427,14 @@ fn a_flood_of_decodable_junk_leaves_an_agents_memory_flat() {
     let mut bytes = 0;
     for i in 0..120u64 {
         let k = if i % 2 == 0 { 1_000_000_000_000 + i as i64 } else { i as i64 };
-        let b = Bundle { version: NET_VERSION, from: AgentId(2), k, sent_at: 0.0, messages: messages.clone() };
+        let b = Bundle {
+            version: NET_VERSION,
+            from: AgentId(2),
+            k,
+            sent_at: 0.0,
+            messages: messages.clone(),
+            seals: vec![],
+        };
         let body = encode(&b);
         let sealed = Security::Insecure { id: 2 }.seal(Kind::Bundle, skein_net::security::now_us(), &body);
         bytes += sealed.len();

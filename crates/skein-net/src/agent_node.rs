@@ -32,6 +32,7 @@ use zenoh::Wait;
 
 use crate::config::NetConfig;
 use crate::inbox::{subscribe, subscribe_liveliness, Gate, Tally, QUEUE_INPUTS};
+use crate::plan_seals::PlanSeals;
 use crate::protocol::{decode, encode, Bundle, Command, Keys, LeaderChange, Tick, WireEvent, NET_VERSION};
 use crate::security::{now_us, Kind, Opened, ReplayGuard, Security, Sequence};
 use crate::{wall_seconds, NetError};
@@ -176,7 +177,14 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
     if opts.rejoin_at.is_none() {
         let spec = &sc.agents[id.index()];
         let hello = node.agent.as_ref().expect("agent").announce(0.0, &spec.initial);
-        let b = Bundle { version: NET_VERSION, from: id, k: -1, sent_at: wall_seconds(), messages: vec![hello] };
+        let b = Bundle {
+            version: NET_VERSION,
+            from: id,
+            k: -1,
+            sent_at: wall_seconds(),
+            messages: vec![hello],
+            seals: Vec::new(),
+        };
         out_pub
             .put(seal(Kind::Bundle, &mut seq, &encode(&b)))
             .wait()
@@ -262,13 +270,10 @@ pub fn run_agent(opts: AgentNodeOptions) -> Result<AgentExit, NetError> {
         node.mark_behind(tick.k);
         let cmd = node.step(&tick, h);
         if !silent {
-            let b = Bundle {
-                version: NET_VERSION,
-                from: id,
-                k: tick.k as i64,
-                sent_at: wall_seconds(),
-                messages: std::mem::take(&mut node.outbox),
-            };
+            let messages = std::mem::take(&mut node.outbox);
+            let seals = node.seals.outgoing(gate.security(), id, &messages);
+            let b =
+                Bundle { version: NET_VERSION, from: id, k: tick.k as i64, sent_at: wall_seconds(), messages, seals };
             out_pub
                 .put(seal(Kind::Bundle, &mut seq, &encode(&b)))
                 .wait()
@@ -321,6 +326,10 @@ struct Node {
     last_common: Option<u64>,
     late: u64,
     tally: Arc<Tally>,
+    /// How this agent seals and checks (the authors' seals of relayed plans are checked here).
+    security: Security,
+    /// Author seals of plans, checked or made, for relaying.
+    seals: PlanSeals,
     latency_state: Vec<f64>,
     latency_planes: Vec<f64>,
 }
@@ -355,6 +364,8 @@ impl Node {
             last_common: None,
             late: 0,
             tally,
+            security: opts.security.clone(),
+            seals: PlanSeals::default(),
             latency_state: Vec::new(),
             latency_planes: Vec::new(),
         }
@@ -421,7 +432,7 @@ impl Node {
     /// must be `from`'s own (relayed content travels inside `from`'s messages), the step
     /// within the window around this agent's, the count within [`MAX_BUNDLE_MESSAGES`].
     fn take_bundle(&mut self, from: AgentId, bytes: &[u8]) {
-        let Some(b) = decode::<Bundle>(bytes) else {
+        let Some(mut b) = decode::<Bundle>(bytes) else {
             self.tally.add("undecodable");
             return;
         };
@@ -454,6 +465,10 @@ impl Node {
                 // Its step's deadline has passed.
                 self.late += 1;
             }
+        }
+        // Plans relayed without their author's seal (forged by a team member) go no further.
+        for _ in 0..self.seals.incoming(&self.security, &mut b.messages, &b.seals) {
+            self.tally.add("unauthenticated");
         }
         let e = self.heard.entry(from).or_insert(-2);
         *e = (*e).max(b.k);
@@ -630,7 +645,7 @@ mod tests {
                 Message::new(AgentId(from), Payload::State(r))
             })
             .collect();
-        encode(&Bundle { version: NET_VERSION, from: AgentId(from), k, sent_at: 0.0, messages })
+        encode(&Bundle { version: NET_VERSION, from: AgentId(from), k, sent_at: 0.0, messages, seals: Vec::new() })
     }
 
     fn order(node: &Node) -> Vec<(u32, f64)> {
@@ -681,6 +696,52 @@ mod tests {
         assert_eq!((dropped(&n, "unauthenticated"), dropped(&n, "undecodable")), (2, 1));
         assert!(n.due.is_empty());
         assert!(n.out.events.is_empty(), "transport drops are the node's count, not agent events");
+    }
+
+    /// Issue 17: a team member (agent 2, with its valid key) relays a plan it forged for
+    /// agent 4; the node drops the forged plan, counts it, and passes agent 4's real plan
+    /// (relayed by 2 with 4's own seal) on to the agent.
+    #[test]
+    fn a_plan_forged_by_a_team_member_is_dropped_and_the_authors_plan_passes() {
+        use skein_core::message::Candidate;
+        let (roster, ids) = crate::security::generate(4).unwrap();
+        let sec = |i: usize| Security::Keys { roster: roster.clone(), me: Box::new(ids[i].clone()) };
+        let mut n = node();
+        n.security = sec(1);
+        n.seen_k = Some(1);
+        let plan = |x: f64| Candidate {
+            epoch: 1,
+            cost: 1.0,
+            origin: AgentId(4),
+            t0: 0.0,
+            start: State::at_rest(Vec3::new(x, 1.0, 1.0)),
+            step: 0.1,
+            jerks: vec![Vec3::zeros()],
+        };
+        let real = vec![Message::new(AgentId(4), Payload::Paths(vec![plan(1.0)]))];
+        let seal = PlanSeals::default().outgoing(&sec(4), AgentId(4), &real);
+        let relay = |c: Candidate, seals: Vec<Vec<u8>>| {
+            let messages = vec![Message::new(AgentId(2), Payload::Paths(vec![c]))];
+            encode(&Bundle { version: NET_VERSION, from: AgentId(2), k: 1, sent_at: 0.0, messages, seals })
+        };
+        // Forged: signed by 2, or with 4's seal of another plan, or with none.
+        let forged = plan(3.0);
+        let by_2 = sec(2).sign_plan(&postcard::to_allocvec(&forged).unwrap()).unwrap().to_vec();
+        n.take_bundle(AgentId(2), &relay(forged.clone(), vec![by_2]));
+        n.take_bundle(AgentId(2), &relay(forged.clone(), seal.clone()));
+        n.take_bundle(AgentId(2), &relay(forged, vec![]));
+        n.take_bundle(AgentId(2), &relay(plan(1.0), seal));
+        assert_eq!(dropped(&n, "unauthenticated"), 3);
+        n.fill_inbox(3);
+        let plans: Vec<f64> = n
+            .inbox
+            .iter()
+            .flat_map(|m| match &m.payload {
+                Payload::Paths(l) => l.iter().map(|c| c.start.p.x).collect(),
+                _ => vec![],
+            })
+            .collect();
+        assert_eq!(plans, vec![1.0], "only agent 4's own plan reaches the agent");
     }
 
     #[test]
@@ -765,7 +826,14 @@ mod tests {
             (Kind::Tick, tick),
             (
                 Kind::Bundle,
-                encode(&Bundle { version: NET_VERSION, from: AgentId(2), k: 1, sent_at: 0.0, messages: vec![] }),
+                encode(&Bundle {
+                    version: NET_VERSION,
+                    from: AgentId(2),
+                    k: 1,
+                    sent_at: 0.0,
+                    messages: vec![],
+                    seals: vec![],
+                }),
             ),
         ];
         let strategy = (

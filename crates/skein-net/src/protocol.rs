@@ -117,6 +117,9 @@ pub struct Bundle {
     pub sent_at: f64,
     /// The messages, in order.
     pub messages: Vec<Message>,
+    /// The author's seal of every plan in the `Paths` messages, in order (empty when insecure;
+    /// crate::plan_seals).
+    pub seals: Vec<Vec<u8>>,
 }
 
 /// A change of the sender's copy of the virtual leader: pieces from `from` on are `tail`.
@@ -208,6 +211,7 @@ mod tests {
             from: AgentId(2),
             k: 7,
             sent_at: 1.5,
+            seals: vec![vec![7; 64]],
             messages: vec![Message::new(
                 AgentId(2),
                 skein_core::message::Payload::State(skein_core::message::StateReport {

@@ -38,6 +38,8 @@ use skein_core::agent::DropReason;
 
 /// Version of the envelope.
 pub const SEAL_VERSION: u16 = 2;
+/// Domain tag of a plan's author signature.
+const PLAN_DOMAIN: &[u8] = b"skein/plan/1";
 /// The world's id in the roster.
 pub const WORLD: u32 = 0;
 /// Largest payload a receiver looks at, bytes (a bundle with a 64-agent region is ~50 kB).
@@ -198,6 +200,35 @@ impl Security {
         out
     }
 
+    /// The author's signature over a plan it made (`bytes`: the plan's encoding), for the
+    /// plan to be relayed with; None when insecure. Signed over a domain tag, the run id and
+    /// the author's id, so that it is never a valid seal of anything else.
+    pub fn sign_plan(&self, bytes: &[u8]) -> Option<[u8; 64]> {
+        match self {
+            Security::Keys { me, .. } => Some(me.key.sign(&plan_message(self.run_id(), me.id, bytes)).to_bytes()),
+            Security::Insecure { .. } => None,
+        }
+    }
+
+    /// Whether `sig` is agent `origin`'s signature over the plan `bytes` (always true when
+    /// insecure: nothing is checked).
+    pub fn verify_plan(&self, origin: u32, bytes: &[u8], sig: &[u8]) -> bool {
+        match self {
+            Security::Keys { roster, .. } => {
+                let (Some(key), Ok(sig)) = (roster.keys.get(origin as usize), Signature::from_slice(sig)) else {
+                    return false;
+                };
+                origin != WORLD && key.verify(&plan_message(roster.run_id, origin, bytes), &sig).is_ok()
+            }
+            Security::Insecure { .. } => true,
+        }
+    }
+
+    /// Whether payloads are signed and checked.
+    pub fn is_secure(&self) -> bool {
+        matches!(self, Security::Keys { .. })
+    }
+
     /// Opens a payload that came on the key of `on` (the agent id in the key expression; None
     /// for a tick, which only the world sends) and must be a `kind`.
     pub fn open(&self, bytes: &[u8], kind: Kind, on: Option<u32>) -> Result<Opened, DropReason> {
@@ -233,6 +264,15 @@ impl Security {
         };
         Ok(Opened { signer: h.signer, kind: h.kind, seq: h.seq, body })
     }
+}
+
+fn plan_message(run_id: [u8; 16], origin: u32, bytes: &[u8]) -> Vec<u8> {
+    let mut m = Vec::with_capacity(PLAN_DOMAIN.len() + 20 + bytes.len());
+    m.extend_from_slice(PLAN_DOMAIN);
+    m.extend_from_slice(&run_id);
+    m.extend_from_slice(&origin.to_le_bytes());
+    m.extend_from_slice(bytes);
+    m
 }
 
 fn aead(team: &[u8; 32]) -> ChaCha20Poly1305 {
