@@ -35,7 +35,9 @@ pub fn check(sc: &Scenario, as_json: bool) -> Result<(), String> {
             "obstacles": sc.obstacles.len(),
             "output_estimate_bytes": sc.output_estimate(),
             "memory_estimate_bytes": sc.memory_estimate(),
-            "agreement_delay_limit_s": sc.cycle.as_ref().map(|_| sc.timing.dt1),
+            // A round of Algorithm 1 closes one control step after it was sent: a message delayed
+            // by a step or more misses it (measured: 0 % success at 4 ms of delay in the paper).
+            "agreement_delay_limit_s": sc.cycle.as_ref().map(|_| 0.0),
             "templates": guidance(sc).iter().map(|g| g.json()).collect::<Vec<_>>(),
             "warnings": warnings,
         });
@@ -64,8 +66,9 @@ pub fn check(sc: &Scenario, as_json: bool) -> Result<(), String> {
         );
         if sc.cycle.is_some() {
             println!(
-                "  network: the cycle's agreement needs every message within dt1 = {} s; a link delay at or beyond it holds every commit",
-                skein_sim::scenario::num(sc.timing.dt1)
+                "  network: every region batch and proposal must arrive by the next control step ({} s); a delay of one \
+                 step or more misses its round, and every commit holds (the leader brakes; docs/cycle.md)",
+                skein_sim::scenario::num(sc.control_period())
             );
         }
         for g in guidance(sc) {

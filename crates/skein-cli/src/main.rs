@@ -174,8 +174,8 @@ enum Command {
         /// Loss probabilities, comma-separated.
         #[arg(long, default_value = "0.1,0.2,0.3")]
         loss: String,
-        /// Delays (s), comma-separated (default: 0, Δt1/4 and Δt1/2 for a scenario with the
-        /// MPC cycle, whose agreement needs every message within Δt1; else 0, 0.1, 0.3).
+        /// Delays (s), comma-separated (default 0, 0.1, 0.3; with the MPC cycle any delay of a
+        /// control step or more holds every commit, and is warned about).
         #[arg(long)]
         delay: Option<String>,
         /// Base seed of the fault draws.
@@ -690,17 +690,17 @@ fn faults_study(
     use skein_sim::study_folder::{CellProgress, Grid};
     let (sc, text) = load(scenario)?;
     let losses = list("--loss", loss, 0.0, 1.0)?;
-    let dt1 = sc.timing.dt1;
     let delays = match delay {
         Some(d) => list("--delay", d, 0.0, 60.0)?,
-        None if sc.cycle.is_some() => vec![0.0, dt1 / 4.0, dt1 / 2.0],
         None => vec![0.0, 0.1, 0.3],
     };
     if sc.cycle.is_some() && !quiet {
-        for d in delays.iter().filter(|d| **d >= dt1) {
+        for d in delays.iter().filter(|d| **d > 0.0) {
             eprintln!(
-                "warning: --delay {d}: at or beyond the cycle's communication part dt1 = {dt1} s no agreement completes \
-                 and every commit is held (docs/cycle.md); expect 0 % success in that column"
+                "warning: --delay {d}: a round of Algorithm 1 closes one control step ({} s) after it was sent, so a \
+                 delayed message misses it, no common region is known complete and every commit is held \
+                 (docs/cycle.md); expect 0 % success in that column",
+                sc.control_period()
             );
         }
     }

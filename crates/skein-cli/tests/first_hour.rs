@@ -168,10 +168,12 @@ fn check_counts_with_the_right_plural_and_guides_each_template() {
         assert!(g["fits_field_of_view"].is_boolean(), "{g}");
     }
     assert!(v["memory_estimate_bytes"].as_f64().unwrap() > 1e6);
-    assert_eq!(v["agreement_delay_limit_s"].as_f64(), Some(0.05));
+    // Not dt1: a round closes one control step after it was sent (crates/skein-sim/tests/faults.rs).
+    assert_eq!(v["agreement_delay_limit_s"].as_f64(), Some(0.0));
     let text = String::from_utf8_lossy(&skein(&["check", &scenario("paper.toml")]).stdout).into_owned();
     assert!(
-        text.contains("fits a passage on that leg at least") && text.contains("network: the cycle's agreement"),
+        text.contains("fits a passage on that leg at least")
+            && text.contains("network: every region batch and proposal must arrive by the next control step"),
         "{text}"
     );
 }
@@ -217,7 +219,7 @@ fn a_fault_study_without_a_terminal_reports_each_run_and_never_suggests_resume_a
 }
 
 #[test]
-fn a_delay_beyond_the_cycles_communication_part_is_warned_about() {
+fn a_delay_of_a_control_step_or_more_is_warned_about() {
     let dir = tmp("delaywarn");
     let o = skein(&[
         "faults",
@@ -227,16 +229,14 @@ fn a_delay_beyond_the_cycles_communication_part_is_warned_about() {
         "--loss",
         "0",
         "--delay",
-        "0.1",
+        "0,0.01",
         "--out",
         dir.join("s").to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("warning: --delay 0.1: at or beyond the cycle's communication part dt1 = 0.05 s"),
-        "{}",
-        stderr(&o)
-    );
+    let e = stderr(&o);
+    assert!(e.contains("warning: --delay 0.01: a round of Algorithm 1 closes one control step (0.005 s)"), "{e}");
+    assert!(!e.contains("--delay 0:"), "no delay, no warning: {e}");
 }
 
 #[test]

@@ -85,6 +85,27 @@ fn a_delay_beyond_the_communication_part_holds_the_team_and_brakes_it_safely() {
     assert!(!decisions.is_empty() && decisions.iter().all(|d| *d == Commit::Hold), "{decisions:?}");
 }
 
+/// Regression: `skein check` said the cycle tolerated delays below Δt1 (50 ms) and `skein faults`
+/// warned only from there; a round of Algorithm 1 closes one control step after it was sent,
+/// so 4 ms (less than one 5 ms step, but a step late) already holds every commit.
+#[test]
+fn regression_a_delay_below_dt1_was_said_to_be_tolerated_but_holds_every_commit() {
+    let mut sc = scenario("paper.toml");
+    sc.faults = Faults { delay: 0.004, ..Faults::default() };
+    sc.duration = 3.0;
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    let decisions: Vec<Commit> = sink
+        .events
+        .iter()
+        .filter_map(|e| match &e.event {
+            EventKind::Agent(AgentEvent::CycleDecision { decision, .. }) => Some(*decision),
+            _ => None,
+        })
+        .collect();
+    assert!(!decisions.is_empty() && decisions.iter().all(|d| *d == Commit::Hold), "{decisions:?}");
+}
+
 #[test]
 fn a_crashed_agent_is_flown_by_its_failsafe_and_the_others_fly_on_safely() {
     let mut sc = scenario("paper.toml");
