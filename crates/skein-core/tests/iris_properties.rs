@@ -37,6 +37,23 @@ fn seed_is_free(s: &Vector3<f64>, bx: &[(Vector3<f64>, Vector3<f64>)]) -> bool {
     bx.iter().all(|(lo, hi)| (0..3).any(|k| s[k] < lo[k] - 0.02 || s[k] > hi[k] + 0.02))
 }
 
+/// The 4-D scene of the moving-box property: the boxes of `raw` swept at `vel` over τ = 2 s in
+/// the 6 × 5 × 2 m domain, and the seed point at t = 0 and t = 0.1 s.
+fn moving_scene(
+    raw: &[(f64, f64, f64, f64, f64, f64)],
+    vel: &[(f64, f64)],
+    s: [f64; 3],
+) -> (HPolytope<4>, Vec<Obstacle<4>>, [Vector4<f64>; 2]) {
+    let tau = 2.0;
+    let domain = domain_4d(&Vector3::zeros(), &Vector3::new(6.0, 5.0, 2.0), tau);
+    let obs = boxes(raw)
+        .iter()
+        .zip(vel)
+        .map(|((lo, hi), &(vx, vy))| sweep(&Obstacle::from_box(lo, hi), &Vector3::new(vx, vy, 0.0), tau))
+        .collect();
+    (domain, obs, [Vector4::new(s[0], s[1], s[2], 0.0), Vector4::new(s[0], s[1], s[2], 0.1)])
+}
+
 fn raw_boxes() -> impl Strategy<Value = Vec<(f64, f64, f64, f64, f64, f64)>> {
     proptest::collection::vec((0.0..5.5f64, 0.0..4.5f64, 0.0..1.5f64, 0.0..1.2f64, 0.0..1.2f64, 0.0..1.0f64), 1..30)
 }
@@ -61,17 +78,8 @@ proptest! {
     #[test]
     fn random_4d_moving_scenes(raw in raw_boxes(), vel in proptest::collection::vec((-1.0..1.0f64, -1.0..1.0f64), 30),
                                sx in 0.0..6.0f64, sy in 0.0..5.0f64, sz in 0.0..2.0f64) {
-        let tau = 2.0;
-        let bx = boxes(&raw);
-        let seed3 = Vector3::new(sx, sy, sz);
-        prop_assume!(seed_is_free(&seed3, &bx));
-        let domain = domain_4d(&Vector3::zeros(), &Vector3::new(6.0, 5.0, 2.0), tau);
-        let obs: Vec<Obstacle<4>> = bx
-            .iter()
-            .zip(&vel)
-            .map(|((lo, hi), &(vx, vy))| sweep(&Obstacle::from_box(lo, hi), &Vector3::new(vx, vy, 0.0), tau))
-            .collect();
-        let seeds = [Vector4::new(sx, sy, sz, 0.0), Vector4::new(sx, sy, sz, 0.1)];
+        prop_assume!(seed_is_free(&Vector3::new(sx, sy, sz), &boxes(&raw)));
+        let (domain, obs, seeds) = moving_scene(&raw, &vel, [sx, sy, sz]);
         match iris(&domain, &obs, &seeds, &IrisOptions::default()) {
             Ok(r) => check(&r, &obs, &seeds)?,
             // A box may sweep over the seed's point within the first 0.1 s.
@@ -102,15 +110,7 @@ fn regression_4d_scene_with_a_box_leaving_the_domain_had_an_empty_interior() {
     ];
     let vel = [(0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.8877677880759436, -0.8896941285068651), (0.0, 0.0)];
     let (sx, sy, sz) = (5.950388432839735, 2.0877100991914697, 0.7228533063906902);
-    let tau = 2.0;
-    let bx = boxes(&raw);
-    let domain = domain_4d(&Vector3::zeros(), &Vector3::new(6.0, 5.0, 2.0), tau);
-    let obs: Vec<Obstacle<4>> = bx
-        .iter()
-        .zip(&vel)
-        .map(|((lo, hi), &(vx, vy))| sweep(&Obstacle::from_box(lo, hi), &Vector3::new(vx, vy, 0.0), tau))
-        .collect();
-    let seeds = [Vector4::new(sx, sy, sz, 0.0), Vector4::new(sx, sy, sz, 0.1)];
+    let (domain, obs, seeds) = moving_scene(&raw, &vel, [sx, sy, sz]);
     let r = iris(&domain, &obs, &seeds, &IrisOptions::default()).expect("a region");
     check(&r, &obs, &seeds).unwrap();
 }

@@ -65,15 +65,8 @@ fn the_paper_under_20_percent_loss_is_safe_reaches_every_target_and_is_reproduci
     assert_ne!(a.messages_lost, c.messages_lost, "another seed, other losses");
 }
 
-#[test]
-fn a_delay_beyond_the_communication_part_holds_the_team_and_brakes_it_safely() {
-    let mut sc = scenario("paper.toml");
-    // 100 ms > Δt1 = 50 ms: no agreement can be complete by its commit.
-    sc.faults = Faults { delay: 0.1, jitter: 0.02, ..Faults::default() };
-    sc.duration = 8.0;
-    let (s, sink) = run(&sc);
-    assert_safe(&s);
-    assert!(s.leader_braking > 0);
+/// Every agent's every commit decision was a hold (and there were some).
+fn assert_every_commit_held(sink: &MemorySink) {
     let decisions: Vec<Commit> = sink
         .events
         .iter()
@@ -83,6 +76,18 @@ fn a_delay_beyond_the_communication_part_holds_the_team_and_brakes_it_safely() {
         })
         .collect();
     assert!(!decisions.is_empty() && decisions.iter().all(|d| *d == Commit::Hold), "{decisions:?}");
+}
+
+#[test]
+fn a_delay_beyond_the_communication_part_holds_the_team_and_brakes_it_safely() {
+    let mut sc = scenario("paper.toml");
+    // Every round of Algorithm 1 misses its batches: no agreement is complete by its commit.
+    sc.faults = Faults { delay: 0.1, jitter: 0.02, ..Faults::default() };
+    sc.duration = 8.0;
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    assert!(s.leader_braking > 0);
+    assert_every_commit_held(&sink);
 }
 
 /// Regression: `skein check` said the cycle tolerated delays below Δt1 (50 ms) and `skein faults`
@@ -95,15 +100,7 @@ fn regression_a_delay_below_dt1_was_said_to_be_tolerated_but_holds_every_commit(
     sc.duration = 3.0;
     let (s, sink) = run(&sc);
     assert_safe(&s);
-    let decisions: Vec<Commit> = sink
-        .events
-        .iter()
-        .filter_map(|e| match &e.event {
-            EventKind::Agent(AgentEvent::CycleDecision { decision, .. }) => Some(*decision),
-            _ => None,
-        })
-        .collect();
-    assert!(!decisions.is_empty() && decisions.iter().all(|d| *d == Commit::Hold), "{decisions:?}");
+    assert_every_commit_held(&sink);
 }
 
 #[test]
