@@ -159,6 +159,10 @@ enum Command {
         /// Exit with status 1 if the framework had a collision or a limit violation.
         #[arg(long)]
         require_safe: bool,
+        /// Take the runs an interrupted batch of the same family, seed and options already
+        /// finished from its journal (<out>.journal.jsonl) instead of flying them again.
+        #[arg(long)]
+        resume: bool,
     },
     /// Safety under network faults: seeded runs of one scenario over a grid of message loss ×
     /// delay (in-process); writes runs.csv, report.json and report.md.
@@ -604,8 +608,9 @@ fn batch(
     max_agents: Option<usize>,
     clearance: Option<f64>,
     require_safe: bool,
+    resume: bool,
 ) -> Result<(), Failure> {
-    use skein_sim::batch::{self, CaseOptions, Family, Method};
+    use skein_sim::batch::{self, CaseOptions, Family, Journal, Method};
     let fam: Family = family.parse().map_err(|m: String| Failure { code: 2, message: m })?;
     let methods: Vec<Method> = methods
         .split(',')
@@ -629,15 +634,44 @@ fn batch(
     let out = out.unwrap_or_else(|| default_out(&format!("{family}-{seed}"), "batch-"));
     check_out_path(&out).map_err(bad_input)?;
     let total = (runs * methods.len()) as u64;
-    let progress = progress::Progress::new(&format!("batch {family}"), total, 0, quiet)?;
+    let definition = batch::journal_definition(fam, &options, reproducible);
+    let (journal, mut done, dropped) =
+        Journal::open(&out, "batch", &definition, seed, resume).map_err(journal_error)?;
+    done.retain(|r| r.index < runs && methods.contains(&r.method));
+    let jpath = journal.path().to_path_buf();
+    if !quiet {
+        eprintln!(
+            "journal {} ({} runs taken from it{}); if this batch is interrupted, run the same command with --resume",
+            jpath.display(),
+            done.len(),
+            if dropped > 0 { format!(", {dropped} unreadable lines dropped") } else { String::new() }
+        );
+    }
+    let progress = progress::Progress::new(&format!("batch {family}"), total, done.len() as u64, quiet)?;
+    let journal = std::sync::Mutex::new((journal, None::<String>));
     let start = Instant::now();
-    let rows = batch::run_batch(fam, runs, seed, &methods, &options, reproducible, || progress.run_done(String::new))
-        .map_err(failure)?;
+    let rows = batch::run_batch(fam, runs, seed, &methods, &options, reproducible, &done, |r| {
+        progress.run_done(String::new);
+        let mut st = journal.lock().unwrap_or_else(|e| e.into_inner());
+        let (j, err) = &mut *st;
+        if err.is_none() {
+            if let Err(e) = j.append(r) {
+                *err = Some(e.to_string());
+            }
+        }
+    })
+    .map_err(failure)?;
     progress.finish();
+    let (journal, err) = journal.into_inner().unwrap_or_else(|e| e.into_inner());
+    if let Some(e) = err {
+        return Err(failure(format!("journal: {e}")));
+    }
     let wall = (!reproducible).then(|| start.elapsed().as_secs_f64());
     let (files, reports, md) = skein_sim::study_folder::batch_folder(fam, runs, seed, &methods, &options, &rows, wall);
     skein_sim::output::write_files(&out, "batch", &files).map_err(output_error)?;
+    journal.remove().map_err(failure)?;
     if !quiet {
+        eprintln!("journal {} removed: the batch is complete", jpath.display());
         println!("{md}");
         println!(
             "{} in {:.1} s; wrote {}",
@@ -660,6 +694,16 @@ fn batch(
         }
     }
     Ok(())
+}
+
+/// A journal of another study or a foreign file at its path is the user's input (exit 2); an I/O
+/// error is a failure.
+fn journal_error(e: skein_sim::journal::JournalError) -> Failure {
+    use skein_sim::journal::JournalError;
+    match e {
+        JournalError::Mismatch { .. } | JournalError::Foreign { .. } => bad_input(e),
+        JournalError::Io { .. } => failure(e),
+    }
 }
 
 fn list(flag: &str, text: &str, lo: f64, hi: f64) -> Result<Vec<f64>, Failure> {
@@ -710,10 +754,7 @@ fn faults_study(
     let out = out.unwrap_or_else(|| default_out(&sc.name, "faults-"));
     check_out_path(&out).map_err(bad_input)?;
     let total = (runs * losses.len() * delays.len()) as u64;
-    let (journal, mut done, dropped) = Journal::open(&out, &text, seed, resume).map_err(|e| match e {
-        fault_study::JournalError::Mismatch { .. } | fault_study::JournalError::Foreign { .. } => bad_input(e),
-        _ => failure(e),
-    })?;
+    let (journal, mut done, dropped) = Journal::open(&out, "faults", &text, seed, resume).map_err(journal_error)?;
     let grid = Grid { losses, delays, runs };
     done.retain(|r| grid.holds(r));
     let jpath = journal.path().to_path_buf();
@@ -828,7 +869,8 @@ fn main() -> ExitCode {
             max_agents,
             clearance,
             require_safe,
-        } => batch(&family, runs, seed, &methods, out, reproducible, quiet, max_agents, clearance, require_safe),
+            resume,
+        } => batch(&family, runs, seed, &methods, out, reproducible, quiet, max_agents, clearance, require_safe, resume),
         Command::Faults { scenario, runs, loss, delay, seed, out, quiet, require_safe, resume } => {
             faults_study(&scenario, runs, &loss, delay.as_deref(), seed, out, quiet, require_safe, resume)
         }

@@ -467,7 +467,7 @@ fn fault_study_resumes_from_its_journal_and_writes_the_same_report() {
     assert_eq!(lines.len(), 3, "{csv}");
     let row0 = fault_row_json(lines[0], lines[1]);
     let header = |seed: u64| {
-        serde_json::json!({"skein_fault_journal": 1, "version": env!("CARGO_PKG_VERSION"), "seed": seed, "scenario": text})
+        serde_json::json!({"skein_journal": 2, "study": "faults", "version": env!("CARGO_PKG_VERSION"), "seed": seed, "definition": text})
             .to_string()
     };
     let write_journal = |out: &Path, seed: u64, row: &Value, torn: bool| {
@@ -515,5 +515,76 @@ fn fault_study_resumes_from_its_journal_and_writes_the_same_report() {
     assert!(err.contains("journal of another study (seed differs)"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(!d.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A long batch (`large` runs for hours) is journalled like a fault study: an interrupted batch
+/// resumes from `<out>.journal.jsonl`, taking the runs it holds and flying only the others.
+#[test]
+fn batch_resumes_from_its_journal() {
+    use skein_sim::batch::{journal_definition, run_batch, CaseOptions, Family, Method};
+    let dir = tmp("batch-journal");
+    let batch = |out: &Path, seed: &str, extra: &[&str]| {
+        let mut args = vec![
+            "batch",
+            "forest",
+            "--runs",
+            "2",
+            "--seed",
+            seed,
+            "--methods",
+            "framework",
+            "--max-agents",
+            "4",
+            "--reproducible",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        skein(&args)
+    };
+    let journal_of =
+        |out: &Path| out.with_file_name(format!("{}.journal.jsonl", out.file_name().unwrap().to_str().unwrap()));
+    let a = dir.join("a");
+    let o = batch(&a, "3", &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!journal_of(&a).exists(), "the journal is removed once the report is written");
+    let csv_a = std::fs::read_to_string(a.join("runs.csv")).unwrap();
+
+    // Case 0 as the library flies it, marked, in a journal with a torn line after it.
+    let options = CaseOptions { max_agents: Some(4), ..Default::default() };
+    let row0 = run_batch(Family::Forest, 1, 3, &[Method::Framework], &options, true, &[], |_| {}).unwrap().remove(0);
+    let mut marked = serde_json::to_value(&row0).unwrap();
+    marked["switches"] = serde_json::json!(12345);
+    let header = |seed: u64| {
+        serde_json::json!({"skein_journal": 2, "study": "batch", "version": env!("CARGO_PKG_VERSION"), "seed": seed,
+            "definition": journal_definition(Family::Forest, &options, true)})
+        .to_string()
+    };
+    let b = dir.join("b");
+    std::fs::write(journal_of(&b), format!("{}\n{marked}\n{{\"index\":1,\"ki", header(3))).unwrap();
+    let o = batch(&b, "3", &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!journal_of(&b).exists());
+    let csv_b = std::fs::read_to_string(b.join("runs.csv")).unwrap();
+    let (la, lb): (Vec<&str>, Vec<&str>) = (csv_a.lines().collect(), csv_b.lines().collect());
+    let col = la[0].split(',').position(|c| c == "switches").unwrap();
+    assert_eq!(lb[1].split(',').nth(col), Some("12345"), "case 0 is taken from the journal: {csv_b}");
+    fn unmark(l: &str, col: usize) -> Vec<&str> {
+        l.split(',').enumerate().filter(|(i, _)| *i != col).map(|(_, v)| v).collect()
+    }
+    assert_eq!(unmark(lb[1], col), unmark(la[1], col), "the journalled row is the uninterrupted batch's");
+    assert_eq!(lb[2], la[2], "case 1 is flown as in the uninterrupted batch");
+
+    // A journal of another seed is refused with one line, exit 2, nothing written.
+    let c = dir.join("c");
+    std::fs::write(journal_of(&c), format!("{}\n{marked}\n", header(4))).unwrap();
+    let o = batch(&c, "3", &["--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("journal of another study (seed differs)"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(!c.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

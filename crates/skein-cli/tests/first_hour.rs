@@ -273,6 +273,6 @@ fn a_file_where_the_journal_would_go_is_never_overwritten() {
     let o =
         skein(&["faults", &scenario("free-space.toml"), "--runs", "1", "--loss", "0", "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("is not a skein fault-study journal"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is not a skein study journal"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&mine).unwrap(), "my notes\n");
 }

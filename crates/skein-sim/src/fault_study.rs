@@ -2,22 +2,22 @@
 //! runs per cell (`skein faults`). Each run draws its own fault pattern (the fault seed is the
 //! run's); the scenario is the same. A run stops two seconds after the mission is complete.
 //!
-//! Long studies are journalled ([`Journal`]): every finished run is appended to a JSON-lines file
-//! next to the output folder, so an interrupted study resumes where it stopped. A run is a pure
+//! Long studies are journalled ([`Journal`], [`crate::journal`]): every finished run is appended
+//! to a JSON-lines file next to the output folder, so an interrupted study resumes where it
+//! stopped. A run is a pure
 //! function of (scenario, base seed, loss, delay, run index), so a resumed study writes the same
 //! bytes as an uninterrupted one.
 
-use std::fs;
-use std::io::{Read as _, Write as _};
-use std::path::{Path, PathBuf};
-
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
+pub use crate::journal::JournalError;
 use crate::scenario::Scenario;
 use crate::sink::{EventKind, EventRecord, Sink};
 use crate::world::Simulation;
+
+/// The journal of a fault study: one [`FaultRun`] per line.
+pub type Journal = crate::journal::Journal<FaultRun>;
 
 /// One run of the study.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -161,162 +161,6 @@ pub fn run_fault_study(
             row
         })
         .collect()
-}
-
-/// The journal could not be used.
-#[derive(Debug, Error)]
-pub enum JournalError {
-    /// File-system error at `path`.
-    #[error("{path}: {source}")]
-    Io {
-        /// Where.
-        path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// The journal belongs to another study (its first line names what differs).
-    #[error("{path}: journal of another study ({what} differs); remove it or run without --resume")]
-    Mismatch {
-        /// Where.
-        path: PathBuf,
-        /// `scenario`, `seed`, `skein version` or `header`.
-        what: &'static str,
-    },
-    /// A file at the journal's path that is not a skein journal: never overwritten.
-    #[error("{path}: exists and is not a skein fault-study journal; refusing to overwrite it (choose another --out)")]
-    Foreign {
-        /// Where.
-        path: PathBuf,
-    },
-}
-
-/// The first line of a journal: what the runs in it are runs of.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct JournalHeader {
-    /// Format version of the journal.
-    skein_fault_journal: u32,
-    /// The skein version that flew the runs.
-    version: String,
-    /// The base seed.
-    seed: u64,
-    /// The scenario file's text, exactly.
-    scenario: String,
-}
-
-/// An append-only record of a study's finished runs: `<out>.journal.jsonl` next to the output
-/// folder `<out>`. Line 1 is a header (journal format, skein version, base seed, the scenario's
-/// text); every further line is one [`FaultRun`] as JSON. A torn last line (the process killed
-/// while writing) is dropped on resume. The journal is removed once the report is written.
-#[derive(Debug)]
-pub struct Journal {
-    path: PathBuf,
-    file: fs::File,
-}
-
-impl Journal {
-    /// The journal's path for the output folder `out`.
-    pub fn path_for(out: &Path) -> PathBuf {
-        let mut name = out.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-        name.push(".journal.jsonl");
-        out.with_file_name(name)
-    }
-
-    /// Opens the journal of the study of `scenario_text` with base `seed` writing to `out`. With
-    /// `resume`, the runs of an existing journal are returned (an absent journal is an empty
-    /// one; a journal of another scenario, seed or skein version is an error); without, any
-    /// existing journal is replaced. Returns the journal, the runs recovered and the number of
-    /// unreadable lines dropped.
-    pub fn open(
-        out: &Path,
-        scenario_text: &str,
-        seed: u64,
-        resume: bool,
-    ) -> Result<(Journal, Vec<FaultRun>, usize), JournalError> {
-        let path = Self::path_for(out);
-        let io = |source| JournalError::Io { path: path.clone(), source };
-        let header = JournalHeader {
-            skein_fault_journal: 1,
-            version: env!("CARGO_PKG_VERSION").to_string(),
-            seed,
-            scenario: scenario_text.to_string(),
-        };
-        let mut rows = Vec::new();
-        let mut dropped = 0;
-        if path.exists() {
-            // Only a journal skein wrote is read or replaced: its first line is a header.
-            let ours = fs::File::open(&path)
-                .ok()
-                .and_then(|f| {
-                    let mut first = String::new();
-                    std::io::BufRead::read_line(&mut std::io::BufReader::new(f).take(1 << 20), &mut first).ok()?;
-                    serde_json::from_str::<JournalHeader>(&first).ok()
-                })
-                .is_some();
-            if !ours {
-                return Err(JournalError::Foreign { path });
-            }
-        }
-        if resume && path.exists() {
-            let text = fs::read_to_string(&path).map_err(io)?;
-            let mut lines = text.lines();
-            let first: JournalHeader = lines
-                .next()
-                .and_then(|l| serde_json::from_str(l).ok())
-                .ok_or(JournalError::Mismatch { path: path.clone(), what: "header" })?;
-            let what = if first.skein_fault_journal != header.skein_fault_journal {
-                Some("header")
-            } else if first.version != header.version {
-                Some("skein version")
-            } else if first.seed != header.seed {
-                Some("seed")
-            } else if first.scenario != header.scenario {
-                Some("scenario")
-            } else {
-                None
-            };
-            if let Some(what) = what {
-                return Err(JournalError::Mismatch { path: path.clone(), what });
-            }
-            for l in lines {
-                match serde_json::from_str::<FaultRun>(l) {
-                    Ok(r) => rows.push(r),
-                    Err(_) => dropped += 1,
-                }
-            }
-        }
-        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-            fs::create_dir_all(parent).map_err(io)?;
-        }
-        // Rewrite header and the readable rows through a temporary file, so that a torn line is
-        // gone and the journal is never half-replaced.
-        let mut text = serde_json::to_string(&header).expect("header serialises") + "\n";
-        for r in &rows {
-            text.push_str(&serde_json::to_string(r).expect("run serialises"));
-            text.push('\n');
-        }
-        let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
-        fs::write(&tmp, text).map_err(|source| JournalError::Io { path: tmp.clone(), source })?;
-        fs::rename(&tmp, &path).map_err(io)?;
-        let file = fs::OpenOptions::new().append(true).open(&path).map_err(io)?;
-        Ok((Journal { path, file }, rows, dropped))
-    }
-
-    /// Appends one finished run (one `write` of one whole line).
-    pub fn append(&mut self, r: &FaultRun) -> Result<(), JournalError> {
-        let line = serde_json::to_string(r).expect("run serialises") + "\n";
-        self.file.write_all(line.as_bytes()).map_err(|source| JournalError::Io { path: self.path.clone(), source })
-    }
-
-    /// Where the journal is.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    /// Removes the journal (after the report was written).
-    pub fn remove(self) -> Result<(), JournalError> {
-        drop(self.file);
-        fs::remove_file(&self.path).map_err(|source| JournalError::Io { path: self.path.clone(), source })
-    }
 }
 
 /// Totals per cell, in the order of the grid.

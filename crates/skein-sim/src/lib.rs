@@ -19,6 +19,8 @@ pub mod faults;
 pub mod fleet;
 #[cfg(feature = "report")]
 pub mod folder;
+#[cfg(feature = "report")]
+pub mod journal;
 pub mod metrics;
 #[cfg(feature = "report")]
 pub mod output;

@@ -10,7 +10,7 @@ use skein_sim::batch::{report, report_markdown, run_batch, CaseOptions, Family, 
 fn fifty_seeded_random_runs_have_no_collision_and_no_limit_violation() {
     let methods = [Method::Framework];
     let options = CaseOptions { max_agents: Some(8), ..Default::default() };
-    let rows = run_batch(Family::Mixed, 50, 2026, &methods, &options, true, || {}).unwrap();
+    let rows = run_batch(Family::Mixed, 50, 2026, &methods, &options, true, &[], |_| {}).unwrap();
     assert_eq!(rows.len(), 50);
     let r = &report(&rows, &methods)[0];
     println!("{}", report_markdown(Family::Mixed, 50, 2026, &report(&rows, &methods)));
@@ -32,7 +32,7 @@ fn traps_doorways_and_rooms_are_flown_without_contact_or_violation() {
     let methods = [Method::Framework];
     let options = CaseOptions { max_agents: Some(6), ..Default::default() };
     for family in [Family::Trap, Family::Doorway, Family::Rooms] {
-        let rows = run_batch(family, 4, 2026, &methods, &options, true, || {}).unwrap();
+        let rows = run_batch(family, 4, 2026, &methods, &options, true, &[], |_| {}).unwrap();
         println!("{}", report_markdown(family, 4, 2026, &report(&rows, &methods)));
         for row in &rows {
             assert_eq!(row.agent_collisions + row.obstacle_contacts, 0, "{family:?} case {}: {row:?}", row.index);

@@ -13,7 +13,7 @@
 //! virtual leader's.
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::scenario::{Scenario, ScenarioError};
 use crate::sink::NullSink;
@@ -69,7 +69,7 @@ impl std::str::FromStr for Family {
 }
 
 /// What runs a case: the framework or a baseline (scenario `[planner] baseline`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// The framework of Sect. 3.2 with skein's additions (route guidance while goal seeking).
@@ -112,12 +112,12 @@ mod generate;
 pub use generate::{generate, generate_sized, generate_with, Case, CaseOptions};
 
 /// The measurements of one run (one CSV row). Timing columns are null in reproducible batches.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BatchRow {
     /// Case index.
     pub index: usize,
-    /// "forest" or "corridor".
-    pub kind: &'static str,
+    /// The case's kind: "forest", "corridor", "trap", ...
+    pub kind: String,
     /// Forest: pillars; corridor: gap width, m.
     pub parameter: f64,
     /// Method.
@@ -234,7 +234,7 @@ pub fn run_case(case: &Case, method: Method, reproducible: bool) -> Result<Batch
     let success = s.success;
     Ok(BatchRow {
         index: case.index,
-        kind: case.kind,
+        kind: case.kind.to_string(),
         parameter: case.parameter,
         method,
         agents: case.agents,
@@ -265,8 +265,11 @@ pub fn run_case(case: &Case, method: Method, reproducible: bool) -> Result<Batch
     })
 }
 
-/// Runs `runs` cases of `family` from `seed` with every method in `methods`, in parallel,
-/// calling `progress()` after each run. Rows come back in (index, method) order.
+/// Runs `runs` cases of `family` from `seed` with every method in `methods`, in parallel. A run
+/// already in `done` (same index and method) is taken from there instead of being flown again;
+/// `on_row` is called for every run flown here, as it finishes (from the worker threads). Rows
+/// come back in (index, method) order.
+#[allow(clippy::too_many_arguments)]
 pub fn run_batch(
     family: Family,
     runs: usize,
@@ -274,18 +277,32 @@ pub fn run_batch(
     methods: &[Method],
     options: &CaseOptions,
     reproducible: bool,
-    progress: impl Fn() + Sync,
+    done: &[BatchRow],
+    on_row: impl Fn(&BatchRow) + Sync,
 ) -> Result<Vec<BatchRow>, ScenarioError> {
     let jobs: Vec<(usize, Method)> = (0..runs).flat_map(|i| methods.iter().map(move |m| (i, *m))).collect();
     jobs.par_iter()
         .map(|&(i, m)| {
+            if let Some(r) = done.iter().find(|r| r.index == i && r.method == m) {
+                return Ok(r.clone());
+            }
             let case = generate_with(family, seed, i, m, options);
-            let row = run_case(&case, m, reproducible);
-            progress();
-            row
+            let row = run_case(&case, m, reproducible)?;
+            on_row(&row);
+            Ok(row)
         })
         .collect()
 }
+
+/// What a batch's journal must agree on to be resumed (beyond the seed): the family, the case
+/// options and whether timing columns are kept. The number of runs and the methods may differ —
+/// rows are keyed by (index, method).
+pub fn journal_definition(family: Family, options: &CaseOptions, reproducible: bool) -> String {
+    format!("family={} options={options:?} reproducible={reproducible}", family.as_str())
+}
+
+/// The journal of a batch: one [`BatchRow`] per line.
+pub type Journal = crate::journal::Journal<BatchRow>;
 
 /// Aggregate of one method over a batch.
 #[derive(Debug, Clone, PartialEq, Serialize)]
