@@ -213,7 +213,7 @@ enum Command {
     /// Make the team's keys: a roster (public keys) and one private key per process.
     #[cfg(feature = "zenoh")]
     #[command(
-        after_help = "Examples:\n  skein keys init --scenario scenarios/paper.toml --out keys/paper\n  skein agent --scenario scenarios/paper.toml --id 2 --keys keys/paper   # on drone 2\n\nCopy roster.toml to every computer, and each private key (world.key, agent-<i>.key) only to its own."
+        after_help = "Examples:\n  skein keys init --scenario scenarios/paper.toml --out keys/paper\n  skein agent --scenario scenarios/paper.toml --id 2 --keys keys/paper   # on drone 2\n\nCopy roster.toml, team.key and ca.pem to every computer, and each process's own files (world.key, world.tls.pem, world.tls.key; agent-<i>.key, agent-<i>.tls.pem, agent-<i>.tls.key) only to its own. quic/ endpoints (or --quic) use the certificates: TLS 1.3 links with mutual authentication."
     )]
     Keys {
         #[command(subcommand)]
@@ -290,6 +290,11 @@ pub struct ZenohFlags {
     /// No signatures: anyone on the network can forge any message (debugging only).
     #[arg(long, conflicts_with = "keys")]
     pub insecure: bool,
+    /// The loopback mesh over QUIC: TLS 1.3 links with mutual authentication by the team's
+    /// certificates (from --keys, or the throwaway keys of `run`) instead of TCP. For links
+    /// between machines give quic/ endpoints with --listen/--connect.
+    #[arg(long, conflicts_with = "insecure")]
+    pub quic: bool,
 }
 
 /// The world process's own flags.
@@ -333,6 +338,8 @@ pub struct NetFlags {
     pub keys: Option<PathBuf>,
     /// See [`ZenohFlags`].
     pub insecure: bool,
+    /// See [`ZenohFlags`].
+    pub quic: bool,
 }
 
 /// The loopback port base of processes started apart.
@@ -352,6 +359,7 @@ impl NetFlags {
             message_deadline_ms: agent.map_or(100, |a| a.message_deadline_ms),
             keys: z.keys,
             insecure: z.insecure,
+            quic: z.quic,
         }
     }
 }
@@ -884,9 +892,9 @@ fn main() -> ExitCode {
                 _ => failure(e),
             })?;
             println!(
-                "wrote {}: roster.toml (public: every computer), world.key and agent-1.key … agent-{}.key (private, 0600: each to its own computer only); {roster:?}",
+                "wrote {}: roster.toml and ca.pem (public: every computer), team.key (0600: every computer of the team), world.key and agent-1.key … agent-{n}.key with their .tls.pem/.tls.key (private, 0600: each to its own computer only); {roster:?}",
                 out.display(),
-                sc.n()
+                n = sc.n()
             );
             Ok(())
         }),

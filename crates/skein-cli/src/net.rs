@@ -21,6 +21,8 @@ fn config(net: &NetFlags, me: u32, n: u32, dial_all: bool) -> NetConfig {
         connect: net.connect.clone(),
         zenoh_config: net.zenoh_config.clone(),
         connect_timeout_ms: net.connect_timeout_ms,
+        quic: net.quic,
+        keys: net.keys.clone(),
     }
     .config(me, n, dial_all)
 }
@@ -140,7 +142,7 @@ impl Drop for TempKeys {
     fn drop(&mut self) {
         for name in std::fs::read_dir(&self.0).into_iter().flatten().flatten().map(|e| e.file_name()) {
             let s = name.to_string_lossy();
-            if s == "roster.toml" || s.ends_with(".key") {
+            if s == "roster.toml" || s == "ca.pem" || s.ends_with(".key") || s.ends_with(".tls.pem") {
                 let _ = std::fs::remove_file(self.0.join(&name));
             }
         }
@@ -163,7 +165,7 @@ pub fn run_zenoh(
     let n = sc.n() as u32;
     let mut net = net.clone();
     if net.port_base == 0 {
-        net.port_base = free_port_base(n + 1)?;
+        net.port_base = free_port_base(n + 1, net.quic)?;
         if !quiet {
             eprintln!(
                 "zenoh: loopback ports {}..={} (--port-base to choose)",
@@ -191,7 +193,7 @@ pub fn run_zenoh(
     let net = &net;
     for p in 0..=n {
         let port = u32::from(net.port_base) + p;
-        if port > 65535 || std::net::TcpListener::bind(("127.0.0.1", port as u16)).is_err() {
+        if port > 65535 || !port_free(port as u16, net.quic) {
             return Err(bad_input(format!(
                 "--port-base {}: port {port} on 127.0.0.1 is not free (the run needs {} ports from the base)",
                 net.port_base,
@@ -213,6 +215,9 @@ pub fn run_zenoh(
         }
         if let Some(k) = &net.keys {
             cmd.arg("--keys").arg(k);
+        }
+        if net.quic {
+            cmd.arg("--quic");
         }
         if net.insecure {
             cmd.arg("--insecure");
@@ -315,16 +320,25 @@ pub fn run_zenoh(
 
 /// A base port from which `count` consecutive loopback ports are free now (tried from a
 /// PID-dependent start in 20000..60000, so that runs side by side pick different ranges).
-fn free_port_base(count: u32) -> Result<u16, Failure> {
+fn free_port_base(count: u32, quic: bool) -> Result<u16, Failure> {
     let start = std::process::id().wrapping_mul(7919);
     for attempt in 0..200u32 {
         let base = 20_000 + (start.wrapping_add(attempt.wrapping_mul(613)) % 40_000);
         if base + count > 65_535 {
             continue;
         }
-        if (0..count).all(|p| std::net::TcpListener::bind(("127.0.0.1", (base + p) as u16)).is_ok()) {
+        if (0..count).all(|p| port_free((base + p) as u16, quic)) {
             return Ok(base as u16);
         }
     }
     Err(failure(format!("no {count} consecutive free loopback ports found in 20000..65535; give --port-base")))
+}
+
+/// Whether `port` on 127.0.0.1 is free now for the mesh's links (UDP for QUIC, TCP otherwise).
+fn port_free(port: u16, quic: bool) -> bool {
+    if quic {
+        std::net::UdpSocket::bind(("127.0.0.1", port)).is_ok()
+    } else {
+        std::net::TcpListener::bind(("127.0.0.1", port)).is_ok()
+    }
 }

@@ -474,3 +474,78 @@ fn an_agent_whose_peers_never_come_up_fails_within_its_timeout() {
     let o = Command::new(bin()).args(["agent", "--scenario", free.to_str().unwrap(), "--id", "9"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// Links between machines (issue 17, transport security): the mesh over QUIC, TLS 1.3 with
+/// mutual authentication by the team's own certificate authority (`keys init`). A peer with
+/// another team's certificates, or with none, cannot open a link to an agent (the handshake
+/// fails before any Zenoh message), and the run is the in-process run byte for byte.
+#[test]
+fn over_quic_only_the_teams_certificates_open_a_link_and_the_run_is_the_in_process_run() {
+    let dir = tmp("quic");
+    let free = repo().join("scenarios/free-space.toml");
+    let o = Command::new(bin())
+        .args(["run", free.to_str().unwrap(), "--out", dir.join("inproc").to_str().unwrap(), "--quiet"])
+        .arg("--reproducible")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let base = 17420;
+    let k = keys(&free, &dir);
+    let flags = ["--keys", k.to_str().unwrap(), "--quic"];
+    let mut procs = Procs(Vec::new());
+    for id in 1..=4 {
+        procs.0.push(agent(&free, id, base, &flags));
+    }
+    let out = dir.join("zenoh");
+    let w = world(&free, &out, base, &["--speed", "3", "--reproducible", flags[0], flags[1], flags[2]]);
+
+    // Another team's member (its own authority) and a peer without certificates dial agent 1.
+    let other = dir.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    let other_keys = keys(&free, &other);
+    let dial = |tls: Option<skein_net::link_tls::TlsFiles>| {
+        let mut cfg = skein_net::NetConfig::loopback(base, 9, 4, true);
+        // skein refuses a quic/ endpoint without certificates: without, dial it with Zenoh's
+        // own defaults for a QUIC client (the system's roots, no client certificate).
+        let bare = tls.is_none();
+        let proto = if bare { "tcp" } else { "quic" };
+        cfg.connect = vec![format!("{proto}/127.0.0.1:{}", base + 1)];
+        cfg.listen = vec![format!("tcp/127.0.0.1:{}", base + 9)];
+        cfg.connect_timeout_ms = 3000;
+        cfg.tls = tls;
+        let mut z = cfg.zenoh().unwrap();
+        if bare {
+            z.insert_json5("connect/endpoints", &format!("[\"quic/127.0.0.1:{}\"]", base + 1)).unwrap();
+        }
+        zenoh::open(z).wait()
+    };
+    // First the team's own certificate opens a link (so agent 1 is listening, and the refusals
+    // below are its authority's, not an absent listener's).
+    let start = Instant::now();
+    let member = loop {
+        match dial(Some(skein_net::link_tls::files(&k, 3))) {
+            Ok(s) => break s,
+            Err(e) => assert!(start.elapsed() < Duration::from_secs(30), "a team certificate was refused: {e}"),
+        }
+    };
+    let stranger = dial(Some(skein_net::link_tls::files(&other_keys, 1)));
+    assert!(stranger.is_err(), "a peer with another team's certificate opened a link");
+    let bare = dial(None);
+    assert!(bare.is_err(), "a peer without a certificate opened a link");
+    // ca.pem is public: a peer that trusts the team's authority (so it accepts agent 1's
+    // certificate) but presents another team's certificate is refused by agent 1 (mutual TLS).
+    let mut half = skein_net::link_tls::files(&other_keys, 1);
+    half.ca = skein_net::link_tls::files(&k, 1).ca;
+    assert!(dial(Some(half)).is_err(), "agent 1 accepted a client certificate of another authority");
+    drop(member);
+
+    wait_ok(w, "world");
+    for c in procs.0.iter_mut() {
+        assert!(c.wait().unwrap().success());
+    }
+    for f in ["trajectory.csv", "summary.json", "events.jsonl"] {
+        let a = std::fs::read(dir.join("inproc").join(f)).unwrap();
+        let b = std::fs::read(out.join(f)).unwrap();
+        assert!(a == b, "{f} differs between in-process and Zenoh over QUIC");
+    }
+}

@@ -619,6 +619,7 @@ mod tests {
                 connect_timeout_ms: 10,
                 file: None,
                 fallback_listen: vec![],
+                tls: None,
             },
             message_deadline: Duration::from_millis(10),
             world_timeout: Duration::from_millis(10),

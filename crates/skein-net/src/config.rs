@@ -7,6 +7,7 @@
 
 use std::path::PathBuf;
 
+use crate::link_tls::TlsFiles;
 use crate::NetError;
 
 /// Where one process listens and whom it dials.
@@ -24,6 +25,9 @@ pub struct NetConfig {
     /// Where to listen when neither `listen` nor the file says (this process's loopback
     /// endpoint).
     pub fallback_listen: Vec<String>,
+    /// This process's certificates for `quic/` links (mutual TLS with the team's authority;
+    /// [`crate::link_tls`]). Required by any `quic/` endpoint.
+    pub tls: Option<TlsFiles>,
 }
 
 /// Process index on a loopback mesh: 0 is the world, 1..=N the agents.
@@ -39,7 +43,7 @@ impl NetConfig {
         let connect =
             (0..=n).filter(|&p| p != me && (dial_all || p < me)).map(|p| loopback_endpoint(base_port, p)).collect();
         let here = vec![loopback_endpoint(base_port, me)];
-        Self { listen: here.clone(), connect, connect_timeout_ms: 15_000, file: None, fallback_listen: here }
+        Self { listen: here.clone(), connect, connect_timeout_ms: 15_000, file: None, fallback_listen: here, tls: None }
     }
 
     /// The Zenoh configuration. A file's `mode` is honoured (`peer` or `client`; `router` is
@@ -56,7 +60,9 @@ impl NetConfig {
             let text = std::fs::read_to_string(f).map_err(|e| NetError::Config(format!("{}: {e}", f.display())))?;
             check_file(&name, &text, &c)?;
         }
-        // Only TCP links are built: say so for any other protocol instead of failing later.
+        // TCP and QUIC (TLS 1.3) links are built: say so for any other protocol instead of
+        // failing later, and a QUIC link needs the team's certificates.
+        let mut quic = false;
         for e in self
             .listen
             .iter()
@@ -64,12 +70,53 @@ impl NetConfig {
             .cloned()
             .chain([endpoints(&c, "listen/endpoints"), endpoints(&c, "connect/endpoints")].into_iter().flatten())
         {
-            let proto = e.split_once('/').map_or("", |(p, _)| p);
-            if proto != "tcp" {
+            match e.split_once('/').map_or("", |(p, _)| p) {
+                "tcp" => {}
+                "quic" => quic = true,
+                "tls" => {
+                    return Err(NetError::Config(format!(
+                        "{name}endpoint {e}: Zenoh's tls/ link is not built (zenoh-link-tls 1.10 is unsound, eclipse-zenoh/zenoh#2557); use quic/ for TLS 1.3 with mutual authentication between machines (docs/network.md, \"Security\")"
+                    )))
+                }
+                _ => {
+                    return Err(NetError::Config(format!(
+                        "{name}endpoint {e}: only tcp/ and quic/ endpoints are built into skein's Zenoh (docs/network.md, \"Security\")"
+                    )))
+                }
+            }
+        }
+        if let Some(t) = &self.tls {
+            if self.file.is_some() && c.get_json("transport/link/tls/root_ca_certificate").is_ok_and(|v| v != "null") {
                 return Err(NetError::Config(format!(
-                    "{name}endpoint {e}: only tcp/ endpoints are built into skein's Zenoh (not TLS: Zenoh 1.10's TLS link is unsound, eclipse-zenoh/zenoh#2557; docs/network.md, \"Security\")"
+                    "{name}transport.link.tls gives certificates and so do the team's keys (--keys): remove one"
                 )));
             }
+            if quic {
+                for f in [&t.ca, &t.cert, &t.key] {
+                    if !f.is_file() {
+                        return Err(NetError::Config(format!(
+                            "{}: missing; quic/ links need the team's certificates (made by `skein keys init`)",
+                            f.display()
+                        )));
+                    }
+                }
+                let path = |p: &std::path::Path| format!("\"{}\"", p.display().to_string().replace('"', ""));
+                for (k, v) in [
+                    ("transport/link/tls/root_ca_certificate", path(&t.ca)),
+                    ("transport/link/tls/listen_certificate", path(&t.cert)),
+                    ("transport/link/tls/listen_private_key", path(&t.key)),
+                    ("transport/link/tls/connect_certificate", path(&t.cert)),
+                    ("transport/link/tls/connect_private_key", path(&t.key)),
+                    ("transport/link/tls/enable_mtls", "true".to_string()),
+                    ("transport/link/tls/verify_name_on_connect", "false".to_string()),
+                ] {
+                    c.insert_json5(k, &v).map_err(|e| NetError::Config(format!("{k}: {e}")))?;
+                }
+            }
+        } else if quic && c.get_json("transport/link/tls/root_ca_certificate").map_or(true, |v| v == "null") {
+            return Err(NetError::Config(format!(
+                "{name}quic/ endpoints need the team's certificates: pass --keys DIR (made by `skein keys init`)"
+            )));
         }
         let json = |v: &[String]| serde_json_list(v);
         // Zenoh fills in its defaults (every interface) where the file says nothing: the file
@@ -170,6 +217,10 @@ pub struct Endpoints {
     pub zenoh_config: Option<PathBuf>,
     /// How long opening a session waits for its peers, ms.
     pub connect_timeout_ms: u64,
+    /// The loopback mesh over QUIC (TLS 1.3, mutual authentication) instead of TCP.
+    pub quic: bool,
+    /// The team's keys folder: its certificates are used on `quic/` links.
+    pub keys: Option<PathBuf>,
 }
 
 impl Endpoints {
@@ -177,6 +228,13 @@ impl Endpoints {
     /// restarted agent dials everyone on the mesh).
     pub fn config(&self, me: u32, n: u32, dial_all: bool) -> NetConfig {
         let mut c = NetConfig::loopback(self.port_base, me, n, dial_all);
+        if self.quic {
+            let q = |v: &mut Vec<String>| v.iter_mut().for_each(|e| *e = e.replacen("tcp/", "quic/", 1));
+            q(&mut c.listen);
+            q(&mut c.connect);
+            q(&mut c.fallback_listen);
+        }
+        c.tls = self.keys.as_deref().map(|k| crate::link_tls::files(k, me));
         if !self.listen.is_empty() {
             c.listen = self.listen.clone();
         }
@@ -247,10 +305,30 @@ mod tests {
         let e = with_file("{ transport: { auth: { usrpwd: { user: \"a\", password: \"b\" } } } }").unwrap_err();
         assert!(e.to_string().contains("usrpwd"), "{e}");
         let e = with_file("{ listen: { endpoints: [\"tls/127.0.0.1:7447\"] } }").unwrap_err();
-        assert!(e.to_string().contains("only tcp/"), "{e}");
+        assert!(e.to_string().contains("use quic/"), "{e}");
+        let e = with_file("{ listen: { endpoints: [\"udp/127.0.0.1:7447\"] } }").unwrap_err();
+        assert!(e.to_string().contains("only tcp/ and quic/"), "{e}");
         let mut flags = NetConfig::loopback(7600, 1, 2, false);
         flags.listen = vec!["quic/127.0.0.1:7447".into()];
-        assert!(flags.zenoh().unwrap_err().to_string().contains("only tcp/"));
+        assert!(flags.zenoh().unwrap_err().to_string().contains("need the team's certificates"));
+    }
+
+    #[test]
+    fn a_quic_mesh_uses_the_team_certificates_with_mutual_authentication() {
+        let dir = std::env::temp_dir().join(format!("skein-quic-cfg-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        crate::security::init_keys(&dir, "t", 2).unwrap();
+        let e = Endpoints { port_base: 7600, quic: true, keys: Some(dir.clone()), ..Default::default() };
+        let c = e.config(2, 2, false);
+        assert_eq!(c.listen, vec!["quic/127.0.0.1:7602"]);
+        assert_eq!(c.connect, vec!["quic/127.0.0.1:7600", "quic/127.0.0.1:7601"]);
+        let z = c.zenoh().unwrap();
+        assert_eq!(z.get_json("transport/link/tls/enable_mtls").unwrap(), "true");
+        assert!(z.get_json("transport/link/tls/listen_private_key").unwrap().contains("agent-2.tls.key"));
+        // Without keys a quic/ link is refused, not opened without certificates.
+        let e = Endpoints { port_base: 7600, quic: true, ..Default::default() };
+        assert!(e.config(2, 2, false).zenoh().unwrap_err().to_string().contains("--keys"));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

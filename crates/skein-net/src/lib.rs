@@ -17,6 +17,7 @@
 pub mod agent_node;
 pub mod config;
 mod inbox;
+pub mod link_tls;
 pub mod plan_seals;
 pub mod protocol;
 pub mod security;

@@ -86,6 +86,9 @@ pub enum SecurityError {
     /// The system's random source failed.
     #[error("random source: {0}")]
     Random(String),
+    /// A TLS certificate could not be made.
+    #[error("certificate: {0}")]
+    Certificate(String),
 }
 
 /// The team's public keys and the run id (`roster.toml`).
@@ -390,15 +393,19 @@ pub fn key_file(dir: &Path, id: u32) -> PathBuf {
 }
 
 /// Writes a new roster for `n` agents into `dir` (created if missing; refused if it already
-/// holds a roster or keys): `roster.toml` (public) and one `*.key` file per member, readable by
-/// the owner only (0600).
+/// holds a roster or keys): `roster.toml` (public), one `*.key` file per member, readable by
+/// the owner only (0600), and the TLS certificates of the QUIC links ([`crate::link_tls`]).
 pub fn init_keys(dir: &Path, scenario: &str, n: usize) -> Result<Roster, SecurityError> {
     fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SecurityError + '_ {
         move |source| SecurityError::Io { path: path.to_path_buf(), source }
     }
     let roster_path = dir.join("roster.toml");
     let team_path = dir.join("team.key");
-    if roster_path.exists() || team_path.exists() || (0..=n as u32).any(|i| key_file(dir, i).exists()) {
+    if roster_path.exists()
+        || team_path.exists()
+        || (0..=n as u32).any(|i| key_file(dir, i).exists())
+        || crate::link_tls::all_files(dir, n).iter().any(|p| p.exists())
+    {
         return Err(SecurityError::Exists(dir.to_path_buf()));
     }
     std::fs::create_dir_all(dir).map_err(io(dir))?;
@@ -428,6 +435,7 @@ pub fn init_keys(dir: &Path, scenario: &str, n: usize) -> Result<Roster, Securit
         "# skein roster: the public keys of the world (id 0) and the agents; share it with every process.\n{}",
         toml::to_string(&file).expect("a roster always serialises")
     );
+    crate::link_tls::write_certificates(dir, &hex(&roster.run_id[..4]), n)?;
     std::fs::write(&roster_path, text).map_err(io(&roster_path))?;
     Ok(roster)
 }

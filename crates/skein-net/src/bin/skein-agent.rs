@@ -55,6 +55,10 @@ struct Args {
     /// The team's keys: a folder from `skein keys init` (roster.toml and `agent-<id>.key`).
     #[arg(long)]
     keys: Option<PathBuf>,
+    /// The loopback mesh over QUIC (TLS 1.3 with mutual authentication by the team's
+    /// certificates; needs --keys) instead of TCP.
+    #[arg(long, requires = "keys")]
+    quic: bool,
     /// No signatures: anyone on the network can forge any message (debugging only).
     #[arg(long, conflicts_with = "keys")]
     insecure: bool,
@@ -90,6 +94,8 @@ fn main() -> ExitCode {
         connect: args.connect,
         zenoh_config: args.zenoh_config,
         connect_timeout_ms: args.connect_timeout_ms,
+        quic: args.quic,
+        keys: args.keys.clone(),
     };
     let opts = AgentNodeOptions {
         run: run_name(&sc.name, args.run_name.as_deref()),
