@@ -35,9 +35,9 @@ pub fn check(sc: &Scenario, as_json: bool) -> Result<(), String> {
             "obstacles": sc.obstacles.len(),
             "output_estimate_bytes": sc.output_estimate(),
             "memory_estimate_bytes": sc.memory_estimate(),
-            // A round of Algorithm 1 closes one control step after it was sent: a message delayed
-            // by a step or more misses it (measured: 0 % success at 4 ms of delay in the paper).
-            "agreement_delay_limit_s": sc.cycle.as_ref().map(|_| 0.0),
+            "agreement_delay_limit_s": sc.cycle.as_ref().map(|_| sc.tolerated_delay()),
+            "link_delay_admitted_s": sc.admitted_link_delay(),
+            "link_delay_safe_s": sc.cycle.as_ref().and(sc.largest_safe_link_delay()),
             "templates": guidance(sc).iter().map(|g| g.json()).collect::<Vec<_>>(),
             "warnings": warnings,
         });
@@ -66,9 +66,17 @@ pub fn check(sc: &Scenario, as_json: bool) -> Result<(), String> {
         );
         if sc.cycle.is_some() {
             println!(
-                "  network: every region batch and proposal must arrive by the next control step ({} s); a delay of one \
-                 step or more misses its round, and every commit holds (the leader brakes; docs/cycle.md)",
-                skein_sim::scenario::num(sc.control_period())
+                "  network: the cycle is timed for message delays (delay + jitter) up to {} s (timing.link_delay = {} s, in \
+                 whole control steps: {} per round of Algorithm 1 and per hop of the agreement); a longer delay holds every \
+                 commit; dt1 = {} s admits timing.link_delay up to {} s, a hold's alarm (reaching the team in {} s now) \
+                 up to {} s",
+                skein_sim::scenario::num(sc.tolerated_delay()),
+                skein_sim::scenario::num(sc.timing.link_delay),
+                sc.timing.round_steps(),
+                skein_sim::scenario::num(sc.timing.dt1),
+                sc.admitted_link_delay().map_or("none".into(), skein_sim::scenario::num),
+                skein_sim::scenario::num(sc.alarm_reach()),
+                sc.largest_safe_link_delay().map_or("none".into(), skein_sim::scenario::num)
             );
         }
         for g in guidance(sc) {

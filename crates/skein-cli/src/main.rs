@@ -742,17 +742,18 @@ fn faults_study(
     use skein_sim::study_folder::{CellProgress, Grid};
     let (sc, text) = load(scenario)?;
     let losses = list("--loss", loss, 0.0, 1.0)?;
+    let tolerated = sc.tolerated_delay();
     let delays = match delay {
         Some(d) => list("--delay", d, 0.0, 60.0)?,
         None => vec![0.0, 0.1, 0.3],
     };
     if sc.cycle.is_some() && !quiet {
-        for d in delays.iter().filter(|d| **d > 0.0) {
+        for d in delays.iter().filter(|d| **d + sc.faults.jitter > tolerated + 1e-12) {
             eprintln!(
-                "warning: --delay {d}: a round of Algorithm 1 closes one control step ({} s) after it was sent, so a \
-                 delayed message misses it, no common region is known complete and every commit is held \
-                 (docs/cycle.md); expect 0 % success in that column",
-                sc.control_period()
+                "warning: --delay {d}: beyond the delay the cycle is timed for ({tolerated} s: timing.link_delay = {} s in \
+                 whole control steps) no region exchange completes and every commit is held (docs/cycle.md, \
+                 \"Timing\"); expect 0 % success in that column, or time the scenario for it",
+                sc.timing.link_delay
             );
         }
     }

@@ -170,10 +170,12 @@ fn check_counts_with_the_right_plural_and_guides_each_template() {
     assert!(v["memory_estimate_bytes"].as_f64().unwrap() > 1e6);
     // Not dt1: a round closes one control step after it was sent (crates/skein-sim/tests/faults.rs).
     assert_eq!(v["agreement_delay_limit_s"].as_f64(), Some(0.0));
+    assert_eq!(v["link_delay_safe_s"].as_f64(), Some(0.185));
     let text = String::from_utf8_lossy(&skein(&["check", &scenario("paper.toml")]).stdout).into_owned();
     assert!(
         text.contains("fits a passage on that leg at least")
-            && text.contains("network: every region batch and proposal must arrive by the next control step"),
+            && text.contains("network: the cycle is timed for message delays (delay + jitter) up to 0 s")
+            && text.contains("a hold's alarm (reaching the team in 0.015 s now) up to 0.185 s"),
         "{text}"
     );
 }
@@ -235,7 +237,10 @@ fn a_delay_of_a_control_step_or_more_is_warned_about() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let e = stderr(&o);
-    assert!(e.contains("warning: --delay 0.01: a round of Algorithm 1 closes one control step (0.005 s)"), "{e}");
+    assert!(
+        e.contains("warning: --delay 0.01: beyond the delay the cycle is timed for (0 s: timing.link_delay = 0 s"),
+        "{e}"
+    );
     assert!(!e.contains("--delay 0:"), "no delay, no warning: {e}");
 }
 

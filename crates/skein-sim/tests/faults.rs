@@ -78,6 +78,56 @@ fn assert_every_commit_held(sink: &MemorySink) {
     assert!(!decisions.is_empty() && decisions.iter().all(|d| *d == Commit::Hold), "{decisions:?}");
 }
 
+/// Issue 18: the paper timed for a 100 ms link (`timing.link_delay`, scenarios/paper-100ms.toml:
+/// each round of Algorithm 1 and each hop of the agreement waits 21 control steps) completes
+/// its agreements under a 100 ms delay with jitter and reaches every target, as the team; the
+/// untimed paper holds every commit under the same delay (the test above).
+#[test]
+fn the_paper_timed_for_a_100_ms_link_gets_there_under_a_100_ms_delay() {
+    let mut sc = scenario("paper-100ms.toml");
+    assert!((sc.tolerated_delay() - 0.1).abs() < 1e-12 && sc.admitted_link_delay() == Some(0.105));
+    sc.faults = Faults { delay: 0.08, jitter: 0.02, ..Faults::default() };
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    assert!(s.success, "the team reached every target: {:?}", s.targets);
+    let incomplete = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::ViewIncomplete { .. })));
+    assert_eq!(incomplete, 0, "every view complete at its commit");
+    // A step more than it is timed for: every round misses its batches and every commit holds.
+    sc.faults = Faults { delay: 0.105, ..Faults::default() };
+    sc.duration = 6.0;
+    let (s, _) = run(&sc);
+    assert_safe(&s);
+    assert!(s.leader_braking > 0 && s.targets_reached == 0, "{s:?}");
+}
+
+/// Regression (issue 18): a one-sided hold in consensus flight. With the cycle timed for a
+/// 100 ms link, an agent whose proposal view was incomplete braked its copy of the leader while
+/// the others flew the agreed plan on for a longer cycle; the law does not avoid neighbours, and
+/// 1 of 100 runs at 30 % loss had an agent–agent contact. A hold whose plan runs out now stops
+/// the whole team (a hold alarm, as for a silence): every agent that holds raises it, and one
+/// that did not hold stops when it hears it (here, with every proposal repeated over 21-step
+/// hops, the holds of this seed are the whole team's at once).
+#[test]
+fn regression_a_one_sided_hold_in_formation_flight_stops_the_whole_team() {
+    let mut sc = scenario("paper-100ms.toml");
+    sc.duration = 20.0;
+    sc.faults = Faults { loss: 0.3, delay: 0.1, seed: Some(7), ..Faults::default() };
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    let holds = count(
+        &sink,
+        |e| matches!(e, EventKind::Agent(AgentEvent::LeaderBraking { reason, .. }) if reason.starts_with("hold alarm")),
+    );
+    let heard = count(
+        &sink,
+        |e| matches!(e, EventKind::Agent(AgentEvent::LeaderBraking { reason, .. }) if reason.starts_with("alarm heard")),
+    );
+    let stops = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::EmergencyStop { .. })));
+    assert!(holds > 0, "no hold raised the alarm at 30 % loss");
+    assert!(stops >= holds + heard, "every hold and every alarm heard stops the vehicle: {holds} {heard} {stops}");
+    assert_eq!(holds % 4, 0, "this seed's holds are the whole team's");
+}
+
 #[test]
 fn a_delay_beyond_the_communication_part_holds_the_team_and_brakes_it_safely() {
     let mut sc = scenario("paper.toml");

@@ -221,6 +221,26 @@ fn bad_planner_cases() -> Vec<BadCase> {
             "timing.dt1: the communication part must hold 2 rounds of Algorithm 1",
         ),
         (
+            "link_delay_beyond_dt1",
+            rep("dt2 = 0.2 ", "link_delay = 0.03\ndt2 = 0.2 "),
+            "(28 control steps of 0.005 s, 7 per round at timing.link_delay = 0.03 s) within one cycle of 0.25 s, got 0.05 s; \
+             this dt1 holds a link delay of at most 0.005 s (timing.link_delay)",
+        ),
+        (
+            "link_delay_beyond_what_the_alarm_can_stop",
+            Box::new(|s: &str| {
+                s.replacen("planner_rate = 4.0 ", "planner_rate = 0.8 ", 1)
+                    .replacen("prediction_rate = 2.0 ", "prediction_rate = 0.8 ", 1)
+                    .replacen("dt1 = 0.05 ", "dt1 = 1.225 ", 1)
+                    .replacen("dt2 = 0.2 ", "link_delay = 0.3\ndt2 = 0.025 ", 1)
+            }),
+            "timing.link_delay: 0.3 s: a hold's alarm then takes 0.615 s to reach the team (2 hops of 61 control steps), \
+             in which two vehicles can close in by 0.388 m (jerk 5 m/s³), more than half the smallest gap between slots \
+             beyond 2r (0.200 m): consensus flight is not safe at this delay; the largest admitted is 0.185 s",
+        ),
+        ("link_delay_negative", rep("dt2 = 0.2 ", "link_delay = -0.1\ndt2 = 0.2 "), "timing.link_delay: must be in [0, 60] s"),
+        ("link_delay_nan", rep("dt2 = 0.2 ", "link_delay = nan\ndt2 = 0.2 "), "timing.link_delay: must be in [0, 60] s"),
+        (
             "odd_rate",
             rep("control_rate = 200.0", "control_rate = 100.0"),
             "timing.control_rate: the switching planner's pieces are half a cycle",

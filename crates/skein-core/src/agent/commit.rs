@@ -139,7 +139,20 @@ impl<P: LeaderPlanner> Agent<P> {
                 };
                 out.events.push(AgentEvent::ViewIncomplete { epoch, missing, regions_complete });
                 if self.leader.plan().end_time() < t + 2.0 * self.params.planner_period {
-                    self.brake_leader(t, epoch, "incomplete view".into(), out);
+                    if self.flight.in_formation() {
+                        // A one-sided hold: the others may have adopted a new plan at this very
+                        // instant and fly on with it, while this copy would brake — and the
+                        // consensus law does not avoid the vehicles whose slots then close in.
+                        // So the whole team stops: this commit instant is where every copy
+                        // still agrees (each new plan starts there), the alarm brakes every copy
+                        // from it, and each vehicle brakes at its own limits from nearly the same
+                        // state up to its offset, as for a silence. (Scheduling the stop ahead by
+                        // the time the alarm takes to reach everyone, so that all stop at one
+                        // instant, was measured worse: 1 contact in 300 runs at 100 ms.)
+                        self.alarm(Some(t), t, measured, "hold alarm", out);
+                    } else {
+                        self.brake_leader(t, epoch, "incomplete view".into(), out);
+                    }
                 }
                 Commit::Hold
             }

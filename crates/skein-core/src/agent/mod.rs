@@ -410,12 +410,21 @@ impl<P: LeaderPlanner> Agent<P> {
         let in_formation = self.flight.in_formation();
         let live = &self.liveness;
         let raised = in_formation && self.links.newly_silent(t, SILENCE_ALARM, |n| live.is_lost(n));
-        let Some(a) = self.liveness.take_new_alarm(raised.then_some(t)) else { return };
-        if !in_formation {
+        self.alarm(raised.then_some(t), t, measured, "silence alarm", out);
+    }
+
+    /// Handles an alarm `raised` here at `t` (s) or heard this step: if it is newer than the
+    /// last one handled, it goes out in every later state report, and if the agent flies in
+    /// formation its leader copy brakes from the alarm's time and its vehicle stops at once
+    /// ([`Agent::alarm_tick`]).
+    pub(super) fn alarm(&mut self, raised: Option<f64>, t: f64, measured: &State, why: &str, out: &mut AgentOutput) {
+        let Some(a) = self.liveness.take_new_alarm(raised) else { return };
+        if !self.flight.in_formation() {
             return;
         }
+        let why = if raised == Some(a) { why } else { "alarm heard" };
         if self.cycle.is_some() {
-            self.brake_leader(a, self.clock.current_or_zero(), format!("silence alarm at {a:.3} s"), out);
+            self.brake_leader(a, self.clock.current_or_zero(), format!("{why} at {a:.3} s"), out);
         }
         self.flight = Flight::Stopping { plan: braking(t, measured, &self.params.limits, &self.braking_settings()).0 };
         out.events.push(AgentEvent::EmergencyStop { alarm: a, speed: measured.v.norm() });

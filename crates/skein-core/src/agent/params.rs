@@ -62,6 +62,9 @@ pub struct AgentRegionParams {
     pub horizon: f64,
     /// Vehicle radius: the common region is handed on for the vehicle's centre, m.
     pub vehicle_radius: f64,
+    /// Control steps per round of Algorithm 1 (≥ 1): a round's batches are awaited this long
+    /// before it closes, 1 + the link delay bound in steps (docs/cycle.md, "Timing").
+    pub round_steps: u32,
 }
 
 /// Why [`AgentParams`] cannot run (each names the field and what it must be).

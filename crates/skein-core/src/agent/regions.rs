@@ -138,6 +138,8 @@ struct Running {
     exchange: Exchange,
     t0: f64,
     seed: Vec3,
+    /// Control steps since the running round was sent.
+    waited: u32,
 }
 
 /// Where an epoch's own region is seeded (all m).
@@ -183,11 +185,16 @@ impl RegionExchange {
         })
     }
 
-    /// One control step of a running exchange: the round sent last step closes (the
-    /// neighbours' batches of that round are in this step's inbox); then the exchange finishes
-    /// or sends the next round.
+    /// One control step of a running exchange: the round sent `rp.round_steps` steps ago
+    /// closes (the neighbours' batches of that round are in the inboxes up to this step's: one
+    /// step, plus the link delay bound); then the exchange finishes or sends the next round.
     pub fn round_tick(&mut self, id: AgentId, rp: &AgentRegionParams, deliveries: usize, out: &mut AgentOutput) {
         let Some(r) = &mut self.running else { return };
+        r.waited += 1;
+        if r.waited < rp.round_steps.max(1) {
+            return;
+        }
+        r.waited = 0;
         let stats: Option<RoundStats> = each!(&mut r.exchange, c => c.end_round());
         if let Some(stats) = stats {
             out.events.push(AgentEvent::round(r.exchange.epoch(), &stats, deliveries));
@@ -257,7 +264,7 @@ impl RegionExchange {
             LocalRegion::D3(r) => Exchange::D3(CommonRegion::new(epoch, id, &r.polytope, seeds.rounds)),
             LocalRegion::D4(r) => Exchange::D4(CommonRegion::new(epoch, id, &r.polytope, seeds.rounds)),
         };
-        self.running = Some(Running { exchange, t0: t, seed: seeds.seed });
+        self.running = Some(Running { exchange, t0: t, seed: seeds.seed, waited: 0 });
         self.advance(id, rp, out);
     }
 
@@ -298,7 +305,7 @@ impl RegionExchange {
     }
 
     fn finish(&mut self, rp: &AgentRegionParams, out: &mut AgentOutput) {
-        let Some(Running { exchange: x, t0, seed }) = self.running.take() else { return };
+        let Some(Running { exchange: x, t0, seed, .. }) = self.running.take() else { return };
         let epoch = x.epoch();
         // Regions grown with inflated obstacles are already for the centre.
         let r = (rp.vehicle_radius - rp.spec.inflate).max(0.0);

@@ -209,6 +209,8 @@ struct RawTiming {
     dt1: f64,
     dt2: f64,
     dt3: f64,
+    #[serde(default)]
+    link_delay: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -412,6 +414,24 @@ pub struct Timing {
     pub dt2: f64,
     /// Prediction horizon Δt3, s (> Δt2).
     pub dt3: f64,
+    /// The largest delay of a message between neighbours the cycle is timed for, s (0: the
+    /// next control step). Each round of Algorithm 1 and each hop of the agreement then takes
+    /// [`Timing::round_steps`] control steps, and Δt1 must hold them (docs/cycle.md, "Timing").
+    pub link_delay: f64,
+}
+
+impl Timing {
+    /// Control steps per round and per hop: 1 + ⌈link_delay · control_rate⌉.
+    pub fn round_steps(&self) -> u32 {
+        1 + (self.link_delay * self.control_rate - 1e-9).ceil().max(0.0) as u32
+    }
+
+    /// The largest link delay (s) a communication part of `commit` control steps holds for
+    /// `hops` rounds and hops (None when it cannot hold them even without delay).
+    pub fn largest_link_delay(&self, commit: u32, hops: u32) -> Option<f64> {
+        let per = commit.checked_div(hops.max(1))?;
+        (per >= 1).then(|| f64::from(per - 1) / self.control_rate)
+    }
 }
 
 /// A validated scenario.
@@ -530,6 +550,26 @@ impl Scenario {
         let c = Ctx { path };
         let sc = Self::validate(raw, &c)?;
         c.size(&sc)?;
+        // A hold's alarm must stop the team before two vehicles can close the gap between their
+        // slots (docs/cycle.md, "Timing"): a longer link delay makes the alarm slower.
+        if sc.cycle.is_some() && sc.timing.link_delay > 0.0 && sc.hold_closing() > 0.5 * sc.formation_slack() {
+            return Err(c.err(
+                "timing.link_delay",
+                format!(
+                    "{} s: a hold's alarm then takes {:.3} s to reach the team ({} hops of {} control steps), in which two \
+                     vehicles can close in by {:.3} m (jerk {} m/s³), more than half the smallest gap between slots \
+                     beyond 2r ({:.3} m): consensus flight is not safe at this delay; the largest admitted is {}",
+                    sc.timing.link_delay,
+                    sc.alarm_reach(),
+                    sc.diameter(),
+                    sc.timing.round_steps(),
+                    sc.hold_closing(),
+                    sc.limits.j_max,
+                    sc.formation_slack(),
+                    sc.largest_safe_link_delay().map_or("none".to_string(), |d| format!("{} s", num(d)))
+                ),
+            ));
+        }
         // What every agent will run on passes the core's own check too (the library's rules,
         // not a second copy of them here).
         for a in &sc.agents {
@@ -549,6 +589,57 @@ impl Scenario {
     /// Number of followers N.
     pub fn n(&self) -> usize {
         self.agents.len()
+    }
+
+    /// The largest message delay (delay + jitter, s) the cycle is timed for: `timing.link_delay`
+    /// rounded up to whole control steps. A message delayed longer misses its round of
+    /// Algorithm 1, no common region is known complete, and every commit is held.
+    pub fn tolerated_delay(&self) -> f64 {
+        f64::from(self.timing.round_steps() - 1) * self.control_period()
+    }
+
+    /// The largest `timing.link_delay` (s) this scenario's Δt1 admits for its rounds of
+    /// Algorithm 1 and the graph's diameter (None without the cycle).
+    pub fn admitted_link_delay(&self) -> Option<f64> {
+        let (c, r) = (self.cycle.as_ref()?, self.regions.as_ref()?);
+        self.timing.largest_link_delay(c.commit_steps, r.rounds + self.diameter())
+    }
+
+    /// How long a hold's alarm takes to reach every agent, s: the graph's diameter in hops of
+    /// `timing.round_steps()` control steps each, plus the step it is raised in.
+    pub fn alarm_reach(&self) -> f64 {
+        f64::from(self.diameter() * self.timing.round_steps() + 1) * self.control_period()
+    }
+
+    /// How far two vehicles of a formation can close in on each other while a hold's alarm
+    /// reaches the team, m: one brakes, the other still accelerates, each with its jerk at j_max
+    /// from equal states, for [`Scenario::alarm_reach`]: 2 · j_max·T³/6.
+    pub fn hold_closing(&self) -> f64 {
+        self.limits.j_max * self.alarm_reach().powi(3) / 3.0
+    }
+
+    /// The smallest gap between two vehicles at their slots beyond contact, m: the smallest slot
+    /// spacing of any template less 2r.
+    pub fn formation_slack(&self) -> f64 {
+        self.formations.iter().map(|f| f.min_slot_spacing()).fold(f64::INFINITY, f64::min) - 2.0 * self.vehicle_radius
+    }
+
+    /// The largest `timing.link_delay` (s) for which [`Scenario::hold_closing`] stays within half
+    /// of [`Scenario::formation_slack`] (None: not even without delay).
+    pub fn largest_safe_link_delay(&self) -> Option<f64> {
+        let h = self.control_period();
+        let t = (1.5 * self.formation_slack() / self.limits.j_max).cbrt();
+        let q = ((t / h - 1.0) / f64::from(self.diameter().max(1))).floor();
+        (q >= 1.0).then_some((q - 1.0) * h)
+    }
+
+    /// The graph's diameter, hops.
+    pub fn diameter(&self) -> u32 {
+        (0..self.n())
+            .flat_map(|i| self.graph.hops_from(skein_core::AgentId::from_index(i)))
+            .flatten()
+            .max()
+            .unwrap_or(0) as u32
     }
 
     /// The control period 1/control_rate, s.
@@ -613,6 +704,7 @@ impl Scenario {
                 seed_ahead: r.seed_ahead,
                 horizon: self.timing.dt3,
                 vehicle_radius: self.vehicle_radius,
+                round_steps: self.timing.round_steps(),
             }),
             cycle: self.cycle,
         }

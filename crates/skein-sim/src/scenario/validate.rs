@@ -417,7 +417,11 @@ impl Scenario {
             dt1: c.positive("timing.dt1", tm.dt1)?,
             dt2: c.positive("timing.dt2", tm.dt2)?,
             dt3: c.positive("timing.dt3", tm.dt3)?,
+            link_delay: tm.link_delay,
         };
+        if !(timing.link_delay.is_finite() && (0.0..=60.0).contains(&timing.link_delay)) {
+            return Err(c.err("timing.link_delay", format!("must be in [0, 60] s, got {}", timing.link_delay)));
+        }
         if timing.dt3 <= timing.dt2 {
             return Err(c.err(
                 "timing.dt3",
@@ -582,14 +586,25 @@ impl Scenario {
                     let diameter =
                         (0..n).flat_map(|i| graph.hops_from(AgentId::from_index(i))).flatten().max().unwrap_or(0)
                             as u32;
-                    if commit < rc.rounds + diameter || commit as f64 >= per_epoch {
+                    let q = timing.round_steps();
+                    let hops = rc.rounds + diameter;
+                    if commit < hops * q || commit as f64 >= per_epoch {
+                        let most = timing.largest_link_delay(commit, hops).filter(|_| (commit as f64) < per_epoch);
+                        let hint = match most {
+                            Some(d) if timing.link_delay > 0.0 => {
+                                format!("; this dt1 holds a link delay of at most {d} s (timing.link_delay)")
+                            }
+                            _ => String::new(),
+                        };
                         return Err(c.err(
                             "timing.dt1",
                             format!(
                                 "the communication part must hold {} rounds of Algorithm 1 and {diameter} of agreement \
-                                 ({} control steps of {h} s) within one cycle of {period} s, got {} s",
+                                 ({} control steps of {h} s, {q} per round at timing.link_delay = {} s) within one \
+                                 cycle of {period} s, got {} s{hint}",
                                 rc.rounds,
-                                rc.rounds + diameter,
+                                hops * q,
+                                timing.link_delay,
                                 timing.dt1
                             ),
                         ));

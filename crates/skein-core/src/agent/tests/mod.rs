@@ -70,6 +70,7 @@ pub fn params(id: u32, cycle: bool, baseline: Baseline) -> AgentParams {
         seed_ahead: true,
         horizon: 2.0,
         vehicle_radius: 0.1,
+        round_steps: 1,
     };
     let mut switch = SwitchSettings::default();
     switch.mpc.horizon = 20.0 * period / 2.0;
