@@ -141,8 +141,8 @@ pub struct Proposal {
     pub ready: bool,
     /// The agents whose proposals this one has merged (itself included).
     pub heard: AgentSet,
-    /// Whether every merged proposal's author held the complete common region (its region
-    /// covered every agent it believed alive).
+    /// Whether the candidate's author held the complete common region (its region covered
+    /// every agent it believed alive): the flood prefers such a candidate to any other.
     pub complete: bool,
     /// The route the candidate's author planned for the leader on its known map, from the
     /// plan's start to the target (m; at most [`ROUTE_POINTS`]; empty: straight at the target).

@@ -44,9 +44,9 @@ fn count(sink: &MemorySink, f: impl Fn(&EventKind) -> bool) -> usize {
 }
 
 #[test]
-fn the_paper_under_20_percent_loss_is_safe_reaches_every_target_and_is_reproducible() {
+fn the_paper_under_30_percent_loss_is_safe_reaches_every_target_and_is_reproducible() {
     let mut sc = scenario("paper.toml");
-    sc.faults = Faults { loss: 0.2, seed: Some(11), ..Faults::default() };
+    sc.faults = Faults { loss: 0.3, seed: Some(11), ..Faults::default() };
     let (mut a, sink) = run(&sc);
     assert_safe(&a);
     assert!(a.messages_lost > 1000, "lost {}", a.messages_lost);
@@ -100,32 +100,40 @@ fn the_paper_timed_for_a_100_ms_link_gets_there_under_a_100_ms_delay() {
     assert!(s.leader_braking > 0 && s.targets_reached == 0, "{s:?}");
 }
 
-/// Regression (issue 18): a one-sided hold in consensus flight. With the cycle timed for a
-/// 100 ms link, an agent whose proposal view was incomplete braked its copy of the leader while
-/// the others flew the agreed plan on for a longer cycle; the law does not avoid neighbours, and
-/// 1 of 100 runs at 30 % loss had an agent–agent contact. A hold whose plan runs out now stops
-/// the whole team (a hold alarm, as for a silence): every agent that holds raises it, and one
-/// that did not hold stops when it hears it (here, with every proposal repeated over 21-step
-/// hops, the holds of this seed are the whole team's at once).
+/// Regression (issue 18): one-sided holds in consensus flight. With the cycle timed for a
+/// 100 ms link, an agent whose view was incomplete braked its copy of the leader while the
+/// others flew the agreed plan on for a longer cycle (1 contact in 100 runs at 30 % loss); and
+/// an agent stopped by an alarm whose next commit held stayed stopped while the others resumed
+/// the formation into it (this run, 50 % loss: 4 contacts). Every hold in formation flight now
+/// stops the whole team (a hold alarm, as for a silence).
 #[test]
 fn regression_a_one_sided_hold_in_formation_flight_stops_the_whole_team() {
     let mut sc = scenario("paper-100ms.toml");
     sc.duration = 20.0;
-    sc.faults = Faults { loss: 0.3, delay: 0.1, seed: Some(7), ..Faults::default() };
+    sc.faults = Faults { loss: 0.5, delay: 0.1, seed: Some(7), ..Faults::default() };
     let (s, sink) = run(&sc);
     assert_safe(&s);
     let holds = count(
         &sink,
         |e| matches!(e, EventKind::Agent(AgentEvent::LeaderBraking { reason, .. }) if reason.starts_with("hold alarm")),
     );
-    let heard = count(
-        &sink,
-        |e| matches!(e, EventKind::Agent(AgentEvent::LeaderBraking { reason, .. }) if reason.starts_with("alarm heard")),
-    );
-    let stops = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::EmergencyStop { .. })));
-    assert!(holds > 0, "no hold raised the alarm at 30 % loss");
-    assert!(stops >= holds + heard, "every hold and every alarm heard stops the vehicle: {holds} {heard} {stops}");
-    assert_eq!(holds % 4, 0, "this seed's holds are the whole team's");
+    let held = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::ViewIncomplete { .. })));
+    assert!(holds > 0 && holds == held, "every hold in formation flight raises the alarm: {holds} of {held}");
+}
+
+/// Regression (issue 18): with a 100 ms link at 2 Hz the alarm of a hold arrives after the next
+/// epoch began. Holding every commit of an epoch in which an alarm was handled then made each
+/// hold alarm hold the next commit, for ever: the team stopped and restarted every 0.5 s and the
+/// consensus law's restarts from off-slot stops ran agents 2 and 3 together (this run: 3
+/// contacts, closest 2.5 mm). A commit now holds only when the agreed plan does not start at the
+/// agent's own copy of the leader.
+#[test]
+fn regression_hold_alarms_that_arrived_after_the_next_epoch_began_held_the_team_for_ever() {
+    let mut sc = scenario("paper-100ms.toml");
+    sc.faults = Faults { loss: 0.3, delay: 0.1, seed: Some(7_108_175_175_298_867_491), ..Faults::default() };
+    let (s, _) = run(&sc);
+    assert_safe(&s);
+    assert!(s.success, "the team gets there: {:?}", s.targets);
 }
 
 #[test]

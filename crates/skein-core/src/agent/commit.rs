@@ -115,7 +115,17 @@ impl<P: LeaderPlanner> Agent<P> {
         let cv = CommitView {
             agreed: agreed.as_ref(),
             view_ok,
-            alarmed: self.liveness.alarm().is_some_and(|a| a >= t - self.params.planner_period),
+            // The agreed plan must start where this agent's copy of the leader is: an alarm brakes
+            // every copy from its time, and a proposal made before its author handled it starts
+            // from the unbraked copy. (Holding for any alarm of the last cycle, or handled in this
+            // epoch, made each hold alarm hold the next commit, for ever, when the alarm arrives
+            // after the next epoch began: a 100 ms link at 2 Hz.)
+            alarmed: agreed.as_ref().is_some_and(|p| {
+                let x = self.leader.sample(t).0;
+                let s = &p.candidate.start;
+                !p.candidate.jerks.is_empty()
+                    && ((s.p - x.p).norm() > 1e-9 || (s.v - x.v).norm() > 1e-9 || (s.a - x.a).norm() > 1e-9)
+            }),
             whole_team: agreed.as_ref().is_some_and(|p| self.liveness.whole_team_in(&p.heard)),
         };
         let switching = self.flight.switch().is_some();
@@ -123,8 +133,14 @@ impl<P: LeaderPlanner> Agent<P> {
         let rule = commit_rule(switching, cv, baseline, formations, cs.formation, prediction, &mut cs.selector);
         let decision = match rule {
             Step5::NoAgreement => {
-                // No agreement this epoch (no region): brake the leader, keep the formation.
-                self.brake_leader(t, epoch, "no agreement this epoch".into(), out);
+                // No agreement this epoch (no region): brake the leader, keep the formation —
+                // and in formation flight stop the team, as for a hold (the others may have
+                // agreed on a plan).
+                if self.flight.in_formation() {
+                    self.alarm(Some(t), t, measured, "no agreement", out);
+                } else {
+                    self.brake_leader(t, epoch, "no agreement this epoch".into(), out);
+                }
                 Commit::Keep
             }
             Step5::Hold => {
@@ -138,21 +154,21 @@ impl<P: LeaderPlanner> Agent<P> {
                     None => (required.members().map(|m| m.0).collect(), false),
                 };
                 out.events.push(AgentEvent::ViewIncomplete { epoch, missing, regions_complete });
-                if self.leader.plan().end_time() < t + 2.0 * self.params.planner_period {
-                    if self.flight.in_formation() {
-                        // A one-sided hold: the others may have adopted a new plan at this very
-                        // instant and fly on with it, while this copy would brake — and the
-                        // consensus law does not avoid the vehicles whose slots then close in.
-                        // So the whole team stops: this commit instant is where every copy
-                        // still agrees (each new plan starts there), the alarm brakes every copy
-                        // from it, and each vehicle brakes at its own limits from nearly the same
-                        // state up to its offset, as for a silence. (Scheduling the stop ahead by
-                        // the time the alarm takes to reach everyone, so that all stop at one
-                        // instant, was measured worse: 1 contact in 300 runs at 100 ms.)
-                        self.alarm(Some(t), t, measured, "hold alarm", out);
-                    } else {
-                        self.brake_leader(t, epoch, "incomplete view".into(), out);
-                    }
+                if self.flight.in_formation() {
+                    // A one-sided hold: the others may adopt a new plan at this very instant and
+                    // fly on with it, while this copy keeps the old one or brakes (or, stopped by
+                    // an alarm, stays where it stopped) — and the consensus law does not avoid the
+                    // vehicles whose slots then close in. So the whole team stops: this commit
+                    // instant is where every copy still agrees (each new plan starts there), the
+                    // alarm brakes every copy from it, and each vehicle brakes at its own limits
+                    // from nearly the same state up to its offset, as for a silence. (Scheduling
+                    // the stop ahead by the time the alarm takes to reach everyone, so that all
+                    // stop at one instant, was measured worse: 1 contact in 300 runs at 100 ms;
+                    // raising it only when the held plan ran out let the others resume into an
+                    // agent that stayed stopped: 4 contacts at 50 % loss.)
+                    self.alarm(Some(t), t, measured, "hold alarm", out);
+                } else if self.leader.plan().end_time() < t + 2.0 * self.params.planner_period {
+                    self.brake_leader(t, epoch, "incomplete view".into(), out);
                 }
                 Commit::Hold
             }

@@ -404,8 +404,9 @@ impl<P: LeaderPlanner> Agent<P> {
     /// leader only with a lag, and does not avoid a vehicle that stopped in the formation).
     /// The vehicles of a formation have nearly the same state up to their offsets, so their
     /// braking trajectories are nearly translates of each other and the gaps hold; a crashed
-    /// vehicle's failsafe brakes the same way, only the alarm's delay earlier. A commit in an
-    /// epoch with an alarm holds; the next decided commit ends the stop.
+    /// vehicle's failsafe brakes the same way, only the alarm's delay earlier. A commit holds
+    /// when the agreed plan does not start at this copy of the leader (made before its author
+    /// heard the alarm); the next decided commit ends the stop.
     fn alarm_tick(&mut self, t: f64, measured: &State, out: &mut AgentOutput) {
         let in_formation = self.flight.in_formation();
         let live = &self.liveness;

@@ -70,7 +70,8 @@ pub struct CommitView<'a> {
     pub agreed: Option<&'a Proposal>,
     /// Whether the agreement is complete: every agent counted on heard, every region complete.
     pub view_ok: bool,
-    /// Whether a silence alarm was raised within the last cycle (the plans in flight predate it).
+    /// Whether the agreed plan does not start at this agent's copy of the leader (an alarm braked
+    /// the copies after some proposals were made): no new decision on it.
     pub alarmed: bool,
     /// Whether the agreement heard every member of the team (none is down).
     pub whole_team: bool,

@@ -315,19 +315,21 @@ impl Agreement {
         if self.proposal.heard.union_with(&p.heard) {
             self.dirty = true;
         }
-        if self.proposal.complete && !p.complete {
-            self.proposal.complete = false;
-            self.dirty = true;
-        }
         let mine = &self.proposal.candidate;
-        // An empty candidate (a switching or rejoining agent's) never beats a real plan.
+        // An empty candidate (a switching or rejoining agent's) never beats a real plan; a plan
+        // made in the complete common region beats one made in a region that may be larger
+        // (a lost batch left its author's coverage short): any complete region is the true
+        // intersection, so its plan and verdict hold for everyone, whatever their own regions
+        // lack. Then the cheaper, then the lower id: a total order, so the flood settles on one.
         let real = |x: &Candidate| !x.jerks.is_empty();
-        let better = (real(c) && !real(mine))
-            || (real(c) == real(mine) && (c.cost < mine.cost || (c.cost == mine.cost && c.origin < mine.origin)));
+        let key = |x: &Candidate, complete: bool| (!real(x), !complete);
+        let (kc, km) = (key(c, p.complete), key(mine, self.proposal.complete));
+        let better = kc < km || (kc == km && (c.cost < mine.cost || (c.cost == mine.cost && c.origin < mine.origin)));
         if better {
             self.proposal.candidate = c.clone();
             self.proposal.verdict = p.verdict.clone();
             self.proposal.route.clone_from(&p.route);
+            self.proposal.complete = p.complete;
             self.dirty = true;
         }
         // The stage: any found beats none; of two, the lower (kind, template id, point) — a total
@@ -542,9 +544,21 @@ mod tests {
         assert_eq!(heard, vec![1, 2, 4], "who was heard is the union");
         assert!(a.proposal().complete);
         a.outgoing();
-        assert!(a.receive(&Proposal { complete: false, ..proposal(3, 3, 9.0, true, 0) }, 2));
-        assert!(!a.proposal().complete, "one incomplete region makes the agreement incomplete");
-        assert!(a.outgoing().is_some());
+        // A cheaper plan from a region that may be larger than the true common one loses to a
+        // plan from the complete region; an incomplete winner makes the agreement incomplete.
+        assert!(a.receive(&Proposal { complete: false, ..proposal(3, 3, 0.5, true, 0) }, 2));
+        assert_eq!(a.proposal().candidate.origin.0, 1, "the complete region's plan stays");
+        assert!(a.proposal().complete);
+        let mut b = Agreement::new(Proposal { complete: false, ..proposal(3, 2, 1.0, true, 0) });
+        assert!(!b.proposal().complete);
+        assert!(b.receive(&Proposal { complete: false, ..proposal(3, 1, 2.0, true, 0) }, 2));
+        assert!(!b.proposal().complete && b.proposal().candidate.origin.0 == 2, "incomplete and incomplete: cheaper");
+        assert!(b.receive(&proposal(3, 4, 9.0, true, 0), 2));
+        assert!(
+            b.proposal().complete && b.proposal().candidate.origin.0 == 4,
+            "a complete plan wins whatever it costs"
+        );
+        assert!(b.outgoing().is_some());
     }
 
     #[test]

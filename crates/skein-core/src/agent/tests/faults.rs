@@ -56,7 +56,8 @@ fn rule_2_holding_brakes_the_leader_when_the_plan_runs_out() {
     assert!(reported, "the alarm goes out in the state reports");
 }
 
-/// A commit with no region of its epoch (no view given) has no agreement: keep and brake.
+/// A commit with no region of its epoch (no view given) has no agreement: keep and brake (in
+/// formation flight the whole team: the others may have agreed on a plan).
 #[test]
 fn no_region_means_no_agreement_keep_and_brake() {
     let mut a = TestAgent::cycle();
@@ -74,9 +75,12 @@ fn no_region_means_no_agreement_keep_and_brake() {
     );
     assert_eq!(decisions(&a), vec![Commit::Keep]);
     assert_eq!(
-        a.count(|e| matches!(e, AgentEvent::LeaderBraking { reason, .. } if reason == "no agreement this epoch")),
+        a.count(
+            |e| matches!(e, AgentEvent::LeaderBraking { reason, .. } if reason.starts_with("no agreement at 0.05"))
+        ),
         1
     );
+    assert!(matches!(a.agent.flight(), Flight::Stopping { .. }));
 }
 
 /// Rule 3: a member nobody mentions for max(stale_after, 3 cycles) is lost, and back when heard.
