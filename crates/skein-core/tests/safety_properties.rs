@@ -122,9 +122,15 @@ proptest! {
                 }
             }
         }
+        // A plan from a complete common region first, then the cheaper, then the lower id.
         let best = mine
             .iter()
-            .min_by(|a, b| a.candidate.cost.total_cmp(&b.candidate.cost).then(a.candidate.origin.cmp(&b.candidate.origin)))
+            .min_by(|a, b| {
+                (!a.complete)
+                    .cmp(&!b.complete)
+                    .then(a.candidate.cost.total_cmp(&b.candidate.cost))
+                    .then(a.candidate.origin.cmp(&b.candidate.origin))
+            })
             .unwrap();
         let everyone: Vec<u32> = (0..n).map(|i| AgentId::from_index(i).0).collect();
         for a in &mut agents {
@@ -132,7 +138,8 @@ proptest! {
             prop_assert_eq!(&p.candidate, &best.candidate);
             prop_assert_eq!(&p.verdict, &best.verdict, "the verdict travels with its plan");
             prop_assert_eq!(p.ready, mine.iter().all(|m| m.ready));
-            prop_assert_eq!(p.complete, mine.iter().all(|m| m.complete));
+            prop_assert_eq!(p.complete, best.complete, "complete: the agreed plan's author held the true region");
+            prop_assert_eq!(p.complete, mine.iter().any(|m| m.complete));
             prop_assert_eq!(p.heard.members().map(|m| m.0).collect::<Vec<_>>(), everyone.clone());
             prop_assert!(a.outgoing().is_none(), "settled: nothing left to send");
         }
