@@ -415,6 +415,11 @@ fn batch_writes_rows_reports_and_cases_reproducibly() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Where a study writing to `out` keeps its journal.
+fn journal_of(out: &Path) -> PathBuf {
+    out.with_file_name(format!("{}.journal.jsonl", out.file_name().unwrap().to_str().unwrap()))
+}
+
 /// The JSON of a journal row (a `FaultRun`) rebuilt from a runs.csv line of `skein faults`.
 fn fault_row_json(header: &str, line: &str) -> Value {
     let mut o = serde_json::Map::new();
@@ -456,8 +461,6 @@ fn fault_study_resumes_from_its_journal_and_writes_the_same_report() {
         args.extend_from_slice(extra);
         skein(&args)
     };
-    let journal_of =
-        |out: &Path| out.with_file_name(format!("{}.journal.jsonl", out.file_name().unwrap().to_str().unwrap()));
     let a = dir.join("a");
     let o = study(&a, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -544,8 +547,6 @@ fn batch_resumes_from_its_journal() {
         args.extend_from_slice(extra);
         skein(&args)
     };
-    let journal_of =
-        |out: &Path| out.with_file_name(format!("{}.journal.jsonl", out.file_name().unwrap().to_str().unwrap()));
     let a = dir.join("a");
     let o = batch(&a, "3", &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -85,6 +85,15 @@ fn keys(scenario: &Path, dir: &Path) -> PathBuf {
     k
 }
 
+/// The reference: `scenario` in-process, reproducible, into `out`.
+fn run_in_process(scenario: &Path, out: &Path) {
+    let o = Command::new(bin())
+        .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--reproducible"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 fn wait_ok(c: Child, what: &str) {
     let o = c.wait_with_output().unwrap();
     assert!(o.status.success(), "{what} failed: {}", String::from_utf8_lossy(&o.stderr));
@@ -97,12 +106,7 @@ fn wait_ok(c: Child, what: &str) {
 fn the_paper_over_zenoh_with_four_agent_processes_is_the_in_process_run() {
     let dir = tmp("paper");
     let paper = repo().join("scenarios/paper.toml");
-    let o = Command::new(bin())
-        .args(["run", paper.to_str().unwrap(), "--out", dir.join("inproc").to_str().unwrap(), "--quiet"])
-        .arg("--reproducible")
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_in_process(&paper, &dir.join("inproc"));
     // No --port-base: `run` picks free loopback ports and says which (issue 15).
     let o = Command::new(bin())
         .args(["run", paper.to_str().unwrap(), "--out", dir.join("zenoh").to_str().unwrap()])
@@ -483,12 +487,7 @@ fn an_agent_whose_peers_never_come_up_fails_within_its_timeout() {
 fn over_quic_only_the_teams_certificates_open_a_link_and_the_run_is_the_in_process_run() {
     let dir = tmp("quic");
     let free = repo().join("scenarios/free-space.toml");
-    let o = Command::new(bin())
-        .args(["run", free.to_str().unwrap(), "--out", dir.join("inproc").to_str().unwrap(), "--quiet"])
-        .arg("--reproducible")
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_in_process(&free, &dir.join("inproc"));
     let base = 17420;
     let k = keys(&free, &dir);
     let flags = ["--keys", k.to_str().unwrap(), "--quic"];
