@@ -51,6 +51,14 @@ impl FormationTemplate {
     pub fn slots(&self, c: &Vec3) -> Vec<Vec3> {
         self.offsets.iter().map(|o| c + o).collect()
     }
+
+    /// The template with only the slots `kept` (slot indices; others and out-of-range ones
+    /// dropped), for fitting a team with members down: its offsets are no longer indexed by
+    /// follower, so it is for the footprint and the verdict only, never for a slot lookup.
+    pub fn only_slots(&self, kept: impl IntoIterator<Item = usize>) -> Self {
+        let offsets = kept.into_iter().filter_map(|k| self.offsets.get(k).copied()).collect();
+        Self { name: self.name.clone(), priority: self.priority, offsets }
+    }
 }
 
 impl FormationTemplate {
@@ -241,6 +249,17 @@ impl FormationSelector {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A template with slots left out keeps the others' offsets (for the fit of a team with
+    /// members down), its name and priority; slots outside the template are ignored.
+    #[test]
+    fn only_slots_keeps_the_slots_named() {
+        let sq = FormationTemplate::grid("square", 2, 4, 1.0);
+        let three = sq.only_slots([0, 2, 3, 9]);
+        assert_eq!(three.offsets, vec![sq.offsets[0], sq.offsets[2], sq.offsets[3]]);
+        assert_eq!((three.name.as_str(), three.priority), ("square", 2));
+        assert!(sq.only_slots([]).offsets.is_empty());
+    }
 
     /// The Hungarian assignment is optimal: equal to brute force over all permutations.
     #[test]

@@ -14,7 +14,7 @@ use crate::formation::FormationId;
 use crate::graph::{AgentId, AgentSet};
 
 /// Version of the message schema; receivers drop messages of another version.
-pub const WIRE_VERSION: u16 = 5;
+pub const WIRE_VERSION: u16 = 6;
 
 /// One agent's state broadcast.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -144,6 +144,11 @@ pub struct Proposal {
     /// Whether the candidate's author held the complete common region (its region covered
     /// every agent it believed alive): the flood prefers such a candidate to any other.
     pub complete: bool,
+    /// The members the candidate's author counted on (none counted lost; itself included): the
+    /// slots of the current template its verdict fitted. Travels with the candidate. A member
+    /// outside it is down: the team may fly on in formation without its slot only when every
+    /// agent heard is inside (agent/commit.rs).
+    pub members: AgentSet,
     /// The route the candidate's author planned for the leader on its known map, from the
     /// plan's start to the target (m; at most [`ROUTE_POINTS`]; empty: straight at the target).
     /// It travels with the candidate, so every agent holds the route of the plan it adopts.

@@ -93,6 +93,7 @@ fn proposal(id: usize, cost: u8, ready: bool, complete: bool, along: u32) -> Pro
         ready,
         heard: AgentSet::only(AgentId::from_index(id)),
         complete,
+        members: AgentSet::only(AgentId::from_index(id)),
         route: Vec::new(),
         stage: None,
         passages: Vec::new(),

@@ -93,11 +93,11 @@ enum AgentEventDef {
         regions_complete: bool,
     },
     AgentLost {
-        agent: u32,
+        member: u32,
         silent_for: f64,
     },
     AgentBack {
-        agent: u32,
+        member: u32,
     },
     Rejoined {
         formation: String,
@@ -211,8 +211,8 @@ mod tests {
                 along: 0b101,
             },
             AgentEvent::ViewIncomplete { epoch: 5, missing: vec![2, 4], regions_complete: false },
-            AgentEvent::AgentLost { agent: 2, silent_for: 1.25 },
-            AgentEvent::AgentBack { agent: 2 },
+            AgentEvent::AgentLost { member: 2, silent_for: 1.25 },
+            AgentEvent::AgentBack { member: 2 },
             AgentEvent::Rejoined { formation: "square".into() },
             AgentEvent::LeaderBraking { epoch: 6, reason: "no plan".into() },
             AgentEvent::EmergencyStop { alarm: 7.05, speed: 0.4 },

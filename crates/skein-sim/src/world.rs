@@ -88,7 +88,7 @@ pub struct RunSummary {
     pub max_jerk_ratio: f64,
     /// The leader's max ‖v‖/v0_max, ‖a‖/a0_max, ‖u‖/j0_max over its plan.
     pub leader_ratios: [f64; 3],
-    /// max over followers of ‖p_i − p₀ − Δp_i‖ at the end, m.
+    /// max over live followers (not crashed at the end) of ‖p_i − p₀ − Δp_i‖ at the end, m.
     pub final_formation_error: f64,
     /// Targets the team reached, in order: every live follower within `team_tolerance` of its
     /// slot around the target (`crate::arrival`).
@@ -165,7 +165,7 @@ pub struct RunSummary {
     pub bytes_per_agent_per_cycle: f64,
     /// Of those, the known map's news (`Map` messages), mean.
     pub map_bytes_per_agent_per_cycle: f64,
-    /// RMS of ‖p_i − p₀ − Δp_i‖ over the agent-steps flown with the consensus law, m.
+    /// RMS of ‖p_i − p₀ − Δp_i‖ over the live agent-steps flown with the consensus law, m.
     pub formation_error_rms: f64,
     /// Time the team reached the last target, s (null if it did not reach them all).
     pub time_to_goal: Option<f64>,
@@ -531,6 +531,11 @@ impl<F: Fleet> Simulation<F> {
         let x0 = self.leader().sample(t).0.p;
         let mut all_consensus = true;
         for (i, x) in self.plants.iter().enumerate() {
+            // A crashed agent's machine is frozen in the mode it had: its vehicle is not in the
+            // formation.
+            if !self.results[i].alive {
+                continue;
+            }
             if self.fleet.mode(i) == Mode::Consensus {
                 self.formation_sq.0 += (x.p - x0 - self.fleet.offset(i)).norm_squared();
                 self.formation_sq.1 += 1;
@@ -782,7 +787,10 @@ impl<F: Fleet> Simulation<F> {
             max_accel_ratio: ra,
             max_jerk_ratio: rj,
             leader_ratios: lr,
-            final_formation_error: errors.iter().copied().fold(0.0, f64::max),
+            final_formation_error: (errors.iter().zip(&self.results))
+                .filter(|(_, r)| r.alive)
+                .map(|(e, _)| *e)
+                .fold(0.0, f64::max),
             targets_reached: self.arrival.reached(),
             targets_total: sc.targets.len(),
             success: self.arrival.all_reached() && collisions == 0 && self.metrics.limit_violations() == 0,

@@ -172,7 +172,7 @@ fn a_crashed_agent_is_flown_by_its_failsafe_and_the_others_fly_on_safely() {
     let lost: Vec<u32> = sink
         .events
         .iter()
-        .filter(|e| matches!(e.event, EventKind::Agent(AgentEvent::AgentLost { agent: 3, .. })))
+        .filter(|e| matches!(e.event, EventKind::Agent(AgentEvent::AgentLost { member: 3, .. })))
         .map(|e| e.agent)
         .collect();
     assert_eq!(lost, vec![1, 2, 4], "{lost:?}");
@@ -252,8 +252,10 @@ fn bad_fault_values_are_typed_errors_naming_the_field() {
 /// just set off and agent 2, not a neighbour of 4, flew on into it (0.004 m); 1 @ 8 s: the line's
 /// front vehicle stopped in the corridor and the team resumed the line through it (0.002 m);
 /// the others from the same sweep (4 @ 3 s falls in the first switch, where the planners, not
-/// the alarm, keep the team clear). In formation flight every live agent stops at the alarm, and
-/// no formation is flown with the consensus law while a member is down.
+/// the alarm, keep the team clear). In formation flight every live agent stops at the alarm; a
+/// formation flown on with a member down leaves its slot out and the stopped vehicle's box out
+/// of the regions (issue 18), and flying the line on through the stopped front vehicle (1 @ 8 s)
+/// cannot be planned.
 #[test]
 fn regression_crashes_that_ran_a_team_mate_into_the_stopped_vehicle() {
     let cases = [
@@ -286,20 +288,59 @@ fn regression_crashes_that_ran_a_team_mate_into_the_stopped_vehicle() {
             who.dedup();
             assert_eq!(who.len(), 3, "agent {id} at {at} s: every live agent stops: {stops:?}");
         }
-        // Once the others count it lost, no commit keeps a formation with the consensus law.
+    }
+}
+
+/// Issue 18, item 4: a team with a member down re-forms with the others and flies on in
+/// formation. Before, every commit after the crash goal-seeked (18 goal-seeking starts in this
+/// run, the team never flew the square again). And two crash instants at a switch's end
+/// (6 s, 15 s) left the team split for the rest of the run: the agent that counted the crashed
+/// member lost first completed the switch a commit before the others and flew the formation,
+/// whose plans (from a common region the switching agents did not help build, so incomplete)
+/// kept them switching, and it holding, for ever.
+#[test]
+fn a_team_with_a_member_down_flies_on_in_formation_without_its_slot() {
+    for (id, at) in [(2, 8.0), (3, 6.0), (3, 15.0)] {
+        let mut sc = scenario("paper.toml");
+        sc.faults.agents.push(AgentFault { id, at, kind: AgentFaultKind::Crash, restart_after: None });
+        let (s, sink) = run(&sc);
+        assert_safe(&s);
+        assert_eq!(s.targets_reached, 4, "agent {id} at {at} s: {:?}", s.formation_timeline);
+        assert_eq!(s.live_followers, 3);
         let lost_at = sink
             .events
             .iter()
             .filter(|e| matches!(e.event, EventKind::Agent(AgentEvent::AgentLost { .. })))
             .map(|e| e.t)
             .fold(0.0, f64::max);
-        let keeps = sink
-            .events
-            .iter()
-            .filter(|e| e.t > lost_at)
-            .filter(|e| matches!(&e.event, EventKind::Agent(AgentEvent::CycleDecision { decision, .. }) if *decision == Commit::Keep))
-            .count();
-        assert_eq!(keeps, 0, "agent {id} at {at} s: formation kept with a member down");
+        for a in (1..=4).filter(|&a| a != id) {
+            let of = |e: &&skein_sim::sink::EventRecord| e.agent == a && e.t > lost_at;
+            let kept = sink
+                .events
+                .iter()
+                .filter(of)
+                .filter(|e| {
+                    matches!(&e.event, EventKind::Agent(AgentEvent::CycleDecision { decision: Commit::Keep, .. }))
+                })
+                .count();
+            assert!(kept >= 20, "agent {a} after {id} crashed at {at} s: {kept} commits in formation");
+            let seeks = sink
+                .events
+                .iter()
+                .filter(of)
+                .filter(|e| matches!(e.event, EventKind::Agent(AgentEvent::GoalSeekingStarted { .. })))
+                .count();
+            assert!(seeks <= 1, "agent {a} after {id} crashed at {at} s: goal seeking {seeks} times");
+        }
+        // The three finish in formation: at the end each is at its slot (the crashed vehicle
+        // is not counted).
+        assert!(s.final_formation_error < 0.05, "agent {id} at {at} s: {}", s.final_formation_error);
+        // events.jsonl has one `agent` key per line (the lost member is `member`).
+        for e in &sink.events {
+            let line = serde_json::to_string(e).unwrap();
+            let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+            assert_eq!(serde_json::to_string(&v).unwrap().len(), line.len(), "a key twice: {line}");
+        }
     }
 }
 

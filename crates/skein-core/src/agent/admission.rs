@@ -196,6 +196,7 @@ impl Admission {
     fn proposal(&self, p: &Proposal, t: f64, epoch: Option<u64>) -> Result<(), DropReason> {
         self.candidate(&p.candidate, t, epoch)?;
         self.set(&p.heard)?;
+        self.set(&p.members)?;
         if p.verdict.at.len() != self.templates {
             return Err(DropReason::TooLarge);
         }

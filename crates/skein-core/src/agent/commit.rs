@@ -4,8 +4,8 @@
 
 use crate::cycle::{self, baseline_decision, commit_rule, propose, Commit, CommitView, Decision, ProposeInput, Step5};
 use crate::dynamics::{State, Vec3};
-use crate::formation::{FormationId, FormationSelector};
-use crate::graph::AgentId;
+use crate::formation::{FormationId, FormationSelector, FormationTemplate};
+use crate::graph::{AgentId, AgentSet};
 use crate::leader::LeaderPlanner;
 use crate::message::{PassageClaim, Proposal, Stage, StageKind};
 use crate::planner::leader::braking;
@@ -40,8 +40,9 @@ impl<P: LeaderPlanner> Agent<P> {
             return cycle::abstain(epoch, t_commit, me, Vec3::zeros(), false, templates, false);
         };
         // Switching and goal seeking plan in own regions: there is no common region to cover.
-        let complete = self.flight.switch().is_some() || snap.coverage.contains_all(&self.liveness.required(me));
-        match &self.flight {
+        let members = self.liveness.required(me);
+        let complete = self.flight.switch().is_some() || snap.coverage.contains_all(&members);
+        let proposal = match &self.flight {
             Flight::Switching(s) | Flight::GoalSeeking(s) => {
                 let ready = cs.p.target_set.contains(measured, &s.goal);
                 let jammed = s.hold.is_some() || s.monitor.stalled(t_commit);
@@ -55,6 +56,17 @@ impl<P: LeaderPlanner> Agent<P> {
                 cycle::abstain(epoch, t_commit, me, Vec3::zeros(), ready, templates, complete)
             }
             Flight::Formation | Flight::Stopping { .. } => {
+                // With members down, the current template is fitted by the slots of the members
+                // counted on: the down vehicles stand in boxes the regions keep out (Failsafe),
+                // not in their slots. Other templates keep every slot (a switch may give the
+                // empty slot to anyone).
+                let reduced;
+                let formations = if self.liveness.whole_team_in(&members) {
+                    &self.params.formations
+                } else {
+                    reduced = present_slots(&self.params.formations, cs.formation, &cs.slots, &members);
+                    &reduced
+                };
                 let input = ProposeInput {
                     epoch,
                     t_commit,
@@ -63,7 +75,7 @@ impl<P: LeaderPlanner> Agent<P> {
                     x0,
                     target: aim,
                     limits: self.params.leader_limits,
-                    formations: &self.params.formations,
+                    formations,
                     current: cs.formation,
                     params: &cs.p,
                     complete,
@@ -74,9 +86,17 @@ impl<P: LeaderPlanner> Agent<P> {
                     out.events.push(AgentEvent::LeaderBraking { epoch, reason });
                 }
                 // Until the first decided commit: every agent started at its slot (module docs).
-                Proposal { route, stage, ready: !cs.settled, ..proposed.proposal }
+                // After it: whether this agent is in its set T_i around its slot now. Agents
+                // that counted a member lost at different commits can disagree on whether a
+                // switch completed: an agent flying the formation again must not hold the
+                // others' switch back (a crash at 6.0 s of the paper: agent 1 completed at
+                // 6.55 s, agents 2 and 4 at the next commit would have, but its `false` kept
+                // them switching and it holding, to the end of the run).
+                let at_slot = cs.p.target_set.contains(measured, &(x0.p + self.offset));
+                Proposal { route, stage, ready: !cs.settled || at_slot, ..proposed.proposal }
             }
-        }
+        };
+        Proposal { members, ..proposal }
     }
 
     /// Applies the agreement at t_k + Δt1 (step 5).
@@ -102,7 +122,13 @@ impl<P: LeaderPlanner> Agent<P> {
         let agreed = cs.agreement.as_ref().filter(|a| a.epoch() == epoch).map(|a| a.proposal().clone());
         let mode_before = self.flight.mode();
         let required = self.liveness.required(me);
-        let view_ok = agreed.as_ref().is_some_and(|p| p.complete && p.heard.contains_all(&required));
+        // A switch (or goal seeking) plans in the own regions: whether it is complete rests on
+        // who was heard and who is ready, not on the common region. (An agent that completed a
+        // switch a commit before the others, flying the formation again, proposes a plan from a
+        // common region the switching agents do not help build: taken as a view that is not
+        // complete, it kept them switching for ever.)
+        let switching = self.flight.switch().is_some();
+        let view_ok = agreed.as_ref().is_some_and(|p| (p.complete || switching) && p.heard.contains_all(&required));
         if self.flight.is_hovering() {
             if self.try_rejoin(epoch, t, agreed.as_ref().filter(|_| view_ok), prediction, out) {
                 self.own_region_now(epoch, t, measured, view, out);
@@ -126,9 +152,13 @@ impl<P: LeaderPlanner> Agent<P> {
                 !p.candidate.jerks.is_empty()
                     && ((s.p - x.p).norm() > 1e-9 || (s.v - x.v).norm() > 1e-9 || (s.a - x.a).norm() > 1e-9)
             }),
-            whole_team: agreed.as_ref().is_some_and(|p| self.liveness.whole_team_in(&p.heard)),
+            slots_covered: agreed.as_ref().is_some_and(|p| p.members.contains_all(&p.heard)),
         };
-        let switching = self.flight.switch().is_some();
+        // With members down every agent takes the leader link a_i0 = 1 (agent/mod.rs,
+        // `consensus_jerk`); all switch at the same commit, on the agreement's members.
+        if let Some(p) = agreed.as_ref().filter(|_| view_ok) {
+            cs.reduced = !self.liveness.whole_team_in(&p.members);
+        }
         let (formations, baseline) = (&self.params.formations, cs.p.baseline);
         let rule = commit_rule(switching, cv, baseline, formations, cs.formation, prediction, &mut cs.selector);
         let decision = match rule {
@@ -238,9 +268,10 @@ impl<P: LeaderPlanner> Agent<P> {
                 // The team at rest in that very template around that very point (the last
                 // target, after goal seeking brought it there in a formation its region cannot
                 // hold) has nothing to seek: it would goal-seek to where it is, every epoch.
-                // (Not with a member down: then goal seeking is the rule, never the consensus law.)
+                // (Not when someone heard is outside the fitted slots: then goal seeking is the
+                // rule, never the consensus law.)
                 let current = self.cycle.as_ref().map(|cs| cs.formation);
-                let whole = agreed.is_some_and(|p| self.liveness.whole_team_in(&p.heard));
+                let whole = agreed.is_some_and(|p| p.members.contains_all(&p.heard));
                 let at_rest = x0.v == Vec3::zeros() && x0.a == Vec3::zeros();
                 if whole && !form_up && current == Some(to) && (x0.p - c).norm() < 1e-9 && at_rest {
                     self.leader.park(t, c);
@@ -512,4 +543,20 @@ impl<P: LeaderPlanner> Agent<P> {
         self.leader.adopt(&tr);
         out.events.push(AgentEvent::LeaderBraking { epoch, reason });
     }
+}
+
+/// The templates with the current one (`current`) reduced to the slots (`slots`, by follower
+/// index) of the `members` counted on; the others whole.
+fn present_slots(
+    formations: &[FormationTemplate],
+    current: FormationId,
+    slots: &[usize],
+    members: &AgentSet,
+) -> Vec<FormationTemplate> {
+    let mut out = formations.to_vec();
+    if let Some(f) = out.get_mut(current.0 as usize) {
+        let kept = slots.iter().enumerate().filter(|(k, _)| members.contains(AgentId::from_index(*k))).map(|(_, &s)| s);
+        *f = f.only_slots(kept);
+    }
+    out
 }

@@ -245,19 +245,20 @@ pub enum AgentEvent {
         /// Whether every proposal heard came from a complete region.
         regions_complete: bool,
     },
-    /// The agent stopped counting on `agent` (nothing heard from it, directly or through
+    /// The agent stopped counting on `member` (nothing heard from it, directly or through
     /// others, for `lost_after`): the required set of the agreement shrinks; a neighbour that
     /// was lost is kept out of the regions as an obstacle around its last known position.
     AgentLost {
-        /// The agent.
-        agent: u32,
+        /// The member lost (`member`, not `agent`: events.jsonl gives the reporting agent as
+        /// `agent`).
+        member: u32,
         /// Time since it was last heard of, s.
         silent_for: f64,
     },
     /// An agent counted lost is heard of again.
     AgentBack {
-        /// The agent.
-        agent: u32,
+        /// The member heard of again.
+        member: u32,
     },
     /// The agent started `distance` m from its slot `slot` (m) in the initial formation, beyond
     /// the start tolerance: it hovers and joins the team at its next switch (the consensus law

@@ -62,9 +62,9 @@ impl Liveness {
                 self.lost[k] = lost;
                 let agent = AgentId::from_index(k).0;
                 events.push(if lost {
-                    AgentEvent::AgentLost { agent, silent_for }
+                    AgentEvent::AgentLost { member: agent, silent_for }
                 } else {
-                    AgentEvent::AgentBack { agent }
+                    AgentEvent::AgentBack { member: agent }
                 });
                 newly_lost |= lost;
             }

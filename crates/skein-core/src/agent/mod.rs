@@ -153,6 +153,9 @@ struct CycleState {
     /// A decided commit has happened (until then the proposals say whether everyone started
     /// at its slot, in `ready`).
     settled: bool,
+    /// The team flies with members down (the last complete agreement's members were not the
+    /// whole team): every agent takes the leader link (`consensus_jerk`).
+    reduced: bool,
 }
 
 /// A follower's state machine (module docs).
@@ -206,6 +209,7 @@ impl<P: LeaderPlanner> Agent<P> {
             started: false,
             off_start: false,
             settled: false,
+            reduced: false,
         });
         let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
         let agent = Self {
@@ -495,7 +499,12 @@ impl<P: LeaderPlanner> Agent<P> {
         let mut own = *measured;
         own.p -= self.offset;
         let mut zeta = self.links.zeta(t, &own, self.params.stale_after, &mut out.events);
-        if self.params.leader_link {
+        // With members down the graph of eq. (12) loses their nodes, and a follower whose only
+        // path to the leader ran through one would no longer track it. Every agent holds the
+        // virtual leader, so each takes a_i0 = 1: every component reaches the leader, and
+        // 𝓛' = L' + I has λ_min ≥ 1 ≥ λ_min(𝓛) (1ᵀ𝓛1/N = (leader links)/N ≤ 1), so the μ that
+        // passed validation still satisfies μ ≥ 1/(2λ_min(𝓛')) of eq. (13).
+        if self.params.leader_link || self.cycle.as_ref().is_some_and(|c| c.reduced) {
             zeta.add_difference(&own, &self.leader.sample(t).0);
         }
         let c = self.params.law.evaluate(&zeta);

@@ -3,6 +3,7 @@
 //! boxes to [`super::RegionExchange`].
 
 use crate::dynamics::State;
+use crate::graph::AgentId;
 use crate::leader::LeaderPlanner;
 
 use super::{stop_boxes, Agent, AgentEvent, AgentInput, AgentOutput, AgentRegionParams, Seeds};
@@ -55,8 +56,12 @@ impl<P: LeaderPlanner> Agent<P> {
         };
         let slots = match &self.cycle {
             Some(cs) => {
+                // Not the slots of members counted lost: their vehicles stand elsewhere, in
+                // boxes the regions keep out, and a team flies on without their slots.
                 let f = &self.params.formations[cs.formation.0 as usize];
-                cs.slots.iter().map(|&k| x0 + f.offset(k)).collect()
+                let live = &self.liveness;
+                let members = cs.slots.iter().enumerate().filter(|(j, _)| !live.is_lost(AgentId::from_index(*j)));
+                members.map(|(_, &k)| x0 + f.offset(k)).collect()
             }
             None => Vec::new(),
         };

@@ -5,7 +5,7 @@
 //! |---|---|---|
 //! | formation | none (no region this epoch) | [`Step5::NoAgreement`]: brake the leader, keep |
 //! | formation | view incomplete, or an alarm in this epoch | [`Step5::Hold`]: no new decision |
-//! | formation | complete | [`Step5::Decided`] by [`super::decide`] (or the baseline); a member down: goal seeking |
+//! | formation | complete | [`Step5::Decided`] by [`super::decide`] (or the baseline); keep with an agent heard whose slot the verdict left out: goal seeking |
 //! | switching | complete and everyone in T_i | [`Step5::Complete`] |
 //! | switching | otherwise | [`Step5::Continue`] |
 
@@ -73,8 +73,10 @@ pub struct CommitView<'a> {
     /// Whether the agreed plan does not start at this agent's copy of the leader (an alarm braked
     /// the copies after some proposals were made): no new decision on it.
     pub alarmed: bool,
-    /// Whether the agreement heard every member of the team (none is down).
-    pub whole_team: bool,
+    /// Whether the verdict fitted the slot of every agent the agreement heard: everyone heard
+    /// is one of the members the plan's author counted on ([`Proposal::members`]; with a member
+    /// down, the team flies on in formation without its slot).
+    pub slots_covered: bool,
 }
 
 /// The rule's outcome (module docs).
@@ -126,11 +128,13 @@ pub fn commit_rule(
     if !view.view_ok || view.alarmed {
         return Step5::Hold;
     }
-    // The consensus law does not avoid the others: it flies a formation only when the whole
-    // team flies it. With a member down its vehicle stands where the formation would go, so the
-    // team goal-seeks with the planners, which keep clear of it.
+    // The consensus law does not avoid the others: it flies a formation only when the verdict
+    // fitted every vehicle that flies it. A down member's vehicle stands in a box the regions
+    // keep out, so the others may fly on without its slot; but an agent heard whose slot the
+    // verdict left out (its author counted it lost) would fly to a slot nobody checked: the team
+    // goal-seeks with the planners, which keep clear of everyone.
     Step5::Decided(match baseline_decision(baseline, templates, current, &p.verdict, prediction, selector) {
-        Decision::Keep if baseline == Baseline::Framework && !view.whole_team => Decision::GoalSeek,
+        Decision::Keep if baseline == Baseline::Framework && !view.slots_covered => Decision::GoalSeek,
         d => d,
     })
 }
@@ -162,6 +166,7 @@ mod tests {
             ready,
             heard: AgentSet::only(AgentId(1)),
             complete: true,
+            members: AgentSet::only(AgentId(1)),
             route: Vec::new(),
             stage: None,
             passages: Vec::new(),
@@ -174,7 +179,7 @@ mod tests {
     }
 
     fn view(p: Option<&Proposal>, ok: bool, alarmed: bool, whole: bool) -> CommitView<'_> {
-        CommitView { agreed: p, view_ok: ok, alarmed, whole_team: whole }
+        CommitView { agreed: p, view_ok: ok, alarmed, slots_covered: whole }
     }
 
     #[test]
@@ -187,7 +192,7 @@ mod tests {
         assert_eq!(
             rule(false, view(Some(&p), true, false, false), Baseline::Framework),
             Step5::Decided(Decision::GoalSeek),
-            "a member down: no consensus flight"
+            "someone heard outside the fitted slots: no consensus flight"
         );
         assert_eq!(
             rule(false, view(Some(&p), true, false, false), Baseline::ConsensusOnly),

@@ -330,6 +330,7 @@ impl Agreement {
             self.proposal.verdict = p.verdict.clone();
             self.proposal.route.clone_from(&p.route);
             self.proposal.complete = p.complete;
+            self.proposal.members.clone_from(&p.members);
             self.dirty = true;
         }
         // The stage: any found beats none; of two, the lower (kind, template id, point) — a total
@@ -477,6 +478,7 @@ mod tests {
             ready,
             heard: crate::graph::AgentSet::only(crate::graph::AgentId(origin.max(1))),
             complete: true,
+            members: crate::graph::AgentSet::only(crate::graph::AgentId(origin.max(1))),
             route: Vec::new(),
             stage: None,
             passages: Vec::new(),

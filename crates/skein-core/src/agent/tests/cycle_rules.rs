@@ -112,7 +112,7 @@ fn rule_3_with_a_member_down_the_team_goal_seeks() {
     team.down[2] = true; // agent 3's computer stops
     team.run_until(2.5);
     for id in [1, 2, 4] {
-        assert!(team.first(id, |e| matches!(e, AgentEvent::AgentLost { agent: 3, .. })).is_some(), "agent {id}");
+        assert!(team.first(id, |e| matches!(e, AgentEvent::AgentLost { member: 3, .. })).is_some(), "agent {id}");
         assert!(commits(&team, id).contains(&Commit::GoalSeek), "agent {id}: {:?}", commits(&team, id));
     }
 }

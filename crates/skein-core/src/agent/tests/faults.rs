@@ -97,7 +97,7 @@ fn rule_3_a_silent_member_is_lost_then_back() {
         .events
         .iter()
         .filter_map(|(t, e)| match e {
-            AgentEvent::AgentLost { agent, .. } => Some((*t, *agent)),
+            AgentEvent::AgentLost { member, .. } => Some((*t, *member)),
             _ => None,
         })
         .collect();
@@ -117,7 +117,7 @@ fn rule_3_a_lost_neighbours_stop_is_relayed() {
             a.send(TestAgent::report(4, a.t));
         }
         a.step();
-        if a.out.events.iter().any(|e| matches!(e, AgentEvent::AgentLost { agent: 4, .. })) {
+        if a.out.events.iter().any(|e| matches!(e, AgentEvent::AgentLost { member: 4, .. })) {
             let relayed = a.out.outbox.iter().any(|m| match &m.payload {
                 Payload::Stops(list) => list.iter().any(|c| c.origin == AgentId(4) && c.start.v == Vec3::zeros()),
                 _ => false,

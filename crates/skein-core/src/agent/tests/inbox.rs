@@ -100,6 +100,7 @@ fn a_proposal_outside_the_running_agreement_is_dropped() {
         ready: false,
         heard: crate::graph::AgentSet::only(AgentId(2)),
         complete: true,
+        members: crate::graph::AgentSet::only(AgentId(2)),
         route: Vec::new(),
         stage: None,
         passages: Vec::new(),
