@@ -361,3 +361,19 @@ fn regression_corridor_planes_cut_from_stale_plans_ran_three_agents_together() {
     let stale = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::PathStale { .. })));
     assert!(kept > 0 && stale >= kept, "the rule must have fired: {kept} plans kept, {stale} stale paths");
 }
+
+/// Run 86 of `skein faults scenarios/paper-100ms.toml --runs 100 --seed 2026 --delay 0.1` (30 %
+/// loss): agent 2 held the commit at which the others started the switch to the line and stayed
+/// in the square, stopped at its slot. When a formation-flying agent's readiness was taken for a
+/// switch's, the others completed the line on it (agent 2 was in its T_i, of the square's slot),
+/// and the team split for good: 4 contacts, closest pair 0.002 m. A formation-flying agent's
+/// plan now counts for a switch only when it starts at rest at that switch's c (the agent
+/// completed this very switch).
+#[test]
+fn regression_a_switch_completed_on_the_readiness_of_an_agent_that_never_joined_it() {
+    let mut sc = scenario("paper-100ms.toml");
+    sc.faults = Faults { loss: 0.3, delay: 0.1, seed: Some(8_532_638_653_883_634_364), ..Faults::default() };
+    let (s, _) = run(&sc);
+    assert_eq!(s.agent_collisions, 0, "was 4 contacts at 0.002 m: min pair {}", s.min_pair_distance);
+    assert_safe(&s);
+}

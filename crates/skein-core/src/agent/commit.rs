@@ -123,12 +123,26 @@ impl<P: LeaderPlanner> Agent<P> {
         let mode_before = self.flight.mode();
         let required = self.liveness.required(me);
         // A switch (or goal seeking) plans in the own regions: whether it is complete rests on
-        // who was heard and who is ready, not on the common region. (An agent that completed a
-        // switch a commit before the others, flying the formation again, proposes a plan from a
-        // common region the switching agents do not help build: taken as a view that is not
-        // complete, it kept them switching for ever.)
-        let switching = self.flight.switch().is_some();
-        let view_ok = agreed.as_ref().is_some_and(|p| (p.complete || switching) && p.heard.contains_all(&required));
+        // who was heard and who is ready, not on the common region. An agent that completed
+        // this switch a commit before the others flies the formation again, and its plan starts
+        // where its leader copy waits, at rest at this switch's c: such a plan is this switch's
+        // view even from a common region the switching agents did not help build (taken as
+        // incomplete, it kept them switching, and it holding, to the end of the run). A plan
+        // from anywhere else comes from an agent that never joined the switch (it held the
+        // decision), whose `ready` is about another slot: no view (completing on it ran the
+        // team into that agent, 1 contact in 100 runs of paper-100ms at 30 % loss).
+        let switch_c = self.flight.switch().map(|s| s.c);
+        let switching = switch_c.is_some();
+        let view_ok = agreed.as_ref().is_some_and(|p| {
+            let s = &p.candidate.start;
+            let this_switch =
+                |c: Vec3| p.candidate.jerks.is_empty() || (s.p == c && s.v == Vec3::zeros() && s.a == Vec3::zeros());
+            let seen = match switch_c {
+                Some(c) => this_switch(c) && (p.complete || !p.candidate.jerks.is_empty()),
+                None => p.complete,
+            };
+            seen && p.heard.contains_all(&required)
+        });
         if self.flight.is_hovering() {
             if self.try_rejoin(epoch, t, agreed.as_ref().filter(|_| view_ok), prediction, out) {
                 self.own_region_now(epoch, t, measured, view, out);
