@@ -532,8 +532,8 @@ impl<F: Fleet> Simulation<F> {
         let mut all_consensus = true;
         for (i, x) in self.plants.iter().enumerate() {
             // A crashed agent's machine is frozen in the mode it had: its vehicle is not in the
-            // formation.
-            if !self.results[i].alive {
+            // formation. (Before the first step no agent has stepped yet: all count.)
+            if t > 0.0 && !self.results[i].alive {
                 continue;
             }
             if self.fleet.mode(i) == Mode::Consensus {
