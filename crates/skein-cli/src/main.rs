@@ -593,6 +593,13 @@ pub fn report_run(
                 summary.deadlock_detours,
                 summary.decision_mismatches
             );
+            if summary.slow_links > 0 {
+                println!(
+                    "  slow links: {} (state reports arrived later than the cycle is timed for: raise timing.link_delay, \
+                     see the link_slow events and docs/cycle.md \"Timing\")",
+                    summary.slow_links
+                );
+            }
             if let Some([med, p99, max]) = summary.cycle_compute_ms {
                 println!(
                     "  cycle compute per agent: median {med:.2} ms, p99 {p99:.2} ms, max {max:.2} ms; {:.0} bytes/agent/cycle",

@@ -42,6 +42,15 @@ enum AgentEventDef {
     NeighbourRecovered {
         neighbour: AgentId,
     },
+    LinkSlow {
+        neighbour: AgentId,
+        p95: f64,
+        budget: f64,
+    },
+    LinkRecovered {
+        neighbour: AgentId,
+        p95: f64,
+    },
     MessageDropped {
         from: AgentId,
         reason: DropReason,
@@ -185,6 +194,8 @@ mod tests {
             AgentEvent::NeighbourMissing { neighbour: id },
             AgentEvent::NeighbourStale { neighbour: id, age: 0.35 },
             AgentEvent::NeighbourRecovered { neighbour: id },
+            AgentEvent::LinkSlow { neighbour: id, p95: 0.125, budget: 0.01 },
+            AgentEvent::LinkRecovered { neighbour: id, p95: 0.005 },
             AgentEvent::MessageDropped { from: id, reason: DropReason::WrongVersion { version: 9 } },
             AgentEvent::MessageDropped { from: id, reason: DropReason::Undecodable },
             AgentEvent::RegionGrown { epoch: 4, faces: 30, volume: 1e-3, iterations: 3, seed_ahead: true, seen: 7 },

@@ -157,6 +157,9 @@ pub struct RunSummary {
     /// Times a goal-seeking agent found no route to its goal on its known map (a goal within
     /// the clearance of an obstacle, or no way): it then flew straight at the goal.
     pub routes_not_found: u64,
+    /// `link_slow` events: a neighbour's reports arrived older than the cycle is timed for
+    /// (`timing.link_delay`; each agent reports each slow link once until it recovers).
+    pub slow_links: u64,
     /// Obstacles dropped from the agents' known maps to stay within their bound.
     pub map_trimmed: u64,
     /// Time per mode (agent 1), s: consensus, switching, goal_seeking.
@@ -235,6 +238,7 @@ pub struct Simulation<F: Fleet = LocalFleet<PerfectLinks>> {
     leader_jumps: u64,
     followers_at: Vec<FollowerAt>,
     routes_not_found: u64,
+    slow_links: u64,
     map_trimmed: u64,
 }
 
@@ -409,6 +413,7 @@ impl<F: Fleet> Simulation<F> {
             leader_jumps: 0,
             followers_at: Vec::with_capacity(n),
             routes_not_found: 0,
+            slow_links: 0,
             map_trimmed: 0,
         };
         sim.emit(
@@ -626,6 +631,7 @@ impl<F: Fleet> Simulation<F> {
                     AgentEvent::PathPlanFailed { .. } => self.path_failures += 1,
                     AgentEvent::DeadlockDetour { .. } => self.detours += 1,
                     AgentEvent::RouteNotFound { .. } => self.routes_not_found += 1,
+                    AgentEvent::LinkSlow { .. } => self.slow_links += 1,
                     AgentEvent::GoalMoved { from, c, shift, .. } => {
                         self.arrival.moved(Vec3::from(*from), Vec3::from(*c), *shift);
                     }
@@ -809,6 +815,7 @@ impl<F: Fleet> Simulation<F> {
             path_plan_failures: self.path_failures,
             deadlock_detours: self.detours,
             routes_not_found: self.routes_not_found,
+            slow_links: self.slow_links,
             map_trimmed: self.map_trimmed,
             time_in_mode: self.mode_times,
             bytes_per_agent_per_cycle: self.bytes_sent as f64 / cycles,

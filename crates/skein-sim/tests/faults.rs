@@ -377,3 +377,30 @@ fn regression_a_switch_completed_on_the_readiness_of_an_agent_that_never_joined_
     assert_eq!(s.agent_collisions, 0, "was 4 contacts at 0.002 m: min pair {}", s.min_pair_distance);
     assert_safe(&s);
 }
+
+/// Issue 18, item 1: the agents measure how old their neighbours' reports are on arrival and
+/// say when the link is slower than the cycle is timed for (the paper's cycle waits one step
+/// per round: 20 ms of delay holds every commit), and stay silent on a link the scenario is
+/// timed for (paper-100ms at 100 ms).
+#[test]
+fn agents_report_a_link_slower_than_the_timing_and_only_then() {
+    let mut sc = scenario("paper.toml");
+    sc.faults = Faults { delay: 0.02, ..Faults::default() };
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    assert_eq!(s.slow_links, 8, "each agent, each of its two neighbours, once");
+    let p95: Vec<f64> = sink
+        .events
+        .iter()
+        .filter_map(|e| match &e.event {
+            EventKind::Agent(AgentEvent::LinkSlow { p95, budget, .. }) => Some(*p95 - *budget),
+            _ => None,
+        })
+        .collect();
+    assert!(p95.iter().all(|d| (d - 0.02).abs() < 1e-9), "measured: the delay beyond the budget, {p95:?}");
+    let mut sc = scenario("paper-100ms.toml");
+    sc.faults = Faults { delay: 0.1, ..Faults::default() };
+    let (s, _) = run(&sc);
+    assert_eq!(s.slow_links, 0);
+    assert!(s.success, "{:?}", s.formation_timeline);
+}

@@ -147,6 +147,27 @@ pub enum AgentEvent {
         /// The neighbour.
         neighbour: AgentId,
     },
+    /// The neighbour's state reports arrive later than the cycle is timed for: the 95th
+    /// percentile of their age on arrival (arrival time less the report's own stamp, over its
+    /// last [`super::links::LATENCY_WINDOW`] reports) exceeds the steps a round of Algorithm 1
+    /// and a hop of the agreement wait (`timing.link_delay`, docs/cycle.md "Timing"): rounds
+    /// and floods will miss its messages, and the team will hold. Set `timing.link_delay` to at
+    /// least `p95` less one control period.
+    LinkSlow {
+        /// The neighbour.
+        neighbour: AgentId,
+        /// 95th percentile of the report age on arrival, s.
+        p95: f64,
+        /// The age the cycle is timed for, s.
+        budget: f64,
+    },
+    /// A slow link is back within its budget (its 95th percentile below 80 % of it).
+    LinkRecovered {
+        /// The neighbour.
+        neighbour: AgentId,
+        /// 95th percentile of the report age on arrival, s.
+        p95: f64,
+    },
     /// A received message was dropped.
     MessageDropped {
         /// Claimed sender.

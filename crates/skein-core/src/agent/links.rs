@@ -37,6 +37,61 @@ pub struct Neighbour {
     pub arrived: f64,
     /// Whether an alarm was raised for its current silence.
     pub silenced: bool,
+    /// The ages of its latest state reports on arrival.
+    pub ages: LatencyWindow,
+    /// Whether its link is reported slow (a `link_slow` event without a `link_recovered`).
+    pub slow: bool,
+}
+
+/// Reports per neighbour whose age on arrival is kept: at 200 Hz, the last 0.32 s.
+pub const LATENCY_WINDOW: usize = 64;
+
+/// The ages (s) of a neighbour's latest [`LATENCY_WINDOW`] state reports on arrival: the
+/// arrival time less the report's own stamp, so the measure needs no clock but the messages'.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LatencyWindow {
+    ages: [f64; LATENCY_WINDOW],
+    len: usize,
+    next: usize,
+}
+
+impl Default for LatencyWindow {
+    fn default() -> Self {
+        Self { ages: [0.0; LATENCY_WINDOW], len: 0, next: 0 }
+    }
+}
+
+impl LatencyWindow {
+    /// Records one age (s); a non-finite or negative one (a stamp from the future) is ignored.
+    pub fn record(&mut self, age: f64) {
+        if age.is_finite() && age >= 0.0 {
+            self.ages[self.next] = age;
+            self.next = (self.next + 1) % LATENCY_WINDOW;
+            self.len = (self.len + 1).min(LATENCY_WINDOW);
+        }
+    }
+
+    /// How many ages are held.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether none is held.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The `q` quantile (0–1, nearest rank) of the ages held, s; None when empty.
+    pub fn quantile(&self, q: f64) -> Option<f64> {
+        if self.len == 0 {
+            return None;
+        }
+        let mut a = self.ages;
+        let held = &mut a[..self.len];
+        held.sort_unstable_by(f64::total_cmp);
+        let rank = ((q.clamp(0.0, 1.0) * self.len as f64).ceil() as usize).clamp(1, self.len);
+        Some(held[rank - 1])
+    }
 }
 
 /// All of an agent's neighbours, in the order of [`super::AgentParams::neighbours`].
@@ -56,6 +111,8 @@ impl NeighbourLinks {
                 link: Link::Missing { reported: false },
                 arrived: t0,
                 silenced: false,
+                ages: LatencyWindow::default(),
+                slow: false,
             })
             .collect();
         Self { list }
@@ -100,6 +157,29 @@ impl NeighbourLinks {
         }
         n.report = Some(*r);
         Ok(())
+    }
+
+    /// Records that the report of neighbour `k` stamped `stamp` (s) arrived at `t` (s).
+    pub fn record_age(&mut self, k: usize, stamp: f64, t: f64) {
+        if let Some(n) = self.list.get_mut(k) {
+            n.ages.record(t - stamp);
+        }
+    }
+
+    /// The links whose report ages exceed `budget` (s) or are back within it
+    /// ([`AgentEvent::LinkSlow`], [`AgentEvent::LinkRecovered`]), judged once half a window
+    /// of ages is held; each change once.
+    pub fn check_latency(&mut self, budget: f64, events: &mut Vec<AgentEvent>) {
+        for n in &mut self.list {
+            let Some(p95) = n.ages.quantile(0.95).filter(|_| n.ages.len() >= LATENCY_WINDOW / 2) else { continue };
+            if !n.slow && p95 > budget + 1e-9 {
+                n.slow = true;
+                events.push(AgentEvent::LinkSlow { neighbour: n.id, p95, budget });
+            } else if n.slow && p95 <= 0.8 * budget {
+                n.slow = false;
+                events.push(AgentEvent::LinkRecovered { neighbour: n.id, p95 });
+            }
+        }
     }
 
     /// The neighbours that went silent at `t` (s): heard before, silent for over `limit` s,
@@ -158,5 +238,54 @@ impl NeighbourLinks {
     pub fn reported_formation(&self) -> Option<crate::formation::FormationId> {
         let reports = || self.list.iter().filter_map(|n| n.report.as_ref());
         reports().map(|r| r.formation).max_by_key(|f| reports().filter(|r| r.formation == *f).count())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_latency_window_keeps_the_latest_ages_and_gives_nearest_rank_quantiles() {
+        let mut w = LatencyWindow::default();
+        assert_eq!(w.quantile(0.95), None);
+        for k in 1..=20 {
+            w.record(f64::from(k) * 0.001);
+        }
+        w.record(f64::NAN);
+        w.record(-1.0);
+        assert_eq!(w.len(), 20, "non-finite and negative ages are not kept");
+        assert_eq!(w.quantile(0.95), Some(0.019));
+        assert_eq!(w.quantile(1.0), Some(0.020));
+        assert_eq!(w.quantile(0.0), Some(0.001));
+        // A full window forgets the oldest.
+        for _ in 0..LATENCY_WINDOW {
+            w.record(0.5);
+        }
+        assert_eq!((w.len(), w.quantile(0.0)), (LATENCY_WINDOW, Some(0.5)));
+    }
+
+    #[test]
+    fn a_slow_link_is_reported_once_and_its_recovery_once() {
+        let mut links = NeighbourLinks::new(&[AgentId(2), AgentId(3)], 0.0);
+        let mut events = Vec::new();
+        let fill = |links: &mut NeighbourLinks, k: usize, age: f64| {
+            for _ in 0..LATENCY_WINDOW {
+                links.record_age(k, 0.0, age);
+            }
+        };
+        links.check_latency(0.01, &mut events);
+        assert!(events.is_empty(), "no ages yet: nothing judged");
+        fill(&mut links, 0, 0.03);
+        fill(&mut links, 1, 0.005);
+        links.check_latency(0.01, &mut events);
+        links.check_latency(0.01, &mut events);
+        assert_eq!(events, vec![AgentEvent::LinkSlow { neighbour: AgentId(2), p95: 0.03, budget: 0.01 }]);
+        fill(&mut links, 0, 0.009);
+        links.check_latency(0.01, &mut events);
+        assert_eq!(events.len(), 1, "within the budget but above 80 % of it: still slow");
+        fill(&mut links, 0, 0.004);
+        links.check_latency(0.01, &mut events);
+        assert_eq!(events[1], AgentEvent::LinkRecovered { neighbour: AgentId(2), p95: 0.004 });
     }
 }

@@ -342,7 +342,10 @@ impl<P: LeaderPlanner> Agent<P> {
         self.liveness.hear(msg.from, t);
         match &msg.payload {
             Payload::State(r) => match self.links.accept(k, r) {
-                Ok(()) => self.liveness.hear_alarm(r.alarm, t),
+                Ok(()) => {
+                    self.links.record_age(k, r.stamp, t);
+                    self.liveness.hear_alarm(r.alarm, t);
+                }
                 Err(reason) => events.push(dropped(reason)),
             },
             Payload::Proposal(pr) => {

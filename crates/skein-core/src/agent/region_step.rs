@@ -16,6 +16,11 @@ impl<P: LeaderPlanner> Agent<P> {
         self.regions.round_tick(self.params.id, rp, self.links.len(), out);
         let Some(epoch) = self.clock.epoch_at(input.t) else { return };
         self.clock.start(epoch);
+        // Once per epoch: are the neighbours' reports within the age a round waits for? (Free
+        // flight has no control period to time rounds by, and decides nothing on them.)
+        if let Some(c) = &self.params.cycle {
+            self.links.check_latency(f64::from(rp.round_steps.max(1)) * c.control_period, &mut out.events);
+        }
         let Some(view) = input.view else {
             out.events.push(AgentEvent::RegionFailed { epoch, reason: "no sensor view was given".into() });
             return;
