@@ -149,7 +149,7 @@ pub enum AgentEvent {
     },
     /// The neighbour's state reports arrive later than the cycle is timed for: the 95th
     /// percentile of their age on arrival (arrival time less the report's own stamp, over its
-    /// last [`super::links::LATENCY_WINDOW`] reports) exceeds the steps a round of Algorithm 1
+    /// last [`crate::agent::LATENCY_WINDOW`] reports) exceeds the steps a round of Algorithm 1
     /// and a hop of the agreement wait (`timing.link_delay`, docs/cycle.md "Timing"): rounds
     /// and floods will miss its messages, and the team will hold. Set `timing.link_delay` to at
     /// least `p95` less one control period.
