@@ -108,6 +108,9 @@ enum AgentEventDef {
     AgentBack {
         member: u32,
     },
+    Unheard {
+        silent_for: f64,
+    },
     Rejoined {
         formation: String,
     },
@@ -194,6 +197,7 @@ mod tests {
             AgentEvent::NeighbourMissing { neighbour: id },
             AgentEvent::NeighbourStale { neighbour: id, age: 0.35 },
             AgentEvent::NeighbourRecovered { neighbour: id },
+            AgentEvent::Unheard { silent_for: 1.5 },
             AgentEvent::LinkSlow { neighbour: id, p95: 0.125, budget: 0.01 },
             AgentEvent::LinkRecovered { neighbour: id, p95: 0.005 },
             AgentEvent::MessageDropped { from: id, reason: DropReason::WrongVersion { version: 9 } },

@@ -404,3 +404,29 @@ fn agents_report_a_link_slower_than_the_timing_and_only_then() {
     assert_eq!(s.slow_links, 0);
     assert!(s.success, "{:?}", s.formation_timeline);
 }
+
+/// Regression, issue 18 item 4: an agent silent for good (its radio does not send, its computer
+/// runs) is counted lost by the others, who fly around the stop they predict for it; it went on
+/// flying the formation, or goal seeking, into that space (paper, agent 1 silent from 2 s: 3
+/// contacts, closest 0.032 m; agent 2 from 6 s: 0.004 m; in all 8 of 24 instants from 2 to 22 s
+/// had contacts). Unmentioned by the others for as long as they take to count it lost, it now
+/// stops and hovers, and waits to be heard again.
+#[test]
+fn regression_an_agent_silent_for_good_flew_into_the_stop_the_others_predicted_for_it() {
+    for (id, at) in [(1, 2.0), (2, 6.0)] {
+        let mut sc = scenario("paper.toml");
+        sc.faults.agents.push(AgentFault { id, at, kind: AgentFaultKind::Silent, restart_after: None });
+        let (s, sink) = run(&sc);
+        assert_eq!(s.agent_collisions, 0, "agent {id} silent from {at} s: min pair {}", s.min_pair_distance);
+        assert_safe(&s);
+        let unheard: Vec<u32> = sink
+            .events
+            .iter()
+            .filter(|e| matches!(e.event, EventKind::Agent(AgentEvent::Unheard { .. })))
+            .map(|e| e.agent)
+            .collect();
+        assert_eq!(unheard, vec![id], "agent {id} silent from {at} s");
+        let last = sink.samples.iter().rev().find(|r| r.agent == id).unwrap();
+        assert!(last.state.v.norm() < 1e-3, "it hovers: {:?}", last.state.v);
+    }
+}

@@ -144,6 +144,11 @@ impl<P: LeaderPlanner> Agent<P> {
             seen && p.heard.contains_all(&required)
         });
         if self.flight.is_hovering() {
+            // Not before the team hears it again (it counts it lost and flies around its stop).
+            if self.liveness.unheard_for(me, t) > self.lost_after() {
+                self.push_decision(epoch, self.flight.mode(), Commit::Wait, me, f64::INFINITY, 0, out);
+                return;
+            }
             if self.try_rejoin(epoch, t, agreed.as_ref().filter(|_| view_ok), prediction, out) {
                 self.own_region_now(epoch, t, measured, view, out);
                 self.plan_own(epoch, t, measured, out);

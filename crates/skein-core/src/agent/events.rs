@@ -290,6 +290,15 @@ pub enum AgentEvent {
         /// The slot, m.
         slot: [f64; 3],
     },
+    /// Nobody has mentioned this agent (in a proposal's heard set or a region batch's cover)
+    /// for as long as the team takes to count a member lost: its messages do not get through,
+    /// and the others now fly around the stop they predict for it. So it stops and hovers where
+    /// it is, as a crashed vehicle's failsafe would, and rejoins at the team's next switch once
+    /// it is heard again (docs/network.md rule 5).
+    Unheard {
+        /// Time since another agent last mentioned it, s.
+        silent_for: f64,
+    },
     /// A restarted agent took the team's leader plan and formation and flies with it again.
     Rejoined {
         /// Formation joined.

@@ -72,6 +72,12 @@ impl Liveness {
         newly_lost
     }
 
+    /// How long since another member last mentioned `me` (heard it directly, or named it in a
+    /// proposal's heard set or a region batch's cover), at `t` (s).
+    pub fn unheard_for(&self, me: AgentId, t: f64) -> f64 {
+        self.heard_at.get(me.index()).map_or(0.0, |h| t - h)
+    }
+
     /// Whether member `m` is counted lost (ids outside the team: no).
     pub fn is_lost(&self, m: AgentId) -> bool {
         m.0.checked_sub(1).and_then(|i| self.lost.get(i as usize)).copied().unwrap_or(false)

@@ -297,7 +297,7 @@ impl<P: LeaderPlanner> Agent<P> {
         for msg in input.inbox {
             self.route(t, msg, &mut out.events);
         }
-        self.liveness_tick(t, out);
+        self.liveness_tick(t, measured, out);
         self.alarm_tick(t, measured, out);
         self.leader_tick(t, out);
         let Some(h) = self.cycle.as_ref().map(|c| c.p.control_period) else {
@@ -394,11 +394,30 @@ impl<P: LeaderPlanner> Agent<P> {
     /// Members lost or back. A newly lost one's stop is relayed at once (not only with the next
     /// plan): a switch or goal seeking that starts before would take it for where the
     /// formation is.
-    fn liveness_tick(&mut self, t: f64, out: &mut AgentOutput) {
-        let lost_after = self.params.stale_after.max(3.0 * self.params.planner_period);
-        if self.liveness.tick(t, self.params.id, lost_after, &mut out.events) && self.cycle.is_some() {
+    ///
+    /// And the other way round: an agent nobody has mentioned for as long is counted lost by the
+    /// others, who fly around the stop they predict for it (its failsafe's braking from its last
+    /// report). Its own messages are not getting through (`--silent`: its computer runs, its
+    /// radio does not send), so it must be that stop: it brakes and hovers, and rejoins at the
+    /// team's next switch once it is mentioned again. (Before, it went on flying the formation,
+    /// or goal-seeking, into the space the others were told it had left: contacts in 8 of 24
+    /// runs of the paper with an agent silent for good from 2–22 s.)
+    fn liveness_tick(&mut self, t: f64, measured: &State, out: &mut AgentOutput) {
+        let me = self.params.id;
+        let lost_after = self.lost_after();
+        if self.liveness.tick(t, me, lost_after, &mut out.events) && self.cycle.is_some() {
             self.relay_down(self.clock.current_or_zero(), t);
         }
+        let silent_for = self.liveness.unheard_for(me, t);
+        if self.cycle.is_some() && !self.links.is_empty() && !self.flight.is_hovering() && silent_for > lost_after {
+            self.flight = Flight::Hover { plan: braking(t, measured, &self.params.limits, &self.braking_settings()).0 };
+            out.events.push(AgentEvent::Unheard { silent_for });
+        }
+    }
+
+    /// How long a member goes unmentioned before it is counted lost, s.
+    fn lost_after(&self) -> f64 {
+        self.params.stale_after.max(3.0 * self.params.planner_period)
     }
 
     /// Formation flight with a neighbour that went silent ([`SILENCE_ALARM`], typically a

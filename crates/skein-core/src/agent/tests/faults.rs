@@ -298,3 +298,24 @@ fn params_validate_names_the_field() {
     p.cycle.as_mut().unwrap().target_set.speed = 0.0;
     assert_eq!(p.validate().unwrap_err().to_string(), "cycle.target_set.speed = 0 must be > 0 and finite");
 }
+
+/// Rule 5: an agent that nobody mentions (no proposal's heard set, no region batch's cover names
+/// it) for as long as the others take to count it lost stops and hovers: its own messages are not
+/// getting through. Its neighbours' state reports alone do not count (they say nothing of it).
+#[test]
+fn rule_5_an_agent_nobody_mentions_stops_and_hovers() {
+    let mut a = TestAgent::cycle();
+    let mut unheard_at = None;
+    while a.t < 1.2 {
+        a.send(TestAgent::report(2, a.t));
+        a.send(TestAgent::report(4, a.t));
+        a.step();
+        if unheard_at.is_none() && a.out.events.iter().any(|e| matches!(e, AgentEvent::Unheard { .. })) {
+            unheard_at = Some(a.t);
+        }
+    }
+    let at = unheard_at.expect("the agent must find itself unheard");
+    assert!((at - 0.75).abs() <= 3.0 * H, "after 3 cycles of 0.25 s, at {at}");
+    assert!(a.agent.flight().is_hovering());
+    assert_eq!(a.count(|e| matches!(e, AgentEvent::Unheard { .. })), 1, "said once");
+}
