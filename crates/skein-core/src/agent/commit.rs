@@ -145,7 +145,7 @@ impl<P: LeaderPlanner> Agent<P> {
         });
         if self.flight.is_hovering() {
             // Not before the team hears it again (it counts it lost and flies around its stop).
-            if self.liveness.unheard_for(me, t) > self.lost_after() {
+            if self.liveness.unheard(me, t, self.lost_after()) {
                 self.push_decision(epoch, self.flight.mode(), Commit::Wait, me, f64::INFINITY, 0, out);
                 return;
             }

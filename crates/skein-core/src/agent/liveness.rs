@@ -33,12 +33,21 @@ pub struct Liveness {
     alarm: Option<f64>,
     /// The newest alarm heard in this step's inbox, to handle.
     pending: Option<f64>,
+    /// When a proposal last arrived that had merged another's (the flood works among the
+    /// others), s.
+    flood_seen: f64,
 }
 
 impl Liveness {
     /// A team of `team` members, all heard of at `t0` (s).
     pub fn new(team: usize, t0: f64) -> Self {
-        Self { heard_at: vec![t0; team], lost: vec![false; team], alarm: None, pending: None }
+        Self {
+            heard_at: vec![t0; team],
+            lost: vec![false; team],
+            alarm: None,
+            pending: None,
+            flood_seen: f64::NEG_INFINITY,
+        }
     }
 
     /// Records evidence that member `m` is alive at `t` (s). Ids outside the team are ignored.
@@ -72,10 +81,26 @@ impl Liveness {
         newly_lost
     }
 
-    /// How long since another member last mentioned `me` (heard it directly, or named it in a
-    /// proposal's heard set or a region batch's cover), at `t` (s).
+    /// How long since another member last mentioned `me` (named it in a proposal's heard set or
+    /// a region batch's cover), at `t` (s).
     pub fn unheard_for(&self, me: AgentId, t: f64) -> f64 {
         self.heard_at.get(me.index()).map_or(0.0, |h| t - h)
+    }
+
+    /// Notes, at `t` (s), a proposal that merged `heard`: with two members or more in it, the
+    /// flood works among the others.
+    pub fn saw_flood(&mut self, heard: &AgentSet, t: f64) {
+        if heard.len() >= 2 {
+            self.flood_seen = self.flood_seen.max(t);
+        }
+    }
+
+    /// Whether the others count `me` lost while they still hear each other, at `t` (s): nobody
+    /// mentioned it for `limit` s, and a proposal that merged others' arrived within `limit`.
+    /// (A link too slow for every flood, or no link at all, leaves everyone unmentioned: that is
+    /// not this agent's own silence.)
+    pub fn unheard(&self, me: AgentId, t: f64, limit: f64) -> bool {
+        self.unheard_for(me, t) > limit && t - self.flood_seen <= limit
     }
 
     /// Whether member `m` is counted lost (ids outside the team: no).

@@ -352,6 +352,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 for m in pr.heard.members() {
                     self.liveness.hear(m, t);
                 }
+                self.liveness.saw_flood(&pr.heard, t);
                 let templates = self.params.formations.len();
                 if let Some(cs) = &mut self.cycle {
                     if !cs.agreement.as_mut().is_some_and(|a| a.receive(pr, templates)) {
@@ -409,7 +410,7 @@ impl<P: LeaderPlanner> Agent<P> {
             self.relay_down(self.clock.current_or_zero(), t);
         }
         let silent_for = self.liveness.unheard_for(me, t);
-        if self.cycle.is_some() && !self.links.is_empty() && !self.flight.is_hovering() && silent_for > lost_after {
+        if self.cycle.is_some() && !self.flight.is_hovering() && self.liveness.unheard(me, t, lost_after) {
             self.flight = Flight::Hover { plan: braking(t, measured, &self.params.limits, &self.braking_settings()).0 };
             out.events.push(AgentEvent::Unheard { silent_for });
         }

@@ -299,16 +299,53 @@ fn params_validate_names_the_field() {
     assert_eq!(p.validate().unwrap_err().to_string(), "cycle.target_set.speed = 0 must be > 0 and finite");
 }
 
+/// A proposal of agent 2 for the epoch running at `t` that merged `heard`.
+fn flood_of_2(t: f64, heard: &[u32]) -> Message {
+    let mut set = crate::graph::AgentSet::only(AgentId(2));
+    heard.iter().for_each(|&m| set.insert(AgentId(m)));
+    let p = crate::message::Proposal {
+        candidate: crate::message::Candidate {
+            epoch: (t / 0.25).floor() as u64,
+            cost: 1.0,
+            origin: AgentId(2),
+            t0: 0.0,
+            start: State::at_rest(Vec3::zeros()),
+            step: 0.1,
+            jerks: vec![Vec3::zeros()],
+        },
+        verdict: crate::message::Verdict { along: 0, at: vec![None, None] },
+        ready: false,
+        heard: set.clone(),
+        complete: true,
+        members: set,
+        route: Vec::new(),
+        stage: None,
+        passages: Vec::new(),
+    };
+    Message::new(AgentId(2), Payload::Proposal(p))
+}
+
 /// Rule 5: an agent that nobody mentions (no proposal's heard set, no region batch's cover names
-/// it) for as long as the others take to count it lost stops and hovers: its own messages are not
-/// getting through. Its neighbours' state reports alone do not count (they say nothing of it).
+/// it) for as long as the others take to count it lost, while their floods still merge each
+/// other, stops and hovers: its own messages are not getting through. Its neighbours' state
+/// reports alone do not count (they say nothing of it); floods that merge nobody (a link too
+/// slow for them) do not make it unheard.
 #[test]
 fn rule_5_an_agent_nobody_mentions_stops_and_hovers() {
+    let mut slow = TestAgent::cycle();
+    while slow.t < 1.2 {
+        slow.send(TestAgent::report(2, slow.t));
+        slow.send(TestAgent::report(4, slow.t));
+        slow.send(flood_of_2(slow.t, &[]));
+        slow.step();
+    }
+    assert_eq!(slow.count(|e| matches!(e, AgentEvent::Unheard { .. })), 0, "no flood merges anyone");
     let mut a = TestAgent::cycle();
     let mut unheard_at = None;
     while a.t < 1.2 {
         a.send(TestAgent::report(2, a.t));
         a.send(TestAgent::report(4, a.t));
+        a.send(flood_of_2(a.t, &[4]));
         a.step();
         if unheard_at.is_none() && a.out.events.iter().any(|e| matches!(e, AgentEvent::Unheard { .. })) {
             unheard_at = Some(a.t);
