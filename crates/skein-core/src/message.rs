@@ -163,6 +163,14 @@ pub struct Proposal {
     pub passages: Vec<PassageClaim>,
 }
 
+impl Proposal {
+    /// Whether every agent the agreement heard is one of the members whose slots the verdict
+    /// fitted ([`Proposal::members`]): only then may the consensus law fly the formation.
+    pub fn slots_cover_heard(&self) -> bool {
+        self.members.contains_all(&self.heard)
+    }
+}
+
 /// A goal-seeking agent's claim on the next passage on its route too narrow for two vehicles
 /// side by side (agent/passage.rs). Single precision: the route grid's cells are centimetres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -135,11 +135,9 @@ impl<P: LeaderPlanner> Agent<P> {
         let switching = switch_c.is_some();
         let view_ok = agreed.as_ref().is_some_and(|p| {
             let s = &p.candidate.start;
-            let this_switch =
-                |c: Vec3| p.candidate.jerks.is_empty() || (s.p == c && s.v == Vec3::zeros() && s.a == Vec3::zeros());
-            let seen = match switch_c {
-                Some(c) => this_switch(c) && (p.complete || !p.candidate.jerks.is_empty()),
-                None => p.complete,
+            let seen = match (switch_c, p.candidate.jerks.is_empty()) {
+                (Some(c), false) => s.p == c && s.v == Vec3::zeros() && s.a == Vec3::zeros(),
+                _ => p.complete,
             };
             seen && p.heard.contains_all(&required)
         });
@@ -171,7 +169,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 !p.candidate.jerks.is_empty()
                     && ((s.p - x.p).norm() > 1e-9 || (s.v - x.v).norm() > 1e-9 || (s.a - x.a).norm() > 1e-9)
             }),
-            slots_covered: agreed.as_ref().is_some_and(|p| p.members.contains_all(&p.heard)),
+            slots_covered: agreed.as_ref().is_some_and(Proposal::slots_cover_heard),
         };
         // With members down every agent takes the leader link a_i0 = 1 (agent/mod.rs,
         // `consensus_jerk`); all switch at the same commit, on the agreement's members.
@@ -290,7 +288,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 // (Not when someone heard is outside the fitted slots: then goal seeking is the
                 // rule, never the consensus law.)
                 let current = self.cycle.as_ref().map(|cs| cs.formation);
-                let whole = agreed.is_some_and(|p| p.members.contains_all(&p.heard));
+                let whole = agreed.is_some_and(Proposal::slots_cover_heard);
                 let at_rest = x0.v == Vec3::zeros() && x0.a == Vec3::zeros();
                 if whole && !form_up && current == Some(to) && (x0.p - c).norm() < 1e-9 && at_rest {
                     self.leader.park(t, c);

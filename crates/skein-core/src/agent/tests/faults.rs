@@ -301,28 +301,7 @@ fn params_validate_names_the_field() {
 
 /// A proposal of agent 2 for the epoch running at `t` that merged `heard`.
 fn flood_of_2(t: f64, heard: &[u32]) -> Message {
-    let mut set = crate::graph::AgentSet::only(AgentId(2));
-    heard.iter().for_each(|&m| set.insert(AgentId(m)));
-    let p = crate::message::Proposal {
-        candidate: crate::message::Candidate {
-            epoch: (t / 0.25).floor() as u64,
-            cost: 1.0,
-            origin: AgentId(2),
-            t0: 0.0,
-            start: State::at_rest(Vec3::zeros()),
-            step: 0.1,
-            jerks: vec![Vec3::zeros()],
-        },
-        verdict: crate::message::Verdict { along: 0, at: vec![None, None] },
-        ready: false,
-        heard: set.clone(),
-        complete: true,
-        members: set,
-        route: Vec::new(),
-        stage: None,
-        passages: Vec::new(),
-    };
-    Message::new(AgentId(2), Payload::Proposal(p))
+    TestAgent::proposal(2, (t / 0.25).floor() as u64, heard)
 }
 
 /// Rule 5: an agent that nobody mentions (no proposal's heard set, no region batch's cover names

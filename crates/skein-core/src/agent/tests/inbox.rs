@@ -1,7 +1,7 @@
 //! Routing of received messages: every drop reason, and the neighbour links of eq. (12).
 
 use super::*;
-use crate::message::{Candidate, Halfspace, PlaneBatch, Proposal, Verdict, WIRE_VERSION};
+use crate::message::{Candidate, Halfspace, PlaneBatch, WIRE_VERSION};
 
 #[test]
 fn wrong_version_is_dropped() {
@@ -86,26 +86,7 @@ fn a_region_batch_of_another_epoch_is_dropped_and_a_malformed_one_too() {
 #[test]
 fn a_proposal_outside_the_running_agreement_is_dropped() {
     let mut a = TestAgent::cycle();
-    let p = Proposal {
-        candidate: Candidate {
-            epoch: 1,
-            cost: 1.0,
-            origin: AgentId(2),
-            t0: 0.0,
-            start: State::at_rest(Vec3::zeros()),
-            step: 0.1,
-            jerks: vec![Vec3::zeros()],
-        },
-        verdict: Verdict { along: 0, at: vec![None, None] },
-        ready: false,
-        heard: crate::graph::AgentSet::only(AgentId(2)),
-        complete: true,
-        members: crate::graph::AgentSet::only(AgentId(2)),
-        route: Vec::new(),
-        stage: None,
-        passages: Vec::new(),
-    };
-    a.send(Message::new(AgentId(2), Payload::Proposal(p)));
+    a.send(TestAgent::proposal(2, 1, &[]));
     a.step();
     assert_eq!(a.dropped(), vec![DropReason::WrongEpoch { epoch: 1 }]);
 }

@@ -10,8 +10,8 @@ use crate::consensus::{ConsensusLaw, SignMode};
 use crate::cycle::{Baseline, CycleParams};
 use crate::dynamics::{Limits, State, Vec3};
 use crate::formation::{FormationId, FormationTemplate};
-use crate::graph::AgentId;
-use crate::message::{Message, Payload, StateReport};
+use crate::graph::{AgentId, AgentSet};
+use crate::message::{Candidate, Message, Payload, Proposal, StateReport, Verdict};
 use crate::planner::leader::MpcSettings;
 use crate::planner::switching::{DeadlockMonitor, SwitchSettings, TargetSet};
 use crate::region::iris::IrisOptions;
@@ -187,6 +187,33 @@ impl TestAgent {
             alarm: None,
         };
         Message::new(AgentId(from), Payload::State(r))
+    }
+
+    /// A proposal of follower `from` for `epoch` that merged `heard` (besides itself): a
+    /// one-step plan at rest at the origin, counting on the same agents.
+    pub fn proposal(from: u32, epoch: u64, heard: &[u32]) -> Message {
+        let mut set = AgentSet::only(AgentId(from));
+        heard.iter().for_each(|&m| set.insert(AgentId(m)));
+        let p = Proposal {
+            candidate: Candidate {
+                epoch,
+                cost: 1.0,
+                origin: AgentId(from),
+                t0: 0.0,
+                start: State::at_rest(Vec3::zeros()),
+                step: 0.1,
+                jerks: vec![Vec3::zeros()],
+            },
+            verdict: Verdict { along: 0, at: vec![None; templates().len()] },
+            ready: false,
+            heard: set.clone(),
+            complete: true,
+            members: set,
+            route: Vec::new(),
+            stage: None,
+            passages: Vec::new(),
+        };
+        Message::new(AgentId(from), Payload::Proposal(p))
     }
 
     /// Queues a report from every neighbour, stamped now.
