@@ -14,7 +14,7 @@ use crate::formation::FormationId;
 use crate::graph::{AgentId, AgentSet};
 
 /// Version of the message schema; receivers drop messages of another version.
-pub const WIRE_VERSION: u16 = 6;
+pub const WIRE_VERSION: u16 = 7;
 
 /// One agent's state broadcast.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -161,6 +161,48 @@ pub struct Proposal {
     /// per agent, by agent id (agent/passage.rs): merged as a union, so every agent holds the
     /// same claims at the commit and gives way by the same order.
     pub passages: Vec<PassageClaim>,
+    /// The switch (or goal-seeking phase) that some agent heard is flying, if any: the earliest
+    /// of those merged (a total order, so the flood settles on one). An agent still flying the
+    /// formation that hears of it joins it (agent/commit.rs): the consensus law does not avoid
+    /// the vehicles that fly their own plans.
+    /// (Boxed: it is rare, and the payload enum stays small for the state reports.)
+    pub switch: Option<Box<SwitchNote>>,
+}
+
+/// A switch or goal-seeking phase as its agents announce it in their proposals, so that an agent
+/// that missed its start (a held commit, a decentralised fallback elsewhere) joins the same one.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SwitchNote {
+    /// The template being formed.
+    pub to: FormationId,
+    /// Its reference point, m.
+    pub c: Vec3,
+    /// When it started, s: the slots are assigned from where the formation was then.
+    pub started: f64,
+    /// Goal seeking (the leader on the target) rather than a switch of formation.
+    pub goal_seek: bool,
+}
+
+impl SwitchNote {
+    /// The earlier of two notes by (start, template, c, kind): a total order.
+    pub fn earlier(a: Option<SwitchNote>, b: Option<SwitchNote>) -> Option<SwitchNote> {
+        match (a, b) {
+            (Some(x), Some(y)) => {
+                let key = |n: &SwitchNote| (n.started, n.to.0, n.c.x, n.c.y, n.c.z, n.goal_seek);
+                let (kx, ky) = (key(&x), key(&y));
+                let order =
+                    kx.0.total_cmp(&ky.0)
+                        .then(kx.1.cmp(&ky.1))
+                        .then(kx.2.total_cmp(&ky.2))
+                        .then(kx.3.total_cmp(&ky.3))
+                        .then(kx.4.total_cmp(&ky.4))
+                        .then(kx.5.cmp(&ky.5));
+                Some(if order.is_le() { x } else { y })
+            }
+            (x, None) => x,
+            (None, y) => y,
+        }
+    }
 }
 
 impl Proposal {

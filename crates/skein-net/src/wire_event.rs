@@ -111,6 +111,14 @@ enum AgentEventDef {
     Unheard {
         silent_for: f64,
     },
+    SwitchJoined {
+        started: f64,
+        c: [f64; 3],
+        goal_seek: bool,
+    },
+    Fallback {
+        held: u32,
+    },
     Rejoined {
         formation: String,
     },
@@ -198,6 +206,8 @@ mod tests {
             AgentEvent::NeighbourStale { neighbour: id, age: 0.35 },
             AgentEvent::NeighbourRecovered { neighbour: id },
             AgentEvent::Unheard { silent_for: 1.5 },
+            AgentEvent::SwitchJoined { started: 2.55, c: [1.0, 2.0, 1.0], goal_seek: true },
+            AgentEvent::Fallback { held: 2 },
             AgentEvent::LinkSlow { neighbour: id, p95: 0.125, budget: 0.01 },
             AgentEvent::LinkRecovered { neighbour: id, p95: 0.005 },
             AgentEvent::MessageDropped { from: id, reason: DropReason::WrongVersion { version: 9 } },

@@ -5,8 +5,9 @@
 
 use std::path::Path;
 
-use skein_core::agent::AgentEvent;
+use skein_core::agent::{AgentEvent, FALLBACK_HOLDS};
 use skein_core::cycle::Commit;
+use skein_core::Mode;
 use skein_sim::faults::{AgentFault, AgentFaultKind, Faults};
 use skein_sim::sink::{EventKind, MemorySink, SimEvent};
 use skein_sim::{RunSummary, Scenario};
@@ -65,17 +66,26 @@ fn the_paper_under_30_percent_loss_is_safe_reaches_every_target_and_is_reproduci
     assert_ne!(a.messages_lost, c.messages_lost, "another seed, other losses");
 }
 
-/// Every agent's every commit decision was a hold (and there were some).
-fn assert_every_commit_held(sink: &MemorySink) {
-    let decisions: Vec<Commit> = sink
-        .events
-        .iter()
-        .filter_map(|e| match &e.event {
-            EventKind::Agent(AgentEvent::CycleDecision { decision, .. }) => Some(*decision),
-            _ => None,
-        })
-        .collect();
-    assert!(!decisions.is_empty() && decisions.iter().all(|d| *d == Commit::Hold), "{decisions:?}");
+/// Every commit decision in formation flight was a hold, and every agent then fell back to
+/// goal seeking on its own (agent/fallback.rs) after `FALLBACK_HOLDS` of them.
+fn assert_every_formation_commit_held_then_fell_back(sink: &MemorySink) {
+    for id in 1..=4 {
+        let decisions: Vec<(Mode, Commit)> = sink
+            .events
+            .iter()
+            .filter(|e| e.agent == id)
+            .filter_map(|e| match &e.event {
+                EventKind::Agent(AgentEvent::CycleDecision { mode, decision, .. }) => Some((*mode, *decision)),
+                _ => None,
+            })
+            .collect();
+        let formation: Vec<Commit> = decisions.iter().filter(|(m, _)| *m == Mode::Consensus).map(|(_, d)| *d).collect();
+        assert!(formation.iter().all(|d| matches!(d, Commit::Hold | Commit::Fallback)), "agent {id}: {decisions:?}");
+        let first: Vec<Commit> = formation.iter().take(FALLBACK_HOLDS as usize).copied().collect();
+        let mut expected = vec![Commit::Hold; FALLBACK_HOLDS as usize - 1];
+        expected.push(Commit::Fallback);
+        assert_eq!(first, expected, "agent {id}: {decisions:?}");
+    }
 }
 
 /// Issue 18: the paper timed for a 100 ms link (`timing.link_delay`, scenarios/paper-100ms.toml:
@@ -92,12 +102,13 @@ fn the_paper_timed_for_a_100_ms_link_gets_there_under_a_100_ms_delay() {
     assert!(s.success, "the team reached every target: {:?}", s.targets);
     let incomplete = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::ViewIncomplete { .. })));
     assert_eq!(incomplete, 0, "every view complete at its commit");
-    // A step more than it is timed for: every round misses its batches and every commit holds.
+    // A step more than it is timed for: every round misses its batches and every commit in
+    // formation flight holds; the team goes on by decentralised planning, safely.
     sc.faults = Faults { delay: 0.105, ..Faults::default() };
     sc.duration = 6.0;
-    let (s, _) = run(&sc);
+    let (s, sink) = run(&sc);
     assert_safe(&s);
-    assert!(s.leader_braking > 0 && s.targets_reached == 0, "{s:?}");
+    assert_every_formation_commit_held_then_fell_back(&sink);
 }
 
 /// Regression (issue 18): one-sided holds in consensus flight. With the cycle timed for a
@@ -136,21 +147,27 @@ fn regression_hold_alarms_that_arrived_after_the_next_epoch_began_held_the_team_
     assert!(s.success, "the team gets there: {:?}", s.targets);
 }
 
+/// Issue 18, item 2: with the paper's timing a 100 ms delay leaves no agreement complete by its
+/// commit. The team used to hold, brake and wait for ever (0 % success in 300 runs); now every
+/// agent falls back to goal seeking on its own after two held commits, completes each
+/// goal-seeking phase on an agreement that arrived late, and the team gets to every target.
 #[test]
-fn a_delay_beyond_the_communication_part_holds_the_team_and_brakes_it_safely() {
+fn a_delay_beyond_the_communication_part_falls_back_to_decentralised_planning_and_gets_there() {
     let mut sc = scenario("paper.toml");
     // Every round of Algorithm 1 misses its batches: no agreement is complete by its commit.
     sc.faults = Faults { delay: 0.1, jitter: 0.02, ..Faults::default() };
-    sc.duration = 8.0;
     let (s, sink) = run(&sc);
     assert_safe(&s);
-    assert!(s.leader_braking > 0);
-    assert_every_commit_held(&sink);
+    assert_every_formation_commit_held_then_fell_back(&sink);
+    assert!(s.success, "the team reached every target: {:?}", s.targets);
+    let late = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::SwitchCompleted { .. })));
+    assert!(late >= 4 * 3, "each agent completed its goal-seeking phases late: {late}");
 }
 
 /// Regression: `skein check` said the cycle tolerated delays below Δt1 (50 ms) and `skein faults`
 /// warned only from there; a round of Algorithm 1 closes one control step after it was sent,
-/// so 4 ms (less than one 5 ms step, but a step late) already holds every commit.
+/// so 4 ms (less than one 5 ms step, but a step late) already holds every commit in formation
+/// flight (the team then falls back to decentralised planning).
 #[test]
 fn regression_a_delay_below_dt1_was_said_to_be_tolerated_but_holds_every_commit() {
     let mut sc = scenario("paper.toml");
@@ -158,7 +175,7 @@ fn regression_a_delay_below_dt1_was_said_to_be_tolerated_but_holds_every_commit(
     sc.duration = 3.0;
     let (s, sink) = run(&sc);
     assert_safe(&s);
-    assert_every_commit_held(&sink);
+    assert_every_formation_commit_held_then_fell_back(&sink);
 }
 
 #[test]

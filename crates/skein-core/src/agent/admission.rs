@@ -221,6 +221,16 @@ impl Admission {
             self.id(cl.agent.0)?;
             finite(cl.entry.iter().chain(&cl.exit).chain([&cl.to_entry]).map(|&v| f64::from(v)))?;
         }
+        if let Some(n) = &p.switch {
+            self.template(n.to.0)?;
+            self.position(&n.c)?;
+            // A switch starts at a commit already made, not ahead of the receiver's clock (it may
+            // have started long ago: a goal-seeking phase lasts as long as it takes).
+            finite([n.started])?;
+            if n.started > t + self.control_period + 1e-9 {
+                return Err(DropReason::OutOfWindow);
+            }
+        }
         Ok(())
     }
 }

@@ -7,7 +7,7 @@ use crate::dynamics::{State, Vec3};
 use crate::formation::{FormationId, FormationSelector, FormationTemplate};
 use crate::graph::{AgentId, AgentSet};
 use crate::leader::LeaderPlanner;
-use crate::message::{PassageClaim, Proposal, Stage, StageKind};
+use crate::message::{PassageClaim, Proposal, Stage, StageKind, SwitchNote};
 use crate::planner::leader::braking;
 use crate::region::sensing::SensorView;
 
@@ -47,7 +47,14 @@ impl<P: LeaderPlanner> Agent<P> {
                 let ready = cs.p.target_set.contains(measured, &s.goal);
                 let jammed = s.hold.is_some() || s.monitor.stalled(t_commit);
                 let passages = s.passage.map(|c| PassageClaim { jammed, ..c }).into_iter().collect();
-                Proposal { stage, passages, ..cycle::abstain(epoch, t_commit, me, s.c, ready, templates, complete) }
+                let goal_seek = matches!(self.flight, Flight::GoalSeeking(_));
+                let switch = Some(Box::new(SwitchNote { to: s.to, c: s.c, started: s.started, goal_seek }));
+                Proposal {
+                    stage,
+                    passages,
+                    switch,
+                    ..cycle::abstain(epoch, t_commit, me, s.c, ready, templates, complete)
+                }
             }
             // A rejoining agent takes no part in a switch: it does not hold the others back.
             // (One that started off its slot does, until the team forms up.)
@@ -141,6 +148,20 @@ impl<P: LeaderPlanner> Agent<P> {
             };
             seen && p.heard.contains_all(&required)
         });
+        // Someone flies its own plans in a phase this agent, flying the formation, did not
+        // start (agent/fallback.rs): it joins, whatever else the agreement says.
+        let join = agreed
+            .as_ref()
+            .and_then(|p| p.switch.as_deref().copied())
+            .filter(|n| self.flight.in_formation() && n.started > cs.last_switch + 1e-9);
+        if let Some(n) = join {
+            let decision = self.join(epoch, t, n, out);
+            self.push_decision(epoch, mode_before, decision, me, f64::INFINITY, 0, out);
+            self.see_and_route(view, measured, out);
+            self.own_region_now(epoch, t, measured, view, out);
+            self.plan_own(epoch, t, measured, out);
+            return;
+        }
         if self.flight.is_hovering() {
             // Not before the team hears it again (it counts it lost and flies around its stop).
             if self.liveness.unheard(me, t, self.lost_after()) {
@@ -178,6 +199,11 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         let (formations, baseline) = (&self.params.formations, cs.p.baseline);
         let rule = commit_rule(switching, cv, baseline, formations, cs.formation, prediction, &mut cs.selector);
+        // Or late: an agreement of a past epoch heard everyone in T_i (agent/fallback.rs).
+        let rule = match rule {
+            Step5::Continue if super::fallback::complete_late(cs, &self.flight, &required, measured) => Step5::Complete,
+            r => r,
+        };
         let decision = match rule {
             Step5::NoAgreement => {
                 // No agreement this epoch (no region): brake the leader, keep the formation —
@@ -185,22 +211,27 @@ impl<P: LeaderPlanner> Agent<P> {
                 // agreed on a plan).
                 if self.flight.in_formation() {
                     self.alarm(Some(t), t, measured, "no agreement", out);
+                    if self.after_hold(epoch, t, &[], out) {
+                        Commit::Fallback
+                    } else {
+                        Commit::Keep
+                    }
                 } else {
                     self.brake_leader(t, epoch, "no agreement this epoch".into(), out);
+                    Commit::Keep
                 }
-                Commit::Keep
             }
             Step5::Hold => {
                 // Lost or late messages: the agreement may rest on a region larger than the true
                 // common region, or miss someone's plan. Make no new decision: keep the plan
                 // committed last while it lasts, else brake the leader.
-                let (missing, regions_complete) = match &agreed {
+                let (missing, regions_complete): (Vec<u32>, bool) = match &agreed {
                     Some(p) => {
                         (required.members().filter(|m| !p.heard.contains(*m)).map(|m| m.0).collect(), p.complete)
                     }
                     None => (required.members().map(|m| m.0).collect(), false),
                 };
-                out.events.push(AgentEvent::ViewIncomplete { epoch, missing, regions_complete });
+                out.events.push(AgentEvent::ViewIncomplete { epoch, missing: missing.clone(), regions_complete });
                 if self.flight.in_formation() {
                     // A one-sided hold: the others may adopt a new plan at this very instant and
                     // fly on with it, while this copy keeps the old one or brakes (or, stopped by
@@ -212,19 +243,27 @@ impl<P: LeaderPlanner> Agent<P> {
                     // the stop ahead by the time the alarm takes to reach everyone, so that all
                     // stop at one instant, was measured worse: 1 contact in 300 runs at 100 ms;
                     // raising it only when the held plan ran out let the others resume into an
-                    // agent that stayed stopped: 4 contacts at 50 % loss.)
+                    // agent that stayed stopped: 4 contacts at 50 % loss.) After holds in a row
+                    // for agents heard late, it goal-seeks on its own (agent/fallback.rs).
                     self.alarm(Some(t), t, measured, "hold alarm", out);
-                } else if self.leader.plan().end_time() < t + 2.0 * self.params.planner_period {
-                    self.brake_leader(t, epoch, "incomplete view".into(), out);
+                    if self.after_hold(epoch, t, &missing, out) {
+                        Commit::Fallback
+                    } else {
+                        Commit::Hold
+                    }
+                } else {
+                    if self.leader.plan().end_time() < t + 2.0 * self.params.planner_period {
+                        self.brake_leader(t, epoch, "incomplete view".into(), out);
+                    }
+                    Commit::Hold
                 }
-                Commit::Hold
             }
             Step5::Decided(d) => {
                 // At the first decided commit, when someone did not start at its slot, the team
                 // forms up: it goal-seeks to its target (on routes, goals clear of obstacles),
                 // where the formation is formed, whatever the verdict said.
                 let form_up = !cs.settled && agreed.as_ref().is_some_and(|p| !p.ready);
-                cs.settled = true;
+                (cs.settled, cs.held) = (true, 0);
                 let d = if form_up { Decision::GoalSeek } else { d };
                 // A decided commit ends an emergency stop: the formation resumes (with the leader
                 // at rest where its copies braked to) or a planner takes over.
@@ -276,7 +315,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 Commit::Keep
             }
             Decision::Switch { to, c } => {
-                self.start_switch(epoch, t, to, c, false, out);
+                self.start_switch(epoch, (t, t), to, c, false, out);
                 Commit::Switch
             }
             Decision::GoalSeek => {
@@ -295,7 +334,7 @@ impl<P: LeaderPlanner> Agent<P> {
                     return Commit::Keep;
                 }
                 self.seek_from(agreed.map_or(x0.p, |p| p.candidate.start.p), agreed);
-                self.start_switch(epoch, t, to, c, true, out);
+                self.start_switch(epoch, (t, t), to, c, true, out);
                 Commit::GoalSeek
             }
         }
@@ -304,7 +343,7 @@ impl<P: LeaderPlanner> Agent<P> {
     /// Where goal seeking leads and in which template: the agreed stage past the bottleneck
     /// ahead (framework only), else the best template at the current target (`here`, m, when
     /// there is none).
-    fn goal_seek_to(&self, agreed: Option<&Proposal>, here: Vec3) -> (FormationId, Vec3) {
+    pub(super) fn goal_seek_to(&self, agreed: Option<&Proposal>, here: Vec3) -> (FormationId, Vec3) {
         let framework = self.cycle.as_ref().is_some_and(|cs| cs.p.baseline == cycle::Baseline::Framework);
         match agreed.and_then(|p| p.stage.as_ref()).filter(|_| framework) {
             Some(st) => (st.formation, st.c),
@@ -314,7 +353,7 @@ impl<P: LeaderPlanner> Agent<P> {
 
     /// A goal-seeking phase starts from `from` (m, where the leader was), with the `agreed`
     /// proposal's stage, if one: its stage is looked for from there (agent/guide.rs).
-    fn seek_from(&mut self, from: Vec3, agreed: Option<&Proposal>) {
+    pub(super) fn seek_from(&mut self, from: Vec3, agreed: Option<&Proposal>) {
         if let Some(cs) = &mut self.cycle {
             (cs.seek_from, cs.seek_plan, cs.staged) = (Some(from), None, agreed.is_some_and(|p| p.stage.is_some()));
         }
@@ -399,7 +438,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 self.seek_from(p.candidate.start.p, Some(p));
                 let (to, c) = self.goal_seek_to(Some(p), p.candidate.start.p);
                 self.flight = Flight::Formation;
-                self.start_switch(epoch, t, to, c, true, out);
+                self.start_switch(epoch, (t, t), to, c, true, out);
                 let (origin, cost, along) = (p.candidate.origin, p.candidate.cost, p.verdict.along);
                 self.push_decision(epoch, Mode::Consensus, Commit::GoalSeek, origin, cost, along, out);
                 return true;
@@ -432,7 +471,7 @@ impl<P: LeaderPlanner> Agent<P> {
         self.offset = self.params.formations[f.0 as usize].offset(me.index());
         self.flight = Flight::Formation;
         out.events.push(AgentEvent::Rejoined { formation: self.params.formations[to.0 as usize].name.clone() });
-        self.start_switch(epoch, t, to, c, goal_seek, out);
+        self.start_switch(epoch, (t, t), to, c, goal_seek, out);
         let (origin, cost, along) = (p.candidate.origin, p.candidate.cost, p.verdict.along);
         self.push_decision(epoch, Mode::Consensus, Commit::Rejoin, origin, cost, along, out);
         true
@@ -462,13 +501,25 @@ impl<P: LeaderPlanner> Agent<P> {
     }
 
     /// Starts a switch to `to` around `c` (or goal seeking: the best template at the target).
-    fn start_switch(&mut self, epoch: u64, t: f64, to: FormationId, c: Vec3, goal_seek: bool, out: &mut AgentOutput) {
+    ///
+    /// The slots are assigned from where the formation was at `assigned` (s): the commit
+    /// itself, or for an agent that joins a switch it missed, that switch's start.
+    pub(super) fn start_switch(
+        &mut self,
+        epoch: u64,
+        (t, assigned): (f64, f64),
+        to: FormationId,
+        c: Vec3,
+        goal_seek: bool,
+        out: &mut AgentOutput,
+    ) {
         let me = self.params.id.index();
         let leader_plan = self.leader.plan().clone();
-        let x0 = self.leader.sample(t).0;
+        let x0 = self.leader.sample(assigned).0;
         let down = self.fixed_paths();
         let Some(cs) = &mut self.cycle else { return };
         let (old, new) = (&self.params.formations[cs.formation.0 as usize], &self.params.formations[to.0 as usize]);
+        cs.last_switch = assigned;
         let live = &self.liveness;
         let slots_now = &cs.slots;
         cs.paths.predict(
@@ -515,7 +566,7 @@ impl<P: LeaderPlanner> Agent<P> {
             goal,
             c,
             moved: Vec::new(),
-            started: t,
+            started: assigned,
             plan: None,
             monitor,
             guide: None,
@@ -538,7 +589,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 return;
             }
         };
-        cs.formation = s.to;
+        (cs.formation, cs.held) = (s.to, 0);
         cs.slots = s.slots;
         cs.selector = FormationSelector::new(cs.p.hysteresis);
         out.events.push(AgentEvent::SwitchCompleted {

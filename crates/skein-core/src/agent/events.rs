@@ -299,6 +299,23 @@ pub enum AgentEvent {
         /// Time since another agent last mentioned it, s.
         silent_for: f64,
     },
+    /// An agent still flying the formation heard of a switch or goal-seeking phase the others
+    /// fly that it did not (a held commit, or someone's decentralised fallback) and joined it
+    /// (agent/fallback.rs): the consensus law does not avoid vehicles that fly their own plans.
+    SwitchJoined {
+        /// When the phase started, s (the slots are assigned from where the formation was then).
+        started: f64,
+        /// Its reference point, m.
+        c: [f64; 3],
+        /// Goal seeking (rather than a switch of formation).
+        goal_seek: bool,
+    },
+    /// Decentralised fallback: after this many held commits in a row (no complete view), the
+    /// agent goal-seeks on its own, planning its own paths against the others' (agent/fallback.rs).
+    Fallback {
+        /// Commits held in a row.
+        held: u32,
+    },
     /// A restarted agent took the team's leader plan and formation and flies with it again.
     Rejoined {
         /// Formation joined.

@@ -39,6 +39,7 @@ mod arrival;
 mod clock;
 mod commit;
 mod events;
+mod fallback;
 mod flight;
 mod guide;
 mod known_map;
@@ -63,6 +64,7 @@ pub use clock::EpochClock;
 /// (farther: it hovers and joins at the team's next switch; `Agent::step`).
 pub const START_TOLERANCE: f64 = 0.3;
 pub use events::{AgentEvent, DropReason, Mode};
+pub use fallback::{FALLBACK_HOLDS, PAST_AGREEMENTS};
 pub use flight::{Flight, Guide, Steer, Switch};
 pub use guide::lead_half_width;
 pub use known_map::{KnownMap, MapReject, GROW_TOLERANCE, HULL_POINTS, MAP_BATCH, MAP_ENTRIES};
@@ -74,7 +76,7 @@ pub use paths::{KnownPath, PathBook};
 pub use regions::{footprint, CommonSnapshot, HeldRegion, RegionExchange, Seeds};
 pub use workspace::Workspace;
 
-use crate::cycle::{Agreement, CycleParams};
+use crate::cycle::{self, Agreement, CycleParams};
 use crate::dynamics::{State, Vec3};
 use crate::formation::{FormationId, FormationSelector};
 use crate::leader::{LeaderPlanner, StraightLinePlanner, VirtualLeader};
@@ -156,6 +158,16 @@ struct CycleState {
     /// The team flies with members down (the last complete agreement's members were not the
     /// whole team): every agent takes the leader link (`consensus_jerk`).
     reduced: bool,
+    /// Commits held in a row in formation flight (agent/fallback.rs).
+    held: u32,
+    /// When the latest switch or goal-seeking phase this agent flew started, s: a switch
+    /// announced by others that started no later is one it flew already.
+    last_switch: f64,
+    /// The agreements of the last epochs, still merging late proposals (agent/fallback.rs).
+    past: Vec<Agreement>,
+    /// Plans of others went missing at the last planning: the own plan is sent again twice
+    /// during the epoch (one lost message does not cost the others a kept plan).
+    repeat_paths: bool,
 }
 
 /// A follower's state machine (module docs).
@@ -210,6 +222,10 @@ impl<P: LeaderPlanner> Agent<P> {
             off_start: false,
             settled: false,
             reduced: false,
+            held: 0,
+            last_switch: f64::NEG_INFINITY,
+            past: Vec::new(),
+            repeat_paths: false,
         });
         let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
         let agent = Self {
@@ -355,7 +371,10 @@ impl<P: LeaderPlanner> Agent<P> {
                 self.liveness.saw_flood(&pr.heard, t);
                 let templates = self.params.formations.len();
                 if let Some(cs) = &mut self.cycle {
-                    if !cs.agreement.as_mut().is_some_and(|a| a.receive(pr, templates)) {
+                    let e = pr.candidate.epoch;
+                    let current = cs.agreement.as_mut().filter(|a| a.epoch() == e);
+                    let a = current.or_else(|| cs.past.iter_mut().find(|a| a.epoch() == e));
+                    if !a.is_some_and(|a| a.receive(pr, templates)) {
                         events.push(dropped(DropReason::WrongEpoch { epoch: pr.candidate.epoch }));
                     }
                 }
@@ -474,7 +493,9 @@ impl<P: LeaderPlanner> Agent<P> {
         let Some(t0) = self.regions.of_epoch(epoch).map(|c| c.t0).filter(|_| need && s < n) else { return };
         let own = self.own_proposal(epoch, t0 + n as f64 * cs.p.control_period, measured, out);
         if let Some(cs) = &mut self.cycle {
-            cs.agreement = Some(Agreement::new(own));
+            if let Some(old) = cs.agreement.replace(Agreement::new(own)) {
+                fallback::retire(&mut cs.past, old);
+            }
         }
     }
 
@@ -484,12 +505,32 @@ impl<P: LeaderPlanner> Agent<P> {
         let me = self.params.id;
         let n = self.clock.commit_steps();
         let Some(cs) = &mut self.cycle else { return };
-        if let Some(a) = cs.agreement.as_mut().filter(|a| a.epoch() == epoch && s < n) {
-            if s.is_multiple_of(2) {
+        if let Some(a) = cs.agreement.as_mut().filter(|a| a.epoch() == epoch) {
+            // After the commit only late news is sent on (a switch may complete on it late,
+            // agent/fallback.rs): when nothing is late, nothing more is sent.
+            if s.is_multiple_of(2) && s < n {
                 a.refresh();
             }
             if let Some(p) = a.outgoing() {
                 out.outbox.push(Message::new(me, Payload::Proposal(p)));
+            }
+        }
+        // Late news of past epochs goes on (their proposals complete a switch late:
+        // agent/fallback.rs); only what changed, so nothing more is sent when nothing is late.
+        for a in &mut cs.past {
+            if let Some(p) = a.outgoing() {
+                out.outbox.push(Message::new(me, Payload::Proposal(p)));
+            }
+        }
+        // The own plan again, a third and two thirds of the epoch after the commit, while
+        // plans are being lost (set by the last planning, `plan_own`).
+        let steps = (self.params.planner_period / cs.p.control_period).round() as u32;
+        let again = s > n && (s - n == steps / 3 || s - n == 2 * steps / 3);
+        if again && cs.repeat_paths {
+            if let Some(msg) =
+                self.flight.switch().and_then(|sw| sw.plan.as_ref()).and_then(|p| cycle::path_message(epoch, me, p))
+            {
+                out.outbox.push(Message::new(me, Payload::Paths(vec![msg])));
             }
         }
         if let Some(list) = cs.paths.take_relay() {

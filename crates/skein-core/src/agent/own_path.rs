@@ -61,9 +61,15 @@ impl<P: LeaderPlanner> Agent<P> {
         let reach_speed = 2.0 * self.params.limits.v_max;
         let mut stale_near: Option<AgentId> = None;
         let mut others: Vec<(AgentId, &Trajectory)> = Vec::new();
+        let mut stale_any = false;
         for (j, known) in cs.paths.iter() {
             let Some(k) = known.filter(|_| j != me.index()) else { continue };
-            if k.epoch + 1 < epoch {
+            // A prediction is the latest only at the commit that made it (the switch's start):
+            // by the next one j has planned its own path from it, and a plane cut from the
+            // prediction is not the one j cuts (a lost first plan at a decentralised fallback
+            // ran two agents together, 0.09 m, at 20 % loss and 100 ms).
+            if k.epoch + 1 < epoch || (!k.real && k.epoch < epoch) {
+                stale_any = true;
                 out.events.push(AgentEvent::PathStale { other: AgentId::from_index(j) });
                 // j is within 2·v_max·age of where its old plan says (both started from the same
                 // state), and both move at most v_max over the horizon.
@@ -75,6 +81,8 @@ impl<P: LeaderPlanner> Agent<P> {
             }
             others.push((AgentId::from_index(j), &k.path));
         }
+        // Plans are being lost: this agent's is sent again during the epoch (flood_tick).
+        cs.repeat_paths = stale_any;
         let plan = match (stale_near, snap) {
             (Some(other), _) => {
                 out.events.push(AgentEvent::PlanKept { epoch, other });

@@ -122,8 +122,9 @@ impl PathBook {
     /// At a switch's start: everyone's path so far as every agent predicts it from shared data,
     /// `predicted(j)` (the leader's plan moved by j's slot offset: identical at every agent, so
     /// the first corridors are the same planes on both sides) — except a hovering or lost
-    /// neighbour in `down`, which is where it stops, and a member counted lost (`lost(j)`) whose
-    /// stop was relayed, which keeps that.
+    /// neighbour in `down`, which is where it stops, a member counted lost (`lost(j)`) whose
+    /// stop was relayed, which keeps that, and a member whose own plan of this epoch or the last
+    /// is known (it flies its own plans, or sent its stop), which keeps that.
     pub fn predict(
         &mut self,
         epoch: u64,
@@ -134,7 +135,10 @@ impl PathBook {
         for (j, path) in self.paths.iter_mut().enumerate() {
             let hold = down.iter().find(|(k, _)| *k == j).map(|(_, tr)| tr.clone());
             let relayed = path.as_ref().filter(|k| k.real && lost(j));
-            *path = match (hold, relayed) {
+            // An agent that flies its own plans already (it fell back or joined earlier,
+            // agent/fallback.rs) or sent its stop: its own plan of the last epochs is where it is.
+            let own = path.as_ref().filter(|k| k.real && !k.stop && k.epoch + 1 >= epoch);
+            *path = match (hold, relayed.or(own)) {
                 (Some(tr), _) => Some(KnownPath { epoch, real: true, stop: true, path: tr }),
                 (None, Some(p)) => Some(p.clone()),
                 (None, None) => Some(KnownPath { epoch, real: false, stop: false, path: predicted(j) }),

@@ -38,6 +38,10 @@ pub enum Commit {
     Rejoin,
     /// A restarted agent waits for the team's next switch.
     Wait,
+    /// Joined the switch or goal seeking the others fly (agent/fallback.rs).
+    Join,
+    /// Decentralised fallback: goal seeking on its own after held commits (agent/fallback.rs).
+    Fallback,
 }
 
 impl Commit {
@@ -53,6 +57,8 @@ impl Commit {
             Commit::Hold => "hold",
             Commit::Rejoin => "rejoin",
             Commit::Wait => "wait",
+            Commit::Join => "join",
+            Commit::Fallback => "fallback",
         }
     }
 }
@@ -170,6 +176,7 @@ mod tests {
             route: Vec::new(),
             stage: None,
             passages: Vec::new(),
+            switch: None,
         }
     }
 
@@ -226,6 +233,8 @@ mod tests {
             Commit::Hold,
             Commit::Rejoin,
             Commit::Wait,
+            Commit::Join,
+            Commit::Fallback,
         ];
         for c in all {
             assert_eq!(serde_json::to_string(&c).unwrap(), format!("\"{c}\""));

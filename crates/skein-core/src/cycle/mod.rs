@@ -304,7 +304,10 @@ impl Agreement {
                     && (st.formation.0 as usize) < templates
                     && st.moved_valid(usize::MAX)
             })
-            && claims_valid(&p.passages, &p.heard);
+            && claims_valid(&p.passages, &p.heard)
+            && p.switch.as_deref().is_none_or(|n| {
+                n.c.iter().all(|v| v.is_finite()) && n.started.is_finite() && (n.to.0 as usize) < templates
+            });
         if c.epoch != self.epoch()
             || !finite
             || p.verdict.at.len() != templates
@@ -347,6 +350,13 @@ impl Agreement {
                 self.dirty = true;
             }
         }
+        // The switch someone flies: the earliest (a total order).
+        let note =
+            crate::message::SwitchNote::earlier(self.proposal.switch.as_deref().copied(), p.switch.as_deref().copied());
+        if note != self.proposal.switch.as_deref().copied() {
+            self.proposal.switch = note.map(Box::new);
+            self.dirty = true;
+        }
         if self.proposal.ready && !p.ready {
             self.proposal.ready = false;
             self.dirty = true;
@@ -357,6 +367,12 @@ impl Agreement {
     /// Marks the proposal to be sent again (a refresh: a lost copy is not the last word).
     pub fn refresh(&mut self) {
         self.dirty = true;
+    }
+
+    /// Marks what was sent as the last word: only a later change is sent again (an agreement
+    /// retired to the past epochs, whose flood goes on only with late news).
+    pub fn settle(&mut self) {
+        self.dirty = false;
     }
 
     /// The proposal to broadcast, if it changed since the last one.
@@ -482,6 +498,7 @@ mod tests {
             route: Vec::new(),
             stage: None,
             passages: Vec::new(),
+            switch: None,
         }
     }
 

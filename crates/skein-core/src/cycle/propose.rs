@@ -83,6 +83,7 @@ pub fn abstain(
         route: Vec::new(),
         stage: None,
         passages: Vec::new(),
+        switch: None,
     }
 }
 
@@ -212,6 +213,7 @@ pub fn propose(input: &ProposeInput<'_>, caches: &mut Vec<MpcCache>) -> Proposed
         route: Vec::new(),
         stage: None,
         passages: Vec::new(),
+        switch: None,
     };
     Proposed { proposal, braking: braking_reason }
 }

@@ -3,6 +3,7 @@
 //! every [`DropReason`], switch start and finish, rejoin, the alarm).
 
 mod cycle_rules;
+mod fallback;
 mod faults;
 mod inbox;
 
@@ -212,6 +213,7 @@ impl TestAgent {
             route: Vec::new(),
             stage: None,
             passages: Vec::new(),
+            switch: None,
         };
         Message::new(AgentId(from), Payload::Proposal(p))
     }
@@ -282,8 +284,11 @@ pub struct Team {
     pub down: Vec<bool>,
     /// Plans of this agent (its own and relayed) are lost on every link.
     pub lose_plans_of: Option<AgentId>,
+    /// Every message arrives this many control steps later than the next step.
+    pub delay_steps: usize,
     obstacles: Vec<MovingObstacle>,
     inboxes: Vec<Vec<Message>>,
+    in_flight: std::collections::VecDeque<Vec<Vec<Message>>>,
     outs: Vec<AgentOutput>,
 }
 
@@ -308,8 +313,10 @@ impl Team {
             events,
             down: vec![false; TEAM],
             lose_plans_of: None,
+            delay_steps: 0,
             obstacles,
             inboxes,
+            in_flight: std::collections::VecDeque::new(),
             outs: vec![AgentOutput::default(); TEAM],
         }
     }
@@ -339,7 +346,13 @@ impl Team {
         for (i, s) in self.states.iter_mut().enumerate() {
             *s = s.propagate(&self.outs[i].jerk, H);
         }
-        self.inboxes = next;
+        self.in_flight.push_back(next);
+        while self.in_flight.len() > self.delay_steps {
+            let due = self.in_flight.pop_front().unwrap_or_default();
+            for (inbox, mut m) in self.inboxes.iter_mut().zip(due) {
+                inbox.append(&mut m);
+            }
+        }
         self.t = ((t / H).round() + 1.0) * H;
     }
 
