@@ -38,6 +38,7 @@ pub fn check(sc: &Scenario, as_json: bool) -> Result<(), String> {
             "agreement_delay_limit_s": sc.cycle.as_ref().map(|_| sc.tolerated_delay()),
             "link_delay_admitted_s": sc.admitted_link_delay(),
             "link_delay_safe_s": sc.cycle.as_ref().and(sc.largest_safe_link_delay()),
+            "fallback_delay_s": sc.fallback_delay(),
             "templates": guidance(sc).iter().map(|g| g.json()).collect::<Vec<_>>(),
             "warnings": warnings,
         });
@@ -77,6 +78,14 @@ pub fn check(sc: &Scenario, as_json: bool) -> Result<(), String> {
                 sc.admitted_link_delay().map_or("none".into(), skein_sim::scenario::num),
                 skein_sim::scenario::num(sc.alarm_reach()),
                 sc.largest_safe_link_delay().map_or("none".into(), skein_sim::scenario::num)
+            );
+            println!(
+                "  beyond it, after {} held commits every agent goal-seeks on its own plans (the decentralised fallback), \
+                 which makes progress under delays up to {} s (a plan must reach every agent, {} hops away at most, before \
+                 the next commit)",
+                skein_core::agent::FALLBACK_HOLDS,
+                sc.fallback_delay().map_or("none".into(), skein_sim::scenario::num),
+                sc.diameter()
             );
         }
         for g in guidance(sc) {

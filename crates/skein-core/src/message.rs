@@ -167,6 +167,10 @@ pub struct Proposal {
     /// the vehicles that fly their own plans.
     /// (Boxed: it is rare, and the payload enum stays small for the state reports.)
     pub switch: Option<Box<SwitchNote>>,
+    /// The agents whose plan of the last commit was their own and was sent (merged as a union).
+    /// An agent that has only the prediction of one that planned lacks its plan; of one that
+    /// did not (its first plan failed: it follows the prediction) it has it (agent/own_path.rs).
+    pub planned: AgentSet,
 }
 
 /// A switch or goal-seeking phase as its agents announce it in their proposals, so that an agent

@@ -197,6 +197,7 @@ impl Admission {
         self.candidate(&p.candidate, t, epoch)?;
         self.set(&p.heard)?;
         self.set(&p.members)?;
+        self.set(&p.planned)?;
         if p.verdict.at.len() != self.templates {
             return Err(DropReason::TooLarge);
         }

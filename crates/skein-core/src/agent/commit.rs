@@ -49,10 +49,12 @@ impl<P: LeaderPlanner> Agent<P> {
                 let passages = s.passage.map(|c| PassageClaim { jammed, ..c }).into_iter().collect();
                 let goal_seek = matches!(self.flight, Flight::GoalSeeking(_));
                 let switch = Some(Box::new(SwitchNote { to: s.to, c: s.c, started: s.started, goal_seek }));
+                let planned = if cs.sent_plan { AgentSet::only(me) } else { AgentSet::default() };
                 Proposal {
                     stage,
                     passages,
                     switch,
+                    planned,
                     ..cycle::abstain(epoch, t_commit, me, s.c, ready, templates, complete)
                 }
             }
@@ -149,11 +151,15 @@ impl<P: LeaderPlanner> Agent<P> {
             seen && p.heard.contains_all(&required)
         });
         // Someone flies its own plans in a phase this agent, flying the formation, did not
-        // start (agent/fallback.rs): it joins, whatever else the agreement says.
+        // start (agent/fallback.rs): it joins, whatever else the agreement says — also on a
+        // note that arrived late, in a past epoch's agreement.
         let join = agreed
-            .as_ref()
-            .and_then(|p| p.switch.as_deref().copied())
-            .filter(|n| self.flight.in_formation() && n.started > cs.last_switch + 1e-9);
+            .iter()
+            .chain(cs.past.iter().map(cycle::Agreement::proposal))
+            .filter_map(|p| p.switch.as_deref().copied())
+            .filter(|n| n.started > cs.last_switch + 1e-9)
+            .reduce(|a, b| SwitchNote::earlier(Some(a), Some(b)).unwrap_or(a))
+            .filter(|_| self.flight.in_formation());
         if let Some(n) = join {
             let decision = self.join(epoch, t, n, out);
             self.push_decision(epoch, mode_before, decision, me, f64::INFINITY, 0, out);

@@ -14,7 +14,9 @@
 //!   from its measured state, until the team's next decided commit.
 //! - `Hover`: a restarted agent brakes to rest and waits until the team next switches.
 //! - `Switching` / `GoalSeeking`: the agent flies its own plans (the switching planner) to its
-//!   set T_i in the new formation, or to its goal at the leader's target.
+//!   set T_i in the new formation, or to its goal at the leader's target. Entered at a decided
+//!   commit, or on its own: after held commits (the decentralised fallback), or to join a phase
+//!   the others fly (agent/fallback.rs).
 
 use crate::dynamics::Vec3;
 use crate::formation::FormationId;

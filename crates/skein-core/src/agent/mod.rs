@@ -26,7 +26,8 @@
 //!
 //! and [`Agent::step`] is the paper's cycle as a fixed pipeline: route each message to its owner;
 //! liveness; the leader copy; the region exchange (steps 1–2); the proposal (steps 3–4); the
-//! commit (step 5, [`crate::cycle::commit_rule`]); the flood; the flight's jerk; the report.
+//! commit (step 5, [`crate::cycle::commit_rule`]; when views stay incomplete, the decentralised
+//! fallback of `fallback.rs`); the flood; the flight's jerk; the report.
 //!
 //! The step reuses the caller's [`AgentOutput`] buffers, so the control loop does not allocate
 //! once they have grown to size.
@@ -165,9 +166,14 @@ struct CycleState {
     last_switch: f64,
     /// The agreements of the last epochs, still merging late proposals (agent/fallback.rs).
     past: Vec<Agreement>,
-    /// Plans of others went missing at the last planning: the own plan is sent again twice
-    /// during the epoch (one lost message does not cost the others a kept plan).
+    /// Plans of others went missing at the last planning: the own plan is sent again two and
+    /// four steps after the commit (one lost message does not cost the others a kept plan).
     repeat_paths: bool,
+    /// Whether the last planning sent this agent's plan (its proposals say so: `planned`).
+    sent_plan: bool,
+    /// When a neighbour's reports last skipped a control step (messages are being lost), s:
+    /// within two cycles of it, plans are sent again too.
+    lossy_at: f64,
 }
 
 /// A follower's state machine (module docs).
@@ -226,6 +232,8 @@ impl<P: LeaderPlanner> Agent<P> {
             last_switch: f64::NEG_INFINITY,
             past: Vec::new(),
             repeat_paths: false,
+            lossy_at: f64::NEG_INFINITY,
+            sent_plan: false,
         });
         let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
         let agent = Self {
@@ -333,7 +341,7 @@ impl<P: LeaderPlanner> Agent<P> {
             if s == self.clock.commit_steps() && self.cycle.as_ref().is_some_and(|c| c.committed != Some(epoch)) {
                 self.commit(epoch, t, measured, input.view, out);
             }
-            self.flood_tick(epoch, s, out);
+            self.flood_tick(t, epoch, s, out);
         }
         out.jerk = self.flight_jerk(t, h, measured, out);
         out.outbox.push(self.report(t, measured, out.jerk));
@@ -357,13 +365,22 @@ impl<P: LeaderPlanner> Agent<P> {
         };
         self.liveness.hear(msg.from, t);
         match &msg.payload {
-            Payload::State(r) => match self.links.accept(k, r) {
-                Ok(()) => {
-                    self.links.record_age(k, r.stamp, t);
-                    self.liveness.hear_alarm(r.alarm, t);
+            Payload::State(r) => {
+                match (self.links.iter().nth(k).and_then(|n| n.report.map(|r| r.stamp)), self.links.accept(k, r)) {
+                    (prev, Ok(())) => {
+                        // Reports come every control step: a gap means messages are being lost, and
+                        // plans are sent again (`flood_tick`).
+                        if let (Some(p), Some(cs)) = (prev, self.cycle.as_mut()) {
+                            if r.stamp - p > 1.5 * cs.p.control_period {
+                                cs.lossy_at = t;
+                            }
+                        }
+                        self.links.record_age(k, r.stamp, t);
+                        self.liveness.hear_alarm(r.alarm, t);
+                    }
+                    (_, Err(reason)) => events.push(dropped(reason)),
                 }
-                Err(reason) => events.push(dropped(reason)),
-            },
+            }
             Payload::Proposal(pr) => {
                 for m in pr.heard.members() {
                     self.liveness.hear(m, t);
@@ -381,7 +398,7 @@ impl<P: LeaderPlanner> Agent<P> {
             }
             Payload::Paths(list) => {
                 if let Some(cs) = &mut self.cycle {
-                    cs.paths.receive(list, self.params.id);
+                    cs.paths.receive(list, self.params.id, msg.from);
                 }
             }
             Payload::Stops(list) => {
@@ -501,7 +518,7 @@ impl<P: LeaderPlanner> Agent<P> {
 
     /// The flood of steps 3–4: the agreement is sent when it changed, and again every other
     /// step (a lost copy is not the last word; duplicates change nothing); plans to relay go out.
-    fn flood_tick(&mut self, epoch: u64, s: u32, out: &mut AgentOutput) {
+    fn flood_tick(&mut self, t: f64, epoch: u64, s: u32, out: &mut AgentOutput) {
         let me = self.params.id;
         let n = self.clock.commit_steps();
         let Some(cs) = &mut self.cycle else { return };
@@ -522,11 +539,12 @@ impl<P: LeaderPlanner> Agent<P> {
                 out.outbox.push(Message::new(me, Payload::Proposal(p)));
             }
         }
-        // The own plan again, a third and two thirds of the epoch after the commit, while
-        // plans are being lost (set by the last planning, `plan_own`).
-        let steps = (self.params.planner_period / cs.p.control_period).round() as u32;
-        let again = s > n && (s - n == steps / 3 || s - n == 2 * steps / 3);
-        if again && cs.repeat_paths {
+        // The own plan again, two and four steps after the commit, while plans are being lost
+        // (set by the last planning, `plan_own`): loss is per message, and a copy sent soon
+        // still reaches agents two hops away before the next commit over a slow link.
+        let again = s == n + 2 || s == n + 4;
+        let lossy = t - cs.lossy_at <= 2.0 * self.params.planner_period;
+        if again && (cs.repeat_paths || lossy) {
             if let Some(msg) =
                 self.flight.switch().and_then(|sw| sw.plan.as_ref()).and_then(|p| cycle::path_message(epoch, me, p))
             {

@@ -62,13 +62,18 @@ impl<P: LeaderPlanner> Agent<P> {
         let mut stale_near: Option<AgentId> = None;
         let mut others: Vec<(AgentId, &Trajectory)> = Vec::new();
         let mut stale_any = false;
+        // Who planned at the last commit, as this epoch's proposals say (`planned`).
+        let flood = cs.agreement.as_ref().filter(|a| a.epoch() == epoch).map(cycle::Agreement::proposal);
+        let followed = |j: AgentId| flood.is_some_and(|p| p.heard.contains(j) && !p.planned.contains(j));
         for (j, known) in cs.paths.iter() {
             let Some(k) = known.filter(|_| j != me.index()) else { continue };
-            // A prediction is the latest only at the commit that made it (the switch's start):
-            // by the next one j has planned its own path from it, and a plane cut from the
-            // prediction is not the one j cuts (a lost first plan at a decentralised fallback
-            // ran two agents together, 0.09 m, at 20 % loss and 100 ms).
-            if k.epoch + 1 < epoch || (!k.real && k.epoch < epoch) {
+            // A prediction is the latest only at the commit that made it (the switch's start),
+            // or while its agent is known to follow it (its first plan failed): by the next
+            // commit j has planned its own path from it, and a plane cut from the prediction is
+            // not the one j cuts (a lost first plan at a decentralised fallback ran two agents
+            // together, 0.09 m, at 20 % loss and 100 ms).
+            let predicted = !k.real && k.epoch < epoch && !followed(AgentId::from_index(j));
+            if k.epoch + 1 < epoch || predicted {
                 stale_any = true;
                 out.events.push(AgentEvent::PathStale { other: AgentId::from_index(j) });
                 // j is within 2·v_max·age of where its old plan says (both started from the same
@@ -135,7 +140,9 @@ impl<P: LeaderPlanner> Agent<P> {
                 _ => braking(t, measured, &self.params.limits, &cs.p.switch.mpc).0,
             },
         };
-        if let Some(msg) = cycle::path_message(epoch, me, &own) {
+        let msg = cycle::path_message(epoch, me, &own);
+        cs.sent_plan = msg.is_some();
+        if let Some(msg) = msg {
             out.outbox.push(Message::new(me, Payload::Paths(vec![msg])));
         }
         sw.plan = Some(own);

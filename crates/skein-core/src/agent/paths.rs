@@ -64,10 +64,23 @@ impl PathBook {
     /// than the one known (a later epoch, or the real plan of the epoch of a prediction or a
     /// stop) is kept and queued to be relayed. Plans of `me`, of ids outside the team (the
     /// leader's 0 among them) and malformed ones are skipped.
-    pub fn receive(&mut self, list: &[Candidate], me: AgentId) {
+    ///
+    /// A plan this agent knows already is relayed again when it came straight from its author
+    /// (`from`): an author sends its plan again while plans are being lost, and a copy relayed
+    /// once may have been lost on the next link. (Copies from relayers are not relayed again, so
+    /// the flood ends.)
+    pub fn receive(&mut self, list: &[Candidate], me: AgentId, from: AgentId) {
         for c in list {
-            self.take(c, me, false);
+            if !self.take(c, me, false) && c.origin == from && self.knows(c) {
+                self.relay.push(c.clone());
+            }
         }
+    }
+
+    /// Whether `c` is the real plan known for its author, of its epoch.
+    fn knows(&self, c: &Candidate) -> bool {
+        let Some(i) = c.origin.0.checked_sub(1) else { return false };
+        self.paths.get(i as usize).and_then(|p| p.as_ref()).is_some_and(|k| k.real && !k.stop && k.epoch == c.epoch)
     }
 
     /// Takes the stops of a `Stops` message as [`PathBook::receive`] takes plans, except that a
@@ -78,15 +91,16 @@ impl PathBook {
         }
     }
 
-    fn take(&mut self, c: &Candidate, me: AgentId, stop: bool) {
+    /// Returns whether it was taken (new).
+    fn take(&mut self, c: &Candidate, me: AgentId, stop: bool) -> bool {
         let finite = c.start.is_finite()
             && c.t0.is_finite()
             && c.step > 0.0
             && c.jerks.len() <= MAX_PIECES
             && c.jerks.iter().all(|j| j.iter().all(|v| v.is_finite()));
-        let Some(i) = c.origin.0.checked_sub(1).map(|i| i as usize) else { return };
+        let Some(i) = c.origin.0.checked_sub(1).map(|i| i as usize) else { return false };
         if c.origin == me || i >= self.paths.len() || !finite {
-            return;
+            return false;
         }
         let newer = match &self.paths[i] {
             None => true,
@@ -100,6 +114,7 @@ impl PathBook {
                 self.relay.push(c.clone());
             }
         }
+        newer
     }
 
     /// Takes the down neighbours' stops (`fixed`: index and braking path) as their plans and
@@ -177,20 +192,35 @@ mod tests {
     #[test]
     fn newer_plans_replace_and_are_relayed_once() {
         let mut b = PathBook::new(3);
-        b.receive(&[cand(2, 5)], AgentId(1));
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(3));
         assert_eq!(b.get(1).map(|k| k.epoch), Some(5));
         assert_eq!(b.take_relay().map(|r| r.len()), Some(1));
-        b.receive(&[cand(2, 5), cand(2, 4)], AgentId(1));
+        b.receive(&[cand(2, 5), cand(2, 4)], AgentId(1), AgentId(3));
         assert!(b.take_relay().is_none(), "not newer: not relayed again");
-        b.receive(&[cand(2, 6)], AgentId(1));
+        b.receive(&[cand(2, 6)], AgentId(1), AgentId(3));
         assert_eq!(b.get(1).map(|k| k.epoch), Some(6));
+    }
+
+    /// A plan known already is relayed again when its author sends it again (copies relayed
+    /// once may have been lost on the next link), not when a relayer does (the flood ends).
+    #[test]
+    fn a_plan_sent_again_by_its_author_is_relayed_again_by_a_relayer_not() {
+        let mut b = PathBook::new(3);
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(2));
+        assert_eq!(b.take_relay().map(|r| r.len()), Some(1));
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(2));
+        assert_eq!(b.take_relay().map(|r| r.len()), Some(1), "from its author: again");
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(3));
+        assert!(b.take_relay().is_none(), "from a relayer: not again");
+        b.receive(&[cand(2, 4), cand(0, 5)], AgentId(1), AgentId(2));
+        assert!(b.take_relay().is_none(), "an older plan, or the leader's id: not relayed");
     }
 
     /// Issue 17: a plan with origin 0 (the leader) made agents panic in `AgentId::index`.
     #[test]
     fn regression_a_plan_from_the_leader_id_is_skipped_not_a_panic() {
         let mut b = PathBook::new(3);
-        b.receive(&[cand(0, 1), cand(9, 1), cand(1, 1)], AgentId(1));
+        b.receive(&[cand(0, 1), cand(9, 1), cand(1, 1)], AgentId(1), AgentId(3));
         assert!(b.iter().all(|(_, p)| p.is_none()), "leader, outside the team and own: all skipped");
         assert!(b.take_relay().is_none());
     }
@@ -205,7 +235,7 @@ mod tests {
         assert!(b.get(1).is_some_and(|k| k.stop && k.real));
         assert_eq!(b.take_stops().map(|r| r.len()), Some(1), "stops are relayed as stops");
         assert!(b.take_relay().is_none());
-        b.receive(&[cand(2, 5)], AgentId(1));
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(3));
         assert!(b.get(1).is_some_and(|k| !k.stop), "the author's own plan of the epoch");
         b.receive_stops(&[cand(2, 5)], AgentId(1));
         assert!(b.get(1).is_some_and(|k| !k.stop), "a stop of the same epoch does not replace it");
@@ -228,7 +258,7 @@ mod tests {
         nan.jerks[0].x = f64::NAN;
         let mut zero_step = cand(3, 1);
         zero_step.step = 0.0;
-        b.receive(&[nan, zero_step], AgentId(1));
+        b.receive(&[nan, zero_step], AgentId(1), AgentId(3));
         assert!(b.get(1).is_none() && b.get(2).is_none());
     }
 }

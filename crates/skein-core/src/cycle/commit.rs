@@ -177,6 +177,7 @@ mod tests {
             stage: None,
             passages: Vec::new(),
             switch: None,
+            planned: AgentSet::default(),
         }
     }
 

@@ -318,6 +318,9 @@ impl Agreement {
         if self.proposal.heard.union_with(&p.heard) {
             self.dirty = true;
         }
+        if self.proposal.planned.union_with(&p.planned) {
+            self.dirty = true;
+        }
         let mine = &self.proposal.candidate;
         // An empty candidate (a switching or rejoining agent's) never beats a real plan; a plan
         // made in the complete common region beats one made in a region that may be larger
@@ -499,6 +502,7 @@ mod tests {
             stage: None,
             passages: Vec::new(),
             switch: None,
+            planned: AgentSet::default(),
         }
     }
 

@@ -84,6 +84,7 @@ pub fn abstain(
         stage: None,
         passages: Vec::new(),
         switch: None,
+        planned: AgentSet::default(),
     }
 }
 
@@ -214,6 +215,7 @@ pub fn propose(input: &ProposeInput<'_>, caches: &mut Vec<MpcCache>) -> Proposed
         stage: None,
         passages: Vec::new(),
         switch: None,
+        planned: AgentSet::default(),
     };
     Proposed { proposal, braking: braking_reason }
 }

@@ -605,6 +605,18 @@ impl Scenario {
         self.timing.largest_link_delay(c.commit_steps, r.rounds + self.diameter())
     }
 
+    /// The largest message delay (s) under which the decentralised fallback makes progress
+    /// (agent/fallback.rs; None without the cycle): a plan sent at a commit must reach every
+    /// agent within the graph's diameter before the next commit, each hop taking one control
+    /// step plus the delay in whole steps, or the others keep their plans (each ending at rest).
+    pub fn fallback_delay(&self) -> Option<f64> {
+        self.cycle.as_ref()?;
+        let h = self.control_period();
+        let epoch = (1.0 / (self.timing.planner_rate * h)).round() as u32;
+        let per_hop = epoch / self.diameter().max(1);
+        (per_hop >= 1).then(|| f64::from(per_hop - 1) * h)
+    }
+
     /// How long a hold's alarm takes to reach every agent, s: the graph's diameter in hops of
     /// `timing.round_steps()` control steps each, plus the step it is raised in.
     pub fn alarm_reach(&self) -> f64 {

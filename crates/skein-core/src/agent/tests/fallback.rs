@@ -56,11 +56,12 @@ fn after_holds_for_late_agents_the_agent_falls_back_to_goal_seeking() {
         let next = a.t + H;
         run_late(&mut a, next);
         announced = a.out.outbox.iter().find_map(|m| match &m.payload {
-            Payload::Proposal(p) => p.switch.as_deref().copied(),
+            Payload::Proposal(p) => p.switch.as_deref().copied().map(|n| (n, p.planned.clone())),
             _ => None,
         });
     }
-    let n = announced.expect("a proposal announces the phase");
+    let (n, planned) = announced.expect("a proposal announces the phase");
+    assert!(planned.contains(AgentId(1)), "its plan went out: the others know it has one");
     assert!(n.goal_seek && (n.started - 0.25 * f64::from(FALLBACK_HOLDS - 1) - 0.05).abs() < 1e-9, "{n:?}");
 }
 

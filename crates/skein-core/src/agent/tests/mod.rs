@@ -214,6 +214,7 @@ impl TestAgent {
             stage: None,
             passages: Vec::new(),
             switch: None,
+            planned: AgentSet::default(),
         };
         Message::new(AgentId(from), Payload::Proposal(p))
     }
