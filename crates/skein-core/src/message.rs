@@ -91,7 +91,7 @@ pub enum Payload {
     /// The sender's view of this cycle's agreement (Sect. 3.2 steps 4–5): the cheapest leader
     /// plan it knows with that plan's formation verdict, and whether everyone it heard from is
     /// inside its switching set.
-    Proposal(Proposal),
+    Proposal(Box<Proposal>),
     /// Planned trajectories of agents in the switching or goal-seeking modes (the sender's own
     /// and those it relays), for the others' collision-avoidance corridors. Over the network
     /// each carries its author's signature, relayed with it (docs/network.md, "Security").
@@ -165,8 +165,7 @@ pub struct Proposal {
     /// of those merged (a total order, so the flood settles on one). An agent still flying the
     /// formation that hears of it joins it (agent/commit.rs): the consensus law does not avoid
     /// the vehicles that fly their own plans.
-    /// (Boxed: it is rare, and the payload enum stays small for the state reports.)
-    pub switch: Option<Box<SwitchNote>>,
+    pub switch: Option<SwitchNote>,
     /// The agents whose plan of the last commit was their own and was sent (merged as a union).
     /// An agent that has only the prediction of one that planned lacks its plan; of one that
     /// did not (its first plan failed: it follows the prediction) it has it (agent/own_path.rs).

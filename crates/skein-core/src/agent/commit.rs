@@ -48,7 +48,7 @@ impl<P: LeaderPlanner> Agent<P> {
                 let jammed = s.hold.is_some() || s.monitor.stalled(t_commit);
                 let passages = s.passage.map(|c| PassageClaim { jammed, ..c }).into_iter().collect();
                 let goal_seek = matches!(self.flight, Flight::GoalSeeking(_));
-                let switch = Some(Box::new(SwitchNote { to: s.to, c: s.c, started: s.started, goal_seek }));
+                let switch = Some(SwitchNote { to: s.to, c: s.c, started: s.started, goal_seek });
                 let planned = if cs.sent_plan { AgentSet::only(me) } else { AgentSet::default() };
                 Proposal {
                     stage,
@@ -156,7 +156,7 @@ impl<P: LeaderPlanner> Agent<P> {
         let join = agreed
             .iter()
             .chain(cs.past.iter().map(cycle::Agreement::proposal))
-            .filter_map(|p| p.switch.as_deref().copied())
+            .filter_map(|p| p.switch)
             .filter(|n| n.started > cs.last_switch + 1e-9)
             .reduce(|a, b| SwitchNote::earlier(Some(a), Some(b)).unwrap_or(a))
             .filter(|_| self.flight.in_formation());

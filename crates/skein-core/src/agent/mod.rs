@@ -529,14 +529,14 @@ impl<P: LeaderPlanner> Agent<P> {
                 a.refresh();
             }
             if let Some(p) = a.outgoing() {
-                out.outbox.push(Message::new(me, Payload::Proposal(p)));
+                out.outbox.push(Message::new(me, Payload::Proposal(Box::new(p))));
             }
         }
         // Late news of past epochs goes on (their proposals complete a switch late:
         // agent/fallback.rs); only what changed, so nothing more is sent when nothing is late.
         for a in &mut cs.past {
             if let Some(p) = a.outgoing() {
-                out.outbox.push(Message::new(me, Payload::Proposal(p)));
+                out.outbox.push(Message::new(me, Payload::Proposal(Box::new(p))));
             }
         }
         // The own plan again, two and four steps after the commit, while plans are being lost

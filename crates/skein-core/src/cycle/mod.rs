@@ -305,7 +305,7 @@ impl Agreement {
                     && st.moved_valid(usize::MAX)
             })
             && claims_valid(&p.passages, &p.heard)
-            && p.switch.as_deref().is_none_or(|n| {
+            && p.switch.is_none_or(|n| {
                 n.c.iter().all(|v| v.is_finite()) && n.started.is_finite() && (n.to.0 as usize) < templates
             });
         if c.epoch != self.epoch()
@@ -354,10 +354,9 @@ impl Agreement {
             }
         }
         // The switch someone flies: the earliest (a total order).
-        let note =
-            crate::message::SwitchNote::earlier(self.proposal.switch.as_deref().copied(), p.switch.as_deref().copied());
-        if note != self.proposal.switch.as_deref().copied() {
-            self.proposal.switch = note.map(Box::new);
+        let note = crate::message::SwitchNote::earlier(self.proposal.switch, p.switch);
+        if note != self.proposal.switch {
+            self.proposal.switch = note;
             self.dirty = true;
         }
         if self.proposal.ready && !p.ready {

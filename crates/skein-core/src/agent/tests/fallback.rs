@@ -21,7 +21,7 @@ fn decisions(a: &TestAgent) -> Vec<Commit> {
 fn noted(epoch: u64, note: Option<SwitchNote>) -> Message {
     let mut m = TestAgent::proposal(2, epoch, &[3, 4]);
     if let Payload::Proposal(p) = &mut m.payload {
-        p.switch = note.map(Box::new);
+        p.switch = note;
     }
     m
 }
@@ -56,7 +56,7 @@ fn after_holds_for_late_agents_the_agent_falls_back_to_goal_seeking() {
         let next = a.t + H;
         run_late(&mut a, next);
         announced = a.out.outbox.iter().find_map(|m| match &m.payload {
-            Payload::Proposal(p) => p.switch.as_deref().copied().map(|n| (n, p.planned.clone())),
+            Payload::Proposal(p) => p.switch.map(|n| (n, p.planned.clone())),
             _ => None,
         });
     }
@@ -110,14 +110,14 @@ fn the_agreement_keeps_the_earliest_switch_note() {
     let late = SwitchNote { started: 2.0, goal_seek: true, ..early };
     for order in [[early, late], [late, early]] {
         let mut ag = crate::cycle::Agreement::new(match noted(0, None).payload {
-            Payload::Proposal(p) => p,
+            Payload::Proposal(p) => *p,
             _ => unreachable!(),
         });
         for n in order {
             let Payload::Proposal(p) = noted(0, Some(n)).payload else { unreachable!() };
             ag.receive(&p, templates().len());
         }
-        assert_eq!(ag.proposal().switch.as_deref(), Some(&early));
+        assert_eq!(ag.proposal().switch, Some(early));
     }
 }
 

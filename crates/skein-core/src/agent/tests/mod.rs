@@ -216,7 +216,7 @@ impl TestAgent {
             switch: None,
             planned: AgentSet::default(),
         };
-        Message::new(AgentId(from), Payload::Proposal(p))
+        Message::new(AgentId(from), Payload::Proposal(Box::new(p)))
     }
 
     /// Queues a report from every neighbour, stamped now.
