@@ -7,16 +7,6 @@ use crate::agent::{Flight, FALLBACK_HOLDS};
 use crate::cycle::Commit;
 use crate::message::SwitchNote;
 
-fn decisions(a: &TestAgent) -> Vec<Commit> {
-    a.events
-        .iter()
-        .filter_map(|(_, e)| match e {
-            AgentEvent::CycleDecision { decision, .. } => Some(*decision),
-            _ => None,
-        })
-        .collect()
-}
-
 /// A proposal of agent 2 for `epoch` that merged 2, 3 and 4 and announces `note`.
 fn noted(epoch: u64, note: Option<SwitchNote>) -> Message {
     let mut m = TestAgent::proposal(2, epoch, &[3, 4]);
@@ -46,7 +36,7 @@ fn after_holds_for_late_agents_the_agent_falls_back_to_goal_seeking() {
     run_late(&mut a, 0.25 * f64::from(FALLBACK_HOLDS - 1) + 0.06);
     let mut expected = vec![Commit::Hold; FALLBACK_HOLDS as usize - 1];
     expected.push(Commit::Fallback);
-    assert_eq!(decisions(&a), expected);
+    assert_eq!(a.decisions(), expected);
     assert!(matches!(a.agent.flight(), Flight::GoalSeeking(_)), "{:?}", a.agent.flight());
     assert_eq!(a.count(|e| matches!(e, AgentEvent::Fallback { held } if *held == FALLBACK_HOLDS)), 1);
     // It plans its own path at once, and its next proposal announces the phase.
@@ -72,7 +62,7 @@ fn holds_for_a_silent_member_do_not_count_towards_the_fallback() {
     let mut a = TestAgent::cycle();
     // Agent 3 is never mentioned: every hold misses it, and it is not heard of.
     a.run_until(0.25 * f64::from(FALLBACK_HOLDS) + 0.06, true);
-    assert!(decisions(&a).iter().all(|d| *d == Commit::Hold), "{:?}", decisions(&a));
+    assert!(a.decisions().iter().all(|d| *d == Commit::Hold), "{:?}", a.decisions());
     assert_eq!(a.count(|e| matches!(e, AgentEvent::Fallback { .. })), 0);
 }
 
@@ -87,7 +77,7 @@ fn a_formation_agent_joins_the_switch_it_hears_of_once() {
         a.send(noted(0, Some(note)));
         a.step();
     }
-    assert_eq!(decisions(&a), vec![Commit::Join]);
+    assert_eq!(a.decisions(), vec![Commit::Join]);
     let Flight::Switching(s) = a.agent.flight() else { panic!("{:?}", a.agent.flight()) };
     assert_eq!((s.to, s.c, s.started), (FormationId(1), note.c, 0.0));
     assert_eq!(

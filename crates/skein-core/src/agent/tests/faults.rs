@@ -5,16 +5,6 @@ use super::*;
 use crate::agent::Flight;
 use crate::cycle::Commit;
 
-fn decisions(a: &TestAgent) -> Vec<Commit> {
-    a.events
-        .iter()
-        .filter_map(|(_, e)| match e {
-            AgentEvent::CycleDecision { decision, .. } => Some(*decision),
-            _ => None,
-        })
-        .collect()
-}
-
 /// Rule 1: with the neighbours silent, the agent's common region covers only itself.
 #[test]
 fn rule_1_a_region_that_misses_batches_covers_only_what_it_heard() {
@@ -31,7 +21,7 @@ fn rule_1_a_region_that_misses_batches_covers_only_what_it_heard() {
 fn rule_2_an_incomplete_agreement_holds() {
     let mut a = TestAgent::cycle();
     a.run_until(0.06, true);
-    assert_eq!(decisions(&a), vec![Commit::Hold]);
+    assert_eq!(a.decisions(), vec![Commit::Hold]);
     let missing = a.events.iter().find_map(|(_, e)| match e {
         AgentEvent::ViewIncomplete { missing, regions_complete, .. } => Some((missing.clone(), *regions_complete)),
         _ => None,
@@ -73,7 +63,7 @@ fn no_region_means_no_agreement_keep_and_brake() {
         a.count(|e| matches!(e, AgentEvent::RegionFailed { reason, .. } if reason == "no sensor view was given")),
         1
     );
-    assert_eq!(decisions(&a), vec![Commit::Keep]);
+    assert_eq!(a.decisions(), vec![Commit::Keep]);
     assert_eq!(
         a.count(
             |e| matches!(e, AgentEvent::LeaderBraking { reason, .. } if reason.starts_with("no agreement at 0.05"))
@@ -252,7 +242,7 @@ fn rule_5_a_hovering_agent_abstains_and_waits() {
         }
     }
     assert!(abstained);
-    assert_eq!(decisions(&a), vec![Commit::Wait]);
+    assert_eq!(a.decisions(), vec![Commit::Wait]);
 }
 
 /// Rule 6: an agent that lacks the latest plan of one within reach keeps its own plan (the

@@ -259,6 +259,17 @@ impl TestAgent {
             .collect()
     }
 
+    /// The commit decisions so far, in order.
+    pub fn decisions(&self) -> Vec<crate::cycle::Commit> {
+        self.events
+            .iter()
+            .filter_map(|(_, e)| match e {
+                AgentEvent::CycleDecision { decision, .. } => Some(*decision),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// How many events so far satisfy `f`.
     pub fn count(&self, f: impl Fn(&AgentEvent) -> bool) -> usize {
         self.events.iter().filter(|(_, e)| f(e)).count()
