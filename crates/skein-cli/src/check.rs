@@ -82,10 +82,11 @@ pub fn check(sc: &Scenario, as_json: bool) -> Result<(), String> {
             println!(
                 "  beyond it, after {} held commits every agent goal-seeks on its own plans (the decentralised fallback), \
                  which makes progress under delays up to {} s (a plan must reach every agent, {} hops away at most, before \
-                 the next commit)",
+                 the others plan again: on a slow link the own paths stand for up to {} epochs)",
                 skein_core::agent::FALLBACK_HOLDS,
                 sc.fallback_delay().map_or("none".into(), skein_sim::scenario::num),
-                sc.diameter()
+                sc.diameter(),
+                sc.cycle.as_ref().map_or(1, |c| skein_core::agent::max_period(c.switch.mpc.horizon, 1.0 / sc.timing.planner_rate))
             );
         }
         for g in guidance(sc) {

@@ -171,14 +171,15 @@ fn check_counts_with_the_right_plural_and_guides_each_template() {
     // Not dt1: a round closes one control step after it was sent (crates/skein-sim/tests/faults.rs).
     assert_eq!(v["agreement_delay_limit_s"].as_f64(), Some(0.0));
     assert_eq!(v["link_delay_safe_s"].as_f64(), Some(0.185));
-    // 50 steps per epoch over 2 hops: 25 steps a hop, one of them the step itself.
-    assert!((v["fallback_delay_s"].as_f64().unwrap() - 0.12).abs() < 1e-12, "{v}");
+    // Own paths stand for up to 5 epochs (half the 2.5 s horizon) of 50 steps, over 2 hops: 125 steps a
+    // hop, one of them the step itself.
+    assert!((v["fallback_delay_s"].as_f64().unwrap() - 0.62).abs() < 1e-12, "{v}");
     let text = String::from_utf8_lossy(&skein(&["check", &scenario("paper.toml")]).stdout).into_owned();
     assert!(
         text.contains("fits a passage on that leg at least")
             && text.contains("network: the cycle is timed for message delays (delay + jitter) up to 0 s")
             && text.contains("a hold's alarm (reaching the team in 0.015 s now) up to 0.185 s")
-            && text.contains("which makes progress under delays up to 0.12 s"),
+            && text.contains("which makes progress under delays up to 0.62 s"),
         "{text}"
     );
 }

@@ -14,7 +14,7 @@ use crate::formation::FormationId;
 use crate::graph::{AgentId, AgentSet};
 
 /// Version of the message schema; receivers drop messages of another version.
-pub const WIRE_VERSION: u16 = 7;
+pub const WIRE_VERSION: u16 = 8;
 
 /// One agent's state broadcast.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -301,6 +301,9 @@ pub enum StageKind {
     Arrival,
 }
 
+/// Most epochs an own path may stand before its author plans again ([`Candidate::next`]).
+pub const MAX_PLAN_PERIOD: u64 = 8;
+
 /// Most corners of a route in a proposal.
 pub const ROUTE_POINTS: usize = 16;
 
@@ -310,6 +313,11 @@ pub const ROUTE_POINTS: usize = 16;
 pub struct Candidate {
     /// Agreement epoch (cycle counter).
     pub epoch: u64,
+    /// The earliest epoch in which the author plans again (> `epoch`; at most
+    /// [`MAX_PLAN_PERIOD`] ahead): an agent's own path stands until then, so the others may cut
+    /// their corridors against it until then (agent/pacing.rs). `epoch + 1` for leader plans and
+    /// stops, and for own paths on a link fast enough for the cycle.
+    pub next: u64,
     /// MPC cost of the plan (lower wins; ties go to the lower origin id).
     pub cost: f64,
     /// The agent that computed it.

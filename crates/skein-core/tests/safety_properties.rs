@@ -81,6 +81,7 @@ fn proposal(id: usize, cost: u8, ready: bool, complete: bool, along: u32) -> Pro
     Proposal {
         candidate: Candidate {
             epoch: 9,
+            next: 10,
             // Few distinct costs, so that ties (broken by the lower id) are common.
             cost: f64::from(cost % 4),
             origin: AgentId::from_index(id),

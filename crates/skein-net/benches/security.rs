@@ -43,6 +43,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("plan seals");
     let plan = Candidate {
         epoch: 7,
+        next: 8,
         cost: 1.0,
         origin: AgentId(2),
         t0: 0.0,

@@ -712,6 +712,7 @@ mod tests {
         n.seen_k = Some(1);
         let plan = |x: f64| Candidate {
             epoch: 1,
+            next: 2,
             cost: 1.0,
             origin: AgentId(4),
             t0: 0.0,

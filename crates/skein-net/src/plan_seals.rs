@@ -150,6 +150,7 @@ mod tests {
     fn plan(origin: u32, epoch: u64, x: f64) -> Candidate {
         Candidate {
             epoch,
+            next: epoch + 1,
             cost: 1.0,
             origin: AgentId(origin),
             t0: 0.0,

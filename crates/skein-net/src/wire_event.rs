@@ -187,6 +187,10 @@ enum AgentEventDef {
     MapTrimmed {
         dropped: usize,
     },
+    PlanPeriod {
+        period: u64,
+        age: f64,
+    },
 }
 
 #[cfg(test)]
@@ -266,6 +270,7 @@ mod tests {
             AgentEvent::PlanKept { epoch: 8, other: id },
             AgentEvent::RouteNotFound { goal: [1.0, 2.0, 1.0], reason: "no way".into() },
             AgentEvent::MapTrimmed { dropped: 3 },
+            AgentEvent::PlanPeriod { period: 4, age: 0.61 },
         ];
         for e in all {
             let bytes = postcard::to_allocvec(&WireEvent(e.clone())).unwrap();

@@ -68,6 +68,17 @@ impl EpochClock {
         self.epoch_at(t).is_some() || self.cycle.is_some_and(|(_, n)| self.epoch_step(t).is_some_and(|(_, s)| s == n))
     }
 
+    /// The commit instant of `epoch`, s (t_k + Δt1), with the cycle.
+    pub fn commit_time(&self, epoch: u64) -> Option<f64> {
+        let (h, n) = self.cycle?;
+        Some(epoch as f64 * self.period? + f64::from(n) * h)
+    }
+
+    /// The epoch length Δt, s (0 without epochs).
+    pub fn period(&self) -> f64 {
+        self.period.unwrap_or(0.0)
+    }
+
     /// The control period h, s (0 without the cycle).
     pub fn control_period(&self) -> f64 {
         self.cycle.map_or(0.0, |(h, _)| h)

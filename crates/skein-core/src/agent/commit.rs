@@ -578,6 +578,7 @@ impl<P: LeaderPlanner> Agent<P> {
             guide: None,
             passage: None,
             hold: None,
+            settle: false,
         };
         self.flight = if goal_seek { Flight::GoalSeeking(switch) } else { Flight::Switching(switch) };
         // The reference point: the leader waits at rest at c for the consensus law to resume.

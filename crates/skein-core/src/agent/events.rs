@@ -446,6 +446,15 @@ pub enum AgentEvent {
         /// Obstacles dropped.
         dropped: usize,
     },
+    /// The own paths now stand for `period` epochs (agent/pacing.rs): the plans of those
+    /// within reach arrive up to `age` s after the commit that made them (1: a link fast
+    /// enough for the cycle again).
+    PlanPeriod {
+        /// Epochs between the own plans.
+        period: u64,
+        /// The oldest arrival age it covers, s.
+        age: f64,
+    },
 }
 
 /// Region-event payloads are in their own enum-free structs so events.jsonl stays flat.

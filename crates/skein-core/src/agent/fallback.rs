@@ -41,7 +41,7 @@ use crate::cycle::{Agreement, Baseline, Commit};
 use crate::dynamics::{State, Vec3};
 use crate::graph::{AgentId, AgentSet};
 use crate::leader::LeaderPlanner;
-use crate::message::{Message, Payload, SwitchNote};
+use crate::message::{Candidate, Message, Payload, SwitchNote};
 
 use super::{Agent, AgentEvent, AgentOutput, CycleState, Flight};
 
@@ -75,6 +75,7 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         self.flight = Flight::Formation;
         self.start_switch(epoch, (t, n.started), n.to, n.c, n.goal_seek, out);
+        self.settle();
         out.events.push(AgentEvent::SwitchJoined {
             started: n.started,
             c: [n.c.x, n.c.y, n.c.z],
@@ -106,10 +107,13 @@ impl<P: LeaderPlanner> Agent<P> {
             // it, is cut against the same previous plans as theirs). Not at a fallback: its first
             // plan is of this very epoch and would not replace a stop of the same epoch.
             if let Flight::Stopping { plan } = &self.flight {
+                // It stands as long as the own paths do (agent/pacing.rs): the first plan of a
+                // fallback comes no earlier than the others may expect it.
+                let next = cs.pacing.next_after(epoch);
                 if let Some(msg) = crate::cycle::path_message(epoch, me, plan) {
-                    out.outbox.push(Message::new(me, Payload::Paths(vec![msg])));
+                    out.outbox.push(Message::new(me, Payload::Paths(vec![Candidate { next, ..msg }])));
                     let path = plan.clone();
-                    cs.paths.set(me.index(), super::KnownPath { epoch, real: true, stop: false, path });
+                    cs.paths.set(me.index(), super::KnownPath { epoch, next, real: true, stop: false, path });
                 }
             }
             return false;
@@ -120,8 +124,20 @@ impl<P: LeaderPlanner> Agent<P> {
         self.seek_from(x0.p, None);
         self.flight = Flight::Formation;
         self.start_switch(epoch, (t, t), to, c, true, out);
+        self.settle();
         out.events.push(AgentEvent::Fallback { held });
         true
+    }
+
+    /// Marks the phase just started as entered without a complete agreement: its final
+    /// approach flies a plan that ends in T_i to its end. (Replanning from a few centimetres
+    /// away converges slowly — 2.5 to 3.4 s from 5 cm to T_i's 0.02 m/s at 100 ms of delay —
+    /// and the phase completes only on an agreement made after everyone is in T_i, which a slow
+    /// link makes late too.)
+    fn settle(&mut self) {
+        if let Some(sw) = self.flight.switch_mut() {
+            sw.settle = true;
+        }
     }
 }
 

@@ -52,6 +52,9 @@ pub struct Switch {
     pub passage: Option<PassageClaim>,
     /// While it gives way at a passage: where it waits, m (agent/passage.rs).
     pub hold: Option<Vec3>,
+    /// A phase entered without a complete agreement (a decentralised fallback or a join,
+    /// agent/fallback.rs): a plan that ends at rest in T_i is flown to its end, not replanned.
+    pub settle: bool,
 }
 
 /// A point on the agent's route to its goal, what its own plans aim at while goal seeking.
@@ -187,6 +190,7 @@ mod tests {
             guide: None,
             passage: None,
             hold: None,
+            settle: false,
         };
         assert_eq!(Flight::GoalSeeking(s.clone()).mode(), Mode::GoalSeeking);
         assert_eq!(Flight::Switching(s).steer(0.0, 0.01), Steer::Jerk(Vec3::zeros()), "no plan yet");

@@ -47,6 +47,7 @@ mod known_map;
 mod links;
 mod liveness;
 mod own_path;
+mod pacing;
 mod params;
 mod passage;
 mod paths;
@@ -60,6 +61,7 @@ mod tests;
 pub use admission::{Admission, BOUNDS_SLACK, LIMIT_TOLERANCE, MAX_FACES, MAX_PIECES, PAST_WINDOW};
 pub use arrival::{ARRIVAL_REACH, ARRIVAL_ROOM, RING_STEP};
 pub use clock::EpochClock;
+pub use pacing::{max_period, PACE_MEMORY};
 
 /// How far from its slot an agent may start and still fly in formation from the first step, m
 /// (farther: it hovers and joins at the team's next switch; `Agent::step`).
@@ -81,7 +83,7 @@ use crate::cycle::{self, Agreement, CycleParams};
 use crate::dynamics::{State, Vec3};
 use crate::formation::{FormationId, FormationSelector};
 use crate::leader::{LeaderPlanner, StraightLinePlanner, VirtualLeader};
-use crate::message::{Message, Payload, WIRE_VERSION};
+use crate::message::{Candidate, Message, Payload, WIRE_VERSION};
 use crate::planner::leader::{braking, MpcSettings};
 use crate::region::sensing::SensorView;
 use crate::trajectory::Trajectory;
@@ -174,6 +176,8 @@ struct CycleState {
     /// When a neighbour's reports last skipped a control step (messages are being lost), s:
     /// within two cycles of it, plans are sent again too.
     lossy_at: f64,
+    /// How long the own paths stand, from the ages the others' plans arrive at (agent/pacing.rs).
+    pacing: pacing::PlanPacing,
 }
 
 /// A follower's state machine (module docs).
@@ -233,6 +237,7 @@ impl<P: LeaderPlanner> Agent<P> {
             past: Vec::new(),
             repeat_paths: false,
             lossy_at: f64::NEG_INFINITY,
+            pacing: pacing::PlanPacing::default(),
             sent_plan: false,
         });
         let leader = if cycle.is_some() { leader.with_external_plans(t0) } else { leader };
@@ -398,7 +403,12 @@ impl<P: LeaderPlanner> Agent<P> {
             }
             Payload::Paths(list) => {
                 if let Some(cs) = &mut self.cycle {
-                    cs.paths.receive(list, self.params.id, msg.from);
+                    let (clock, pacing) = (&self.clock, &mut cs.pacing);
+                    cs.paths.receive(list, self.params.id, msg.from, |c| {
+                        if let Some(made) = clock.commit_time(c.epoch) {
+                            pacing.arrived(t, made, c.origin);
+                        }
+                    });
                 }
             }
             Payload::Stops(list) => {
@@ -545,10 +555,12 @@ impl<P: LeaderPlanner> Agent<P> {
         let again = s == n + 2 || s == n + 4;
         let lossy = t - cs.lossy_at <= 2.0 * self.params.planner_period;
         if again && (cs.repeat_paths || lossy) {
+            // Under this epoch, standing as promised (agent/pacing.rs).
+            let next = cs.pacing.next_after(epoch);
             if let Some(msg) =
                 self.flight.switch().and_then(|sw| sw.plan.as_ref()).and_then(|p| cycle::path_message(epoch, me, p))
             {
-                out.outbox.push(Message::new(me, Payload::Paths(vec![msg])));
+                out.outbox.push(Message::new(me, Payload::Paths(vec![Candidate { next, ..msg }])));
             }
         }
         if let Some(list) = cs.paths.take_relay() {

@@ -6,7 +6,7 @@ use crate::cycle;
 use crate::dynamics::State;
 use crate::graph::AgentId;
 use crate::leader::LeaderPlanner;
-use crate::message::{Message, Payload};
+use crate::message::{Candidate, Message, Payload};
 use crate::planner::leader::{braking, PlanStatus};
 use crate::planner::switching::{plan_switch_cached, SwitchProblem};
 use crate::region::sensing::SensorView;
@@ -35,7 +35,12 @@ impl<P: LeaderPlanner> Agent<P> {
         let me = self.params.id;
         let someone_down = self.relay_down(epoch, t);
         let snap = self.regions.of_epoch(epoch);
+        let (epoch_len, h) = (self.clock.period(), self.clock.control_period());
         let (Some(cs), Some(sw)) = (&mut self.cycle, self.flight.switch_mut()) else { return };
+        // On a slow link the own path stands for a period of epochs (agent/pacing.rs): in
+        // between, the agent flies the path it made and sends none (the others cut their planes
+        // against it until its `next`).
+        let paced = !cs.pacing.due(epoch);
         let (goal, detour) = match (sw.hold, sw.guide) {
             // Waiting at a passage (agent/passage.rs).
             (Some(h), _) => sw.monitor.goal(t, &measured.p, &h, &cs.p.target_set),
@@ -65,7 +70,7 @@ impl<P: LeaderPlanner> Agent<P> {
         // Who planned at the last commit, as this epoch's proposals say (`planned`).
         let flood = cs.agreement.as_ref().filter(|a| a.epoch() == epoch).map(cycle::Agreement::proposal);
         let followed = |j: AgentId| flood.is_some_and(|p| p.heard.contains(j) && !p.planned.contains(j));
-        for (j, known) in cs.paths.iter() {
+        for (j, known) in cs.paths.iter().filter(|_| !paced) {
             let Some(k) = known.filter(|_| j != me.index()) else { continue };
             // A prediction is the latest only at the commit that made it (the switch's start),
             // or while its agent is known to follow it (its first plan failed): by the next
@@ -73,7 +78,8 @@ impl<P: LeaderPlanner> Agent<P> {
             // not the one j cuts (a lost first plan at a decentralised fallback ran two agents
             // together, 0.09 m, at 20 % loss and 100 ms).
             let predicted = !k.real && k.epoch < epoch && !followed(AgentId::from_index(j));
-            if k.epoch + 1 < epoch || predicted {
+            // A plan stands until its author's `next`; after that a newer one may be missing.
+            if k.next < epoch || predicted {
                 stale_any = true;
                 out.events.push(AgentEvent::PathStale { other: AgentId::from_index(j) });
                 // j is within 2·v_max·age of where its old plan says (both started from the same
@@ -87,8 +93,16 @@ impl<P: LeaderPlanner> Agent<P> {
             others.push((AgentId::from_index(j), &k.path));
         }
         // Plans are being lost: this agent's is sent again during the epoch (flood_tick).
-        cs.repeat_paths = stale_any;
+        if !paced {
+            cs.repeat_paths = stale_any;
+        }
+        // Settling (agent/fallback.rs): the plan flown ends at rest in T_i; a kept plan is safe
+        // whatever the others plan (above), and it is sent again as the latest.
+        let settled = sw.settle
+            && sw.hold.is_none()
+            && sw.plan.as_ref().is_some_and(|p| cs.p.target_set.contains(&p.final_state(), &sw.goal));
         let plan = match (stale_near, snap) {
+            _ if paced || settled => None,
             (Some(other), _) => {
                 out.events.push(AgentEvent::PlanKept { epoch, other });
                 None
@@ -130,6 +144,8 @@ impl<P: LeaderPlanner> Agent<P> {
             // Braking at once would leave that path and could meet a neighbour; it is the last
             // resort. (Not when a neighbour is down: the formation's path may run into it.)
             (None, None) => match cs.paths.get(me.index()) {
+                // Its own plan or stop, sent and still standing (as the others know it).
+                Some(k) if k.real && k.next >= epoch => k.path.clone(),
                 Some(k) if !k.real && k.path.end_time() > t && !someone_down => {
                     let mut follow = k.path.restarted(t, *measured);
                     let tail =
@@ -140,10 +156,28 @@ impl<P: LeaderPlanner> Agent<P> {
                 _ => braking(t, measured, &self.params.limits, &cs.p.switch.mpc).0,
             },
         };
-        let msg = cycle::path_message(epoch, me, &own);
+        if paced {
+            sw.plan = Some(own);
+            return;
+        }
+        // How long this path stands: long enough for the plans of those within reach to arrive.
+        let cap = super::pacing::max_period(cs.p.switch.mpc.horizon, epoch_len);
+        let near_reach = reach_speed * (cs.p.switch.mpc.horizon + super::pacing::PACE_MEMORY) + 2.0 * cs.p.radius;
+        let paths = &cs.paths;
+        let near =
+            |a: AgentId| paths.get(a.index()).is_some_and(|k| (k.path.state_at(t).p - measured.p).norm() < near_reach);
+        let (period, age) = cs.pacing.period(t, epoch_len, h, cap, near);
+        if period != cs.pacing.current() && (period > 1 || cs.pacing.current() > 1) {
+            out.events.push(AgentEvent::PlanPeriod { period, age });
+        }
+        let next = cs.pacing.stand(epoch, period);
+        let msg = cycle::path_message(epoch, me, &own).map(|m| Candidate { next, ..m });
         cs.sent_plan = msg.is_some();
         if let Some(msg) = msg {
             out.outbox.push(Message::new(me, Payload::Paths(vec![msg])));
+            // As the others know it: a switch that starts while it stands finds it here too (the
+            // first corridors of both sides are cut from the same previous plans).
+            cs.paths.set(me.index(), super::KnownPath { epoch, next, real: true, stop: false, path: own.clone() });
         }
         sw.plan = Some(own);
     }

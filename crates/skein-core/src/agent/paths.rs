@@ -21,6 +21,9 @@ use super::admission::MAX_PIECES;
 pub struct KnownPath {
     /// The epoch it was made (or predicted) in.
     pub epoch: u64,
+    /// The earliest epoch its author plans again: it is the author's latest plan until then
+    /// (agent/pacing.rs).
+    pub next: u64,
     /// Whether it is that agent's real plan or stop rather than the formation's prediction.
     pub real: bool,
     /// Whether it is a stop made by someone who found the agent down, not the agent's own plan.
@@ -68,10 +71,12 @@ impl PathBook {
     /// A plan this agent knows already is relayed again when it came straight from its author
     /// (`from`): an author sends its plan again while plans are being lost, and a copy relayed
     /// once may have been lost on the next link. (Copies from relayers are not relayed again, so
-    /// the flood ends.)
-    pub fn receive(&mut self, list: &[Candidate], me: AgentId, from: AgentId) {
+    /// the flood ends.) `taken` sees each plan that is new.
+    pub fn receive(&mut self, list: &[Candidate], me: AgentId, from: AgentId, mut taken: impl FnMut(&Candidate)) {
         for c in list {
-            if !self.take(c, me, false) && c.origin == from && self.knows(c) {
+            if self.take(c, me, false) {
+                taken(c);
+            } else if c.origin == from && self.knows(c) {
                 self.relay.push(c.clone());
             }
         }
@@ -107,7 +112,13 @@ impl PathBook {
             Some(k) => c.epoch > k.epoch || (c.epoch == k.epoch && (!k.real || (k.stop && !stop))),
         };
         if newer {
-            self.paths[i] = Some(KnownPath { epoch: c.epoch, real: true, stop, path: cycle::candidate_trajectory(c) });
+            self.paths[i] = Some(KnownPath {
+                epoch: c.epoch,
+                next: c.next,
+                real: true,
+                stop,
+                path: cycle::candidate_trajectory(c),
+            });
             if stop {
                 self.relay_stops.push(c.clone());
             } else {
@@ -123,6 +134,7 @@ impl PathBook {
         for (j, tr) in fixed {
             self.relay_stops.push(Candidate {
                 epoch,
+                next: epoch + 1,
                 cost: 0.0,
                 origin: AgentId::from_index(j),
                 t0: t,
@@ -130,7 +142,7 @@ impl PathBook {
                 step: horizon,
                 jerks: vec![crate::dynamics::Vec3::zeros()],
             });
-            self.set(j, KnownPath { epoch, real: true, stop: true, path: tr });
+            self.set(j, KnownPath { epoch, next: epoch + 1, real: true, stop: true, path: tr });
         }
     }
 
@@ -151,12 +163,14 @@ impl PathBook {
             let hold = down.iter().find(|(k, _)| *k == j).map(|(_, tr)| tr.clone());
             let relayed = path.as_ref().filter(|k| k.real && lost(j));
             // An agent that flies its own plans already (it fell back or joined earlier,
-            // agent/fallback.rs) or sent its stop: its own plan of the last epochs is where it is.
-            let own = path.as_ref().filter(|k| k.real && !k.stop && k.epoch + 1 >= epoch);
+            // agent/fallback.rs) or sent its stop: its own plan that still stands is where it is.
+            let own = path.as_ref().filter(|k| k.real && !k.stop && k.next >= epoch);
             *path = match (hold, relayed.or(own)) {
-                (Some(tr), _) => Some(KnownPath { epoch, real: true, stop: true, path: tr }),
+                (Some(tr), _) => Some(KnownPath { epoch, next: epoch + 1, real: true, stop: true, path: tr }),
                 (None, Some(p)) => Some(p.clone()),
-                (None, None) => Some(KnownPath { epoch, real: false, stop: false, path: predicted(j) }),
+                (None, None) => {
+                    Some(KnownPath { epoch, next: epoch + 1, real: false, stop: false, path: predicted(j) })
+                }
             };
         }
     }
@@ -180,6 +194,7 @@ mod tests {
     fn cand(origin: u32, epoch: u64) -> Candidate {
         Candidate {
             epoch,
+            next: epoch + 1,
             cost: 0.0,
             origin: AgentId(origin),
             t0: 0.0,
@@ -192,12 +207,12 @@ mod tests {
     #[test]
     fn newer_plans_replace_and_are_relayed_once() {
         let mut b = PathBook::new(3);
-        b.receive(&[cand(2, 5)], AgentId(1), AgentId(3));
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(3), |_| ());
         assert_eq!(b.get(1).map(|k| k.epoch), Some(5));
         assert_eq!(b.take_relay().map(|r| r.len()), Some(1));
-        b.receive(&[cand(2, 5), cand(2, 4)], AgentId(1), AgentId(3));
+        b.receive(&[cand(2, 5), cand(2, 4)], AgentId(1), AgentId(3), |_| ());
         assert!(b.take_relay().is_none(), "not newer: not relayed again");
-        b.receive(&[cand(2, 6)], AgentId(1), AgentId(3));
+        b.receive(&[cand(2, 6)], AgentId(1), AgentId(3), |_| ());
         assert_eq!(b.get(1).map(|k| k.epoch), Some(6));
     }
 
@@ -206,13 +221,13 @@ mod tests {
     #[test]
     fn a_plan_sent_again_by_its_author_is_relayed_again_by_a_relayer_not() {
         let mut b = PathBook::new(3);
-        b.receive(&[cand(2, 5)], AgentId(1), AgentId(2));
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(2), |_| ());
         assert_eq!(b.take_relay().map(|r| r.len()), Some(1));
-        b.receive(&[cand(2, 5)], AgentId(1), AgentId(2));
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(2), |_| ());
         assert_eq!(b.take_relay().map(|r| r.len()), Some(1), "from its author: again");
-        b.receive(&[cand(2, 5)], AgentId(1), AgentId(3));
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(3), |_| ());
         assert!(b.take_relay().is_none(), "from a relayer: not again");
-        b.receive(&[cand(2, 4), cand(0, 5)], AgentId(1), AgentId(2));
+        b.receive(&[cand(2, 4), cand(0, 5)], AgentId(1), AgentId(2), |_| ());
         assert!(b.take_relay().is_none(), "an older plan, or the leader's id: not relayed");
     }
 
@@ -220,7 +235,7 @@ mod tests {
     #[test]
     fn regression_a_plan_from_the_leader_id_is_skipped_not_a_panic() {
         let mut b = PathBook::new(3);
-        b.receive(&[cand(0, 1), cand(9, 1), cand(1, 1)], AgentId(1), AgentId(3));
+        b.receive(&[cand(0, 1), cand(9, 1), cand(1, 1)], AgentId(1), AgentId(3), |_| ());
         assert!(b.iter().all(|(_, p)| p.is_none()), "leader, outside the team and own: all skipped");
         assert!(b.take_relay().is_none());
     }
@@ -235,7 +250,7 @@ mod tests {
         assert!(b.get(1).is_some_and(|k| k.stop && k.real));
         assert_eq!(b.take_stops().map(|r| r.len()), Some(1), "stops are relayed as stops");
         assert!(b.take_relay().is_none());
-        b.receive(&[cand(2, 5)], AgentId(1), AgentId(3));
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(3), |_| ());
         assert!(b.get(1).is_some_and(|k| !k.stop), "the author's own plan of the epoch");
         b.receive_stops(&[cand(2, 5)], AgentId(1));
         assert!(b.get(1).is_some_and(|k| !k.stop), "a stop of the same epoch does not replace it");
@@ -258,7 +273,7 @@ mod tests {
         nan.jerks[0].x = f64::NAN;
         let mut zero_step = cand(3, 1);
         zero_step.step = 0.0;
-        b.receive(&[nan, zero_step], AgentId(1), AgentId(3));
+        b.receive(&[nan, zero_step], AgentId(1), AgentId(3), |_| ());
         assert!(b.get(1).is_none() && b.get(2).is_none());
     }
 }

@@ -161,6 +161,7 @@ mod tests {
         Proposal {
             candidate: Candidate {
                 epoch: 1,
+                next: 2,
                 cost: 1.0,
                 origin: AgentId(1),
                 t0: 0.0,

@@ -607,14 +607,18 @@ impl Scenario {
 
     /// The largest message delay (s) under which the decentralised fallback makes progress
     /// (agent/fallback.rs; None without the cycle): a plan sent at a commit must reach every
-    /// agent within the graph's diameter before the next commit, each hop taking one control
-    /// step plus the delay in whole steps, or the others keep their plans (each ending at rest).
+    /// agent within the graph's diameter before the commit at which the others plan again,
+    /// each hop taking one control step plus the delay in whole steps, or they keep their plans
+    /// (each ending at rest). On a slow link the own paths stand for up to
+    /// [`skein_core::agent::max_period`] epochs (agent/pacing.rs), and so the bound.
     pub fn fallback_delay(&self) -> Option<f64> {
-        self.cycle.as_ref()?;
+        let c = self.cycle.as_ref()?;
         let h = self.control_period();
-        let epoch = (1.0 / (self.timing.planner_rate * h)).round() as u32;
-        let per_hop = epoch / self.diameter().max(1);
-        (per_hop >= 1).then(|| f64::from(per_hop - 1) * h)
+        let period = 1.0 / self.timing.planner_rate;
+        let epoch = (period / h).round() as u64;
+        let stand = skein_core::agent::max_period(c.switch.mpc.horizon, period);
+        let per_hop = (stand * epoch) / u64::from(self.diameter().max(1));
+        (per_hop >= 1).then(|| (per_hop - 1) as f64 * h)
     }
 
     /// How long a hold's alarm takes to reach every agent, s: the graph's diameter in hops of

@@ -171,6 +171,7 @@ fn regression_paths_from_origin_0_are_skipped_not_a_panic() {
     let mut a = TestAgent::cycle();
     let c = Candidate {
         epoch: 0,
+        next: 1,
         cost: 0.0,
         origin: AgentId(0),
         t0: 0.0,
@@ -188,6 +189,7 @@ fn a_new_plan_of_another_agent_is_relayed_once() {
     let mut a = TestAgent::cycle();
     let c = Candidate {
         epoch: 0,
+        next: 1,
         cost: 0.0,
         origin: AgentId(3),
         t0: 0.0,

@@ -6,6 +6,7 @@ mod cycle_rules;
 mod fallback;
 mod faults;
 mod inbox;
+mod pacing;
 
 use crate::consensus::{ConsensusLaw, SignMode};
 use crate::cycle::{Baseline, CycleParams};
@@ -198,6 +199,7 @@ impl TestAgent {
         let p = Proposal {
             candidate: Candidate {
                 epoch,
+                next: epoch + 1,
                 cost: 1.0,
                 origin: AgentId(from),
                 t0: 0.0,
@@ -298,6 +300,10 @@ pub struct Team {
     pub lose_plans_of: Option<AgentId>,
     /// Every message arrives this many control steps later than the next step.
     pub delay_steps: usize,
+    /// Whether the own paths each agent sends are kept in `sent`.
+    pub record_paths: bool,
+    /// The own paths sent (with `record_paths`): sender id and path.
+    pub sent: Vec<(u32, Candidate)>,
     obstacles: Vec<MovingObstacle>,
     inboxes: Vec<Vec<Message>>,
     in_flight: std::collections::VecDeque<Vec<Vec<Message>>>,
@@ -326,6 +332,8 @@ impl Team {
             down: vec![false; TEAM],
             lose_plans_of: None,
             delay_steps: 0,
+            record_paths: false,
+            sent: Vec::new(),
             obstacles,
             inboxes,
             in_flight: std::collections::VecDeque::new(),
@@ -347,6 +355,14 @@ impl Team {
             let view = a.needs_view(t).then(|| sense(&self.obstacles, &[], t, &self.states[i].p, 3.0, 2.0));
             a.step(&AgentInput { t, measured: self.states[i], inbox: &inbox, view: view.as_ref() }, &mut self.outs[i]);
             self.events.extend(self.outs[i].events.iter().map(|e| (t, i as u32 + 1, e.clone())));
+            if self.record_paths {
+                let id = i as u32 + 1;
+                for m in &self.outs[i].outbox {
+                    if let Payload::Paths(list) = &m.payload {
+                        self.sent.extend(list.iter().filter(|c| c.origin.0 == id).map(|c| (id, c.clone())));
+                    }
+                }
+            }
             let lost = |m: &&Message| match (&m.payload, self.lose_plans_of) {
                 (Payload::Paths(list), Some(x)) => list.iter().any(|c| c.origin == x),
                 _ => false,

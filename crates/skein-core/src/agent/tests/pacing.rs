@@ -1,0 +1,82 @@
+//! Planning at the link's pace (agent/pacing.rs): behind a link slower than an epoch the own
+//! paths stand for several epochs, are sent only in the epochs that are multiples of the period,
+//! and the team still gets to its slots; a path that says it stands for longer than the bound,
+//! or not even for its own epoch, is refused.
+
+use super::*;
+use crate::agent::FALLBACK_HOLDS;
+use crate::cycle::Commit;
+
+/// The own paths agent `id` sent, as (time, epoch, next).
+fn own_paths(team: &Team, id: u32) -> Vec<(u64, u64)> {
+    let mut v: Vec<(u64, u64)> = team.sent.iter().filter(|(a, _)| *a == id).map(|(_, c)| (c.epoch, c.next)).collect();
+    v.dedup();
+    v
+}
+
+/// Every message 300 ms late (60 control steps; two hops are 0.6 s, more than two epochs of
+/// 0.25 s): with one plan per epoch every agent lacked someone's latest plan at every commit,
+/// kept its own, and the team stopped for good. Now each agent measures the age its
+/// neighbours' plans arrive at, plans every third epoch only, and the team falls back, gets to
+/// its slots and completes the phase late, never closer than 2r.
+#[test]
+fn a_team_behind_a_300_ms_link_plans_at_its_pace_and_completes() {
+    let mut team = Team::new(Vec::new(), Baseline::Framework);
+    team.delay_steps = 60;
+    team.record_paths = true;
+    let mut closest = f64::INFINITY;
+    while team.t < 12.0 {
+        team.step();
+        closest = closest.min(team.min_distance());
+    }
+    for id in 1..=TEAM as u32 {
+        let (_, e) = team.first(id, |e| matches!(e, AgentEvent::PlanPeriod { .. })).expect("a period");
+        let AgentEvent::PlanPeriod { period, age } = e else { unreachable!() };
+        assert!(*period >= 3 && *age > 0.3, "agent {id}: {e:?}");
+        // After the first, its paths name the next multiple of the period, and new ones are
+        // made only there (a path sent again keeps its `next`).
+        let paths = own_paths(&team, id);
+        let paced: Vec<_> = paths.iter().filter(|(e, n)| n - e > 1).collect();
+        assert!(!paced.is_empty(), "agent {id}: {paths:?}");
+        assert!(paced.iter().all(|(_, n)| n % period == 0), "agent {id}: {paths:?}");
+        let decisions: Vec<Commit> = team
+            .events
+            .iter()
+            .filter(|(_, a, _)| *a == id)
+            .filter_map(|(_, _, e)| match e {
+                AgentEvent::CycleDecision { decision, .. } => Some(*decision),
+                _ => None,
+            })
+            .collect();
+        // It falls back after holds only (the first ones before anyone is heard of at all).
+        let fell = decisions.iter().position(|d| *d == Commit::Fallback).expect("a fallback");
+        assert!(fell >= FALLBACK_HOLDS as usize - 1, "agent {id}: {decisions:?}");
+        assert!(decisions[..fell].iter().all(|d| *d == Commit::Hold), "agent {id}: {decisions:?}");
+        assert!(decisions.contains(&Commit::Complete), "agent {id} completed the phase: {decisions:?}");
+    }
+    assert!(closest > 0.2, "2r = 0.2 m, closest {closest}");
+}
+
+/// A path whose `next` is not after its own epoch, or more than MAX_PLAN_PERIOD after it, is
+/// refused before use.
+#[test]
+fn a_path_that_stands_too_long_or_not_at_all_is_refused() {
+    use crate::message::MAX_PLAN_PERIOD;
+    for next in [0, 1, 2 + MAX_PLAN_PERIOD + 1, u64::MAX] {
+        let mut a = TestAgent::cycle();
+        a.step();
+        let c = Candidate {
+            epoch: 1,
+            next,
+            cost: 0.0,
+            origin: AgentId(3),
+            t0: 0.0,
+            start: State::at_rest(Vec3::zeros()),
+            step: 0.1,
+            jerks: vec![Vec3::zeros()],
+        };
+        a.send(Message::new(AgentId(2), Payload::Paths(vec![c])));
+        a.step();
+        assert_eq!(a.dropped(), vec![DropReason::OutOfWindow], "next = {next}");
+    }
+}
