@@ -27,6 +27,7 @@ pub mod output;
 #[cfg(feature = "report")]
 pub mod plot;
 pub mod region_scene;
+pub mod replay;
 pub mod scenario;
 pub mod sink;
 pub mod study;

@@ -151,7 +151,7 @@ pub struct PlotData {
     pub stride: u64,
     instant: u64,
     last_t: Option<f64>,
-    kept_per_kind: [usize; 3],
+    kept_per_kind: [usize; 4],
     /// Samples and events not kept (the files have them all).
     pub dropped: u64,
 }
@@ -192,6 +192,8 @@ impl PlotData {
             EventKind::Sim(SimEvent::RegionSnapshot { .. }) => 0,
             EventKind::Agent(AgentEvent::SwitchStarted { .. }) => 1,
             EventKind::Agent(AgentEvent::GoalSeekingStarted { .. }) => 2,
+            // The replay page's timeline (replay.rs).
+            k if crate::replay::listed(k) => 3,
             _ => return,
         };
         if self.kept_per_kind[kind] < PLOT_EVENTS {
@@ -273,6 +275,7 @@ impl RunWriter {
         folder.write("summary.json", &summary_json(summary))?;
         folder.write("scenario.toml", scenario_text)?;
         plot::write_plots(folder.dir(), sc, &self.plot.samples, &self.plot.events)?;
+        folder.write("replay.html", &crate::replay::page(sc, &self.plot.samples, &self.plot.events))?;
         Ok(())
     }
 }

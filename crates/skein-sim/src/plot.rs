@@ -52,7 +52,7 @@ fn circle(c: (f64, f64), r: f64, n: usize) -> Vec<(f64, f64)> {
 }
 
 /// The xy outline of a 3-D point set (convex hull by monotone chain).
-fn hull_xy(pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
+pub(crate) fn hull_xy(pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let mut p: Vec<(f64, f64)> = pts.to_vec();
     p.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     p.dedup();

@@ -80,3 +80,31 @@ fn a_path_that_stands_too_long_or_not_at_all_is_refused() {
         assert_eq!(a.dropped(), vec![DropReason::OutOfWindow], "next = {next}");
     }
 }
+
+/// In a phase entered by the fallback, a plan that ends at rest in T_i is flown to its end:
+/// every path the agent sends after it, until the phase completes, is that same plan (sent
+/// again under later epochs), not a new one.
+#[test]
+fn a_fallback_phase_flies_a_plan_that_ends_in_t_i_to_its_end() {
+    let mut team = Team::new(Vec::new(), Baseline::Framework);
+    team.delay_steps = 20;
+    team.record_paths = true;
+    team.run_until(8.0);
+    let ts = TargetSet::default();
+    let mut settled = 0;
+    for id in 1..=TEAM as u32 {
+        let (_, e) = team.first(id, |e| matches!(e, AgentEvent::GoalSeekingStarted { .. })).expect("goal seeking");
+        let AgentEvent::GoalSeekingStarted { goal } = e else { unreachable!() };
+        let goal = Vec3::from(*goal);
+        let (done, _) = team.first(id, |e| matches!(e, AgentEvent::SwitchCompleted { .. })).expect("completed");
+        let paths: Vec<&Candidate> =
+            team.sent.iter().filter(|(a, c)| *a == id && c.t0 < done).map(|(_, c)| c).collect();
+        let ends_in = |c: &Candidate| ts.contains(&crate::cycle::candidate_trajectory(c).final_state(), &goal);
+        if let Some(k) = paths.iter().position(|c| ends_in(c)) {
+            settled += 1;
+            let same = |c: &Candidate| (c.t0, c.start, &c.jerks) == (paths[k].t0, paths[k].start, &paths[k].jerks);
+            assert!(paths[k..].iter().all(|c| same(c)), "agent {id} replanned after a plan that ends in T_i");
+        }
+    }
+    assert!(settled > 0, "some agent's plan ended in T_i before the phase completed");
+}
