@@ -447,3 +447,30 @@ fn regression_an_agent_silent_for_good_flew_into_the_stop_the_others_predicted_f
         assert!(last.state.v.norm() < 1e-3, "it hovers: {:?}", last.state.v);
     }
 }
+
+/// Regression, issue 18 (the silent sweep): an agent whose messages do not get through still
+/// hears the others, and merged their proposals into an agreement that looked complete to it:
+/// agent 4, silent from 10 s, decided to goal-seek while the others held, and grazed agent 3
+/// later (0.180 m, 2r = 0.2 m); agent 3 from 22 s likewise (0.188 m). An agent the others do not
+/// mention for a cycle now makes no decision and does not fall back: it holds, and hovers once
+/// it knows it is unheard.
+#[test]
+fn regression_a_silent_agent_decided_on_a_merge_that_only_looked_complete() {
+    for (id, at) in [(4, 10.0), (3, 22.0)] {
+        let mut sc = scenario("paper.toml");
+        sc.faults.agents.push(AgentFault { id, at, kind: AgentFaultKind::Silent, restart_after: None });
+        let (s, sink) = run(&sc);
+        assert_eq!(s.agent_collisions, 0, "agent {id} silent from {at} s: min pair {}", s.min_pair_distance);
+        assert_safe(&s);
+        let decided = sink.events.iter().any(|e| {
+            e.agent == id
+                && e.t > at + 0.3
+                && matches!(
+                    &e.event,
+                    EventKind::Agent(AgentEvent::CycleDecision { decision, .. })
+                        if !matches!(decision, skein_core::cycle::Commit::Hold | skein_core::cycle::Commit::Wait)
+                )
+        });
+        assert!(!decided, "agent {id} decided while nobody heard it");
+    }
+}

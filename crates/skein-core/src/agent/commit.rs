@@ -142,14 +142,20 @@ impl<P: LeaderPlanner> Agent<P> {
         // team into that agent, 1 contact in 100 runs of paper-100ms at 30 % loss).
         let switch_c = self.flight.switch().map(|s| s.c);
         let switching = switch_c.is_some();
-        let view_ok = agreed.as_ref().is_some_and(|p| {
-            let s = &p.candidate.start;
-            let seen = match (switch_c, p.candidate.jerks.is_empty()) {
-                (Some(c), false) => s.p == c && s.v == Vec3::zeros() && s.a == Vec3::zeros(),
-                _ => p.complete,
-            };
-            seen && p.heard.contains_all(&required)
-        });
+        // An agent the others have not mentioned for a cycle while they hear each other has no
+        // view: its own merge of their proposals may look complete, but theirs lack it, they
+        // hold, and they will predict it by its stop (going silent at 10 s of the paper, agent 4
+        // decided to goal-seek on such a merge and later grazed agent 3, 0.18 m).
+        let mentioned = !self.liveness.unheard(me, t, self.params.planner_period);
+        let view_ok = mentioned
+            && agreed.as_ref().is_some_and(|p| {
+                let s = &p.candidate.start;
+                let seen = match (switch_c, p.candidate.jerks.is_empty()) {
+                    (Some(c), false) => s.p == c && s.v == Vec3::zeros() && s.a == Vec3::zeros(),
+                    _ => p.complete,
+                };
+                seen && p.heard.contains_all(&required)
+            });
         // Someone flies its own plans in a phase this agent, flying the formation, did not
         // start (agent/fallback.rs): it joins, whatever else the agreement says — also on a
         // note that arrived late, in a past epoch's agreement.

@@ -88,15 +88,20 @@ impl<P: LeaderPlanner> Agent<P> {
     /// [`FALLBACK_HOLDS`] in a row (framework) it goal-seeks on its own. Returns whether it did.
     ///
     /// Only holds for agents that are heard of, late, count (`missing`: the agents the
-    /// agreement lacked): one that has gone silent is waited for until it is counted lost, and
-    /// the team then flies on in formation without it (docs/network.md rule 3).
+    /// agreement lacked), and only while the others mention this agent: one that has gone
+    /// silent is waited for until it is counted lost, and the team then flies on in formation
+    /// without it (docs/network.md rule 3); a silent agent itself waits to hover.
     pub(super) fn after_hold(&mut self, epoch: u64, t: f64, missing: &[u32], out: &mut AgentOutput) -> bool {
         let me = self.params.id;
         let target = self.current_target();
         let period = self.params.planner_period;
         let late = missing.iter().all(|&m| self.liveness.unheard_for(AgentId(m), t) <= period);
+        // Nor when it is itself the one not heard (its messages do not get through while the
+        // others still hear each other): they wait for it to be counted lost, and predict it by
+        // its stop.
+        let unheard = self.liveness.unheard(me, t, period);
         let Some(cs) = &mut self.cycle else { return false };
-        cs.held = if late { cs.held + 1 } else { 0 };
+        cs.held = if late && !unheard { cs.held + 1 } else { 0 };
         let x0 = self.leader.sample(t).0;
         // Nothing to seek when the leader copy rests on the last target (the team is there).
         let at_rest = x0.v == Vec3::zeros() && x0.a == Vec3::zeros();

@@ -7,9 +7,10 @@ use crate::agent::{Flight, FALLBACK_HOLDS};
 use crate::cycle::Commit;
 use crate::message::SwitchNote;
 
-/// A proposal of agent 2 for `epoch` that merged 2, 3 and 4 and announces `note`.
+/// A proposal of agent 2 for `epoch` that merged 1 (the agent under test: the others hear it),
+/// 2, 3 and 4 and announces `note`.
 fn noted(epoch: u64, note: Option<SwitchNote>) -> Message {
-    let mut m = TestAgent::proposal(2, epoch, &[3, 4]);
+    let mut m = TestAgent::proposal(2, epoch, &[1, 3, 4]);
     if let Payload::Proposal(p) = &mut m.payload {
         p.switch = note;
     }
@@ -17,7 +18,7 @@ fn noted(epoch: u64, note: Option<SwitchNote>) -> Message {
 }
 
 /// Steps agent 1 to `t` (s), hearing its neighbours' reports and, every step, a proposal of the
-/// epoch before (late: it mentions 2, 3 and 4, but never completes the running agreement).
+/// epoch before (late: it mentions everyone, but never completes the running agreement).
 fn run_late(a: &mut TestAgent, t: f64) {
     while a.t < t - 1e-9 {
         a.hear_neighbours();
@@ -143,15 +144,7 @@ fn a_team_behind_a_slow_link_falls_back_and_completes_late() {
         closest = closest.min(team.min_distance());
     }
     for id in 1..=TEAM as u32 {
-        let c: Vec<Commit> = team
-            .events
-            .iter()
-            .filter(|(_, a, _)| *a == id)
-            .filter_map(|(_, _, e)| match e {
-                AgentEvent::CycleDecision { decision, .. } => Some(*decision),
-                _ => None,
-            })
-            .collect();
+        let c = team.decisions(id);
         let mut first = vec![Commit::Hold; FALLBACK_HOLDS as usize - 1];
         first.push(Commit::Fallback);
         assert_eq!(&c[..FALLBACK_HOLDS as usize], &first[..], "agent {id}: {c:?}");

@@ -1,7 +1,7 @@
 //! Routing of received messages: every drop reason, and the neighbour links of eq. (12).
 
 use super::*;
-use crate::message::{Candidate, Halfspace, PlaneBatch, WIRE_VERSION};
+use crate::message::{Halfspace, PlaneBatch, WIRE_VERSION};
 
 #[test]
 fn wrong_version_is_dropped() {
@@ -169,16 +169,7 @@ fn a_hovering_neighbour_is_left_out_of_eq_12() {
 #[test]
 fn regression_paths_from_origin_0_are_skipped_not_a_panic() {
     let mut a = TestAgent::cycle();
-    let c = Candidate {
-        epoch: 0,
-        next: 1,
-        cost: 0.0,
-        origin: AgentId(0),
-        t0: 0.0,
-        start: State::at_rest(Vec3::zeros()),
-        step: 0.1,
-        jerks: vec![Vec3::zeros()],
-    };
+    let c = path(0, 0, 1);
     a.send(Message::new(AgentId(2), Payload::Paths(vec![c])));
     a.step();
     assert!(!a.out.outbox.iter().any(|m| matches!(m.payload, Payload::Paths(_))), "nothing relayed");
@@ -187,16 +178,7 @@ fn regression_paths_from_origin_0_are_skipped_not_a_panic() {
 #[test]
 fn a_new_plan_of_another_agent_is_relayed_once() {
     let mut a = TestAgent::cycle();
-    let c = Candidate {
-        epoch: 0,
-        next: 1,
-        cost: 0.0,
-        origin: AgentId(3),
-        t0: 0.0,
-        start: State::at_rest(Vec3::zeros()),
-        step: 0.1,
-        jerks: vec![Vec3::zeros()],
-    };
+    let c = path(3, 0, 1);
     let relayed = |a: &TestAgent| a.out.outbox.iter().filter(|m| matches!(m.payload, Payload::Paths(_))).count();
     a.send(Message::new(AgentId(2), Payload::Paths(vec![c.clone()])));
     a.step();

@@ -278,6 +278,20 @@ impl TestAgent {
     }
 }
 
+/// A one-piece path of `origin` at rest at the origin, made in `epoch`, standing until `next`.
+pub fn path(origin: u32, epoch: u64, next: u64) -> Candidate {
+    Candidate {
+        epoch,
+        next,
+        cost: 0.0,
+        origin: AgentId(origin),
+        t0: 0.0,
+        start: State::at_rest(Vec3::zeros()),
+        step: 0.1,
+        jerks: vec![Vec3::zeros()],
+    }
+}
+
 /// What a sensor sees in an empty world.
 pub fn open_view(t: f64, p: &Vec3) -> SensorView {
     sense(&[], &[], t, p, 3.0, 2.0)
@@ -298,6 +312,8 @@ pub struct Team {
     pub down: Vec<bool>,
     /// Plans of this agent (its own and relayed) are lost on every link.
     pub lose_plans_of: Option<AgentId>,
+    /// Every message this agent sends is lost (it still receives): silent, not down.
+    pub silent: Option<AgentId>,
     /// Every message arrives this many control steps later than the next step.
     pub delay_steps: usize,
     /// Whether the own paths each agent sends are kept in `sent`.
@@ -331,6 +347,7 @@ impl Team {
             events,
             down: vec![false; TEAM],
             lose_plans_of: None,
+            silent: None,
             delay_steps: 0,
             record_paths: false,
             sent: Vec::new(),
@@ -367,6 +384,9 @@ impl Team {
                 (Payload::Paths(list), Some(x)) => list.iter().any(|c| c.origin == x),
                 _ => false,
             };
+            if self.silent == Some(AgentId(i as u32 + 1)) {
+                continue;
+            }
             for n in neighbours(i as u32 + 1) {
                 next[n.index()].extend(self.outs[i].outbox.iter().filter(|m| !lost(m)).cloned());
             }
@@ -400,6 +420,18 @@ impl Team {
             }
         }
         d
+    }
+
+    /// Agent `id`'s commit decisions, in order.
+    pub fn decisions(&self, id: u32) -> Vec<crate::cycle::Commit> {
+        self.events
+            .iter()
+            .filter(|(_, a, _)| *a == id)
+            .filter_map(|(_, _, e)| match e {
+                AgentEvent::CycleDecision { decision, .. } => Some(*decision),
+                _ => None,
+            })
+            .collect()
     }
 
     /// The first event of agent `id` that `f` picks, with its time.

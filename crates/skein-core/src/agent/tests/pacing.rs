@@ -39,15 +39,7 @@ fn a_team_behind_a_300_ms_link_plans_at_its_pace_and_completes() {
         let paced: Vec<_> = paths.iter().filter(|(e, n)| n - e > 1).collect();
         assert!(!paced.is_empty(), "agent {id}: {paths:?}");
         assert!(paced.iter().all(|(_, n)| n % period == 0), "agent {id}: {paths:?}");
-        let decisions: Vec<Commit> = team
-            .events
-            .iter()
-            .filter(|(_, a, _)| *a == id)
-            .filter_map(|(_, _, e)| match e {
-                AgentEvent::CycleDecision { decision, .. } => Some(*decision),
-                _ => None,
-            })
-            .collect();
+        let decisions = team.decisions(id);
         // It falls back after holds only (the first ones before anyone is heard of at all).
         let fell = decisions.iter().position(|d| *d == Commit::Fallback).expect("a fallback");
         assert!(fell >= FALLBACK_HOLDS as usize - 1, "agent {id}: {decisions:?}");
@@ -65,17 +57,7 @@ fn a_path_that_stands_too_long_or_not_at_all_is_refused() {
     for next in [0, 1, 2 + MAX_PLAN_PERIOD + 1, u64::MAX] {
         let mut a = TestAgent::cycle();
         a.step();
-        let c = Candidate {
-            epoch: 1,
-            next,
-            cost: 0.0,
-            origin: AgentId(3),
-            t0: 0.0,
-            start: State::at_rest(Vec3::zeros()),
-            step: 0.1,
-            jerks: vec![Vec3::zeros()],
-        };
-        a.send(Message::new(AgentId(2), Payload::Paths(vec![c])));
+        a.send(Message::new(AgentId(2), Payload::Paths(vec![path(3, 1, next)])));
         a.step();
         assert_eq!(a.dropped(), vec![DropReason::OutOfWindow], "next = {next}");
     }
