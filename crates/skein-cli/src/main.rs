@@ -52,6 +52,10 @@ enum Command {
         /// here, one agent process each, over Zenoh on loopback).
         #[arg(long, default_value = "inproc")]
         transport: String,
+        /// Also write run.mcap (Foxglove's schemas: vehicles, obstacles, regions, plans, fields of
+        /// view, ‖v‖/‖a‖/‖j‖ and formation error, events) to open in Foxglove.
+        #[arg(long)]
+        mcap: bool,
         #[command(flatten)]
         faults: FaultFlags,
         #[command(flatten, next_help_heading = "Zenoh transport (only with --transport zenoh)")]
@@ -102,6 +106,9 @@ enum Command {
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
+        /// Also write run.mcap (see `skein run --mcap`).
+        #[arg(long)]
+        mcap: bool,
         #[command(flatten)]
         faults: FaultFlags,
         #[command(flatten, next_help_heading = "Zenoh")]
@@ -341,6 +348,8 @@ pub struct NetFlags {
     pub insecure: bool,
     /// See [`ZenohFlags`].
     pub quic: bool,
+    /// Also write run.mcap (`--mcap`; the world's run folder).
+    pub mcap: bool,
 }
 
 /// The loopback port base of processes started apart.
@@ -361,6 +370,7 @@ impl NetFlags {
             keys: z.keys,
             insecure: z.insecure,
             quic: z.quic,
+            mcap: false,
         }
     }
 }
@@ -461,8 +471,7 @@ fn run(
             )))
         }
     }
-    let _ = net;
-    let (folder, mut sink) = open_run_folder(&out, quiet)?;
+    let (folder, mut sink) = open_run_folder(&out, quiet, net.mcap.then_some(&sc))?;
     let bar = progress_bar(&sc, quiet)?;
     let period = sc.control_period();
     let start = Instant::now();
@@ -489,10 +498,19 @@ fn output_error(e: OutputError) -> Failure {
 
 /// Starts writing the run folder `out` (before the run, so that a folder that may not be
 /// replaced is refused before any time is spent) with its streaming writer.
-pub fn open_run_folder(out: &Path, quiet: bool) -> Result<(OwnedFolder, RunWriter), Failure> {
+/// With `mcap`, the writer records run.mcap too.
+pub fn open_run_folder(out: &Path, quiet: bool, mcap: Option<&Scenario>) -> Result<(OwnedFolder, RunWriter), Failure> {
+    if cfg!(not(feature = "mcap")) && mcap.is_some() {
+        return Err(bad_input("--mcap: this build of skein has no mcap feature (build it with --features mcap)"));
+    }
     let folder = OwnedFolder::create(out, "run").map_err(output_error)?;
     note_cleaned(&folder, quiet);
-    let writer = RunWriter::new(&folder).map_err(failure)?;
+    #[allow(unused_mut)] // written to only with the mcap feature
+    let mut writer = RunWriter::new(&folder).map_err(failure)?;
+    #[cfg(feature = "mcap")]
+    if let Some(sc) = mcap {
+        writer.record_mcap(&folder, sc).map_err(failure)?;
+    }
     Ok((folder, writer))
 }
 
@@ -629,8 +647,9 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Command::Run { scenario, out, reproducible, quiet, transport, faults, zenoh, world, agent } => {
-            let net = NetFlags::new(zenoh, Some(world), Some(agent), 0);
+        Command::Run { scenario, out, reproducible, quiet, transport, mcap, faults, zenoh, world, agent } => {
+            let mut net = NetFlags::new(zenoh, Some(world), Some(agent), 0);
+            net.mcap = mcap;
             run(&scenario, out, reproducible, quiet, &transport, &faults, &net)
         }
         #[cfg(feature = "zenoh")]
@@ -640,8 +659,9 @@ fn main() -> ExitCode {
             net::agent(&sc, id, &net, rejoin_at)
         }),
         #[cfg(feature = "zenoh")]
-        Command::World { scenario, out, reproducible, quiet, faults, zenoh, world } => {
-            let net = NetFlags::new(zenoh, Some(world), None, DEFAULT_PORT_BASE);
+        Command::World { scenario, out, reproducible, quiet, mcap, faults, zenoh, world } => {
+            let mut net = NetFlags::new(zenoh, Some(world), None, DEFAULT_PORT_BASE);
+            net.mcap = mcap;
             load(&scenario).and_then(|(mut sc, text)| {
                 faults.apply(&mut sc)?;
                 let out = out.unwrap_or_else(|| default_out(&sc.name, ""));

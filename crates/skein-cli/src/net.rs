@@ -84,7 +84,7 @@ pub fn world(
         startup_timeout: Duration::from_millis(net.connect_timeout_ms.max(5000) * 2),
         security: skein_net::security::select(net.keys.as_deref(), net.insecure, n as usize, 0).map_err(bad_input)?,
     };
-    let (folder, mut sink) = open_run_folder(out, quiet)?;
+    let (folder, mut sink) = open_run_folder(out, quiet, net.mcap.then_some(sc))?;
     let bar = progress_bar(sc, quiet)?;
     let period = sc.control_period();
     let start = Instant::now();

@@ -21,6 +21,8 @@ pub mod fleet;
 pub mod folder;
 #[cfg(feature = "report")]
 pub mod journal;
+#[cfg(feature = "mcap")]
+pub mod mcap;
 pub mod metrics;
 #[cfg(feature = "report")]
 pub mod output;

@@ -215,6 +215,8 @@ pub struct RunWriter {
     error: Option<OutputError>,
     plot: PlotData,
     dir: PathBuf,
+    #[cfg(feature = "mcap")]
+    mcap: Option<crate::mcap::McapRecorder>,
 }
 
 impl RunWriter {
@@ -231,7 +233,18 @@ impl RunWriter {
             error: None,
             plot: PlotData::new(),
             dir: folder.dir().to_path_buf(),
+            #[cfg(feature = "mcap")]
+            mcap: None,
         })
+    }
+
+    /// Also records the run into `run.mcap` in `folder` (Foxglove's schemas; [`crate::mcap`]).
+    /// Call before the run starts.
+    #[cfg(feature = "mcap")]
+    pub fn record_mcap(&mut self, folder: &OwnedFolder, sc: &Scenario) -> Result<(), OutputError> {
+        let file = folder.create_file("run.mcap")?;
+        self.mcap = Some(crate::mcap::McapRecorder::new(file, folder.dir().join("run.mcap"), sc)?);
+        Ok(())
     }
 
     fn put(&mut self, events: bool) {
@@ -264,6 +277,10 @@ impl RunWriter {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
+        #[cfg(feature = "mcap")]
+        if let Some(m) = self.mcap.take() {
+            m.close()?;
+        }
         for (w, name) in [(self.traj.take(), "trajectory.csv"), (self.events.take(), "events.jsonl")] {
             if let Some(w) = w {
                 finish_file(w, &folder.dir().join(name))?;
@@ -286,14 +303,33 @@ impl Sink for RunWriter {
         push_sample_line(&mut self.line, row);
         self.put(false);
         self.plot.sample(row);
+        #[cfg(feature = "mcap")]
+        if let Some(m) = self.mcap.as_mut() {
+            m.sample(row);
+        }
     }
     fn event(&mut self, event: &EventRecord) {
         self.line.clear();
         push_event_line(&mut self.line, event);
         self.put(true);
         self.plot.event(event);
+        #[cfg(feature = "mcap")]
+        if let Some(m) = self.mcap.as_mut() {
+            m.event(event);
+        }
     }
-    fn agent_step(&mut self, _id: AgentId, _input: &AgentInput<'_>, _output: &AgentOutput) {}
+    fn agent_step(&mut self, _id: AgentId, _input: &AgentInput<'_>, _output: &AgentOutput) {
+        #[cfg(feature = "mcap")]
+        if let Some(m) = self.mcap.as_mut() {
+            m.agent_step(_id, _input, _output);
+        }
+    }
+    #[cfg(feature = "mcap")]
+    fn common_region(&mut self, t: f64, region: &skein_core::agent::CommonSnapshot) {
+        if let Some(m) = self.mcap.as_mut() {
+            m.common_region(t, region);
+        }
+    }
 }
 
 /// Writes the complete run folder at `out` from a run kept in memory (atomically replaced).

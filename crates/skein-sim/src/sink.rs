@@ -2,7 +2,7 @@
 //! for every recorded sample and every event, and never formats output itself.
 
 use serde::Serialize;
-use skein_core::agent::{AgentEvent, AgentInput, AgentOutput, Mode};
+use skein_core::agent::{AgentEvent, AgentInput, AgentOutput, CommonSnapshot, Mode};
 use skein_core::dynamics::{State, Vec3};
 use skein_core::graph::AgentId;
 
@@ -162,6 +162,9 @@ pub trait Sink {
     fn event(&mut self, _event: &EventRecord) {}
     /// Everything an agent saw and returned in one step (for replay and debugging).
     fn agent_step(&mut self, _id: AgentId, _input: &AgentInput<'_>, _output: &AgentOutput) {}
+    /// A new common region (Algorithm 1's result for an epoch, as the first live agent holds
+    /// it), once per epoch at time `t` (s), for viewers (run.mcap).
+    fn common_region(&mut self, _t: f64, _region: &CommonSnapshot) {}
 }
 
 /// A sink that drops everything (benchmarks, metric-only runs).

@@ -209,6 +209,8 @@ pub struct Simulation<F: Fleet = LocalFleet<PerfectLinks>> {
     region_stats: RegionTally,
     /// Plot instants still to snapshot, as epochs.
     snapshot_epochs: Vec<u64>,
+    /// Epoch of the latest common region handed to the sink.
+    region_epoch: Option<u64>,
     /// Followers' positions (the sensors' centres) at the latest epoch start, m.
     epoch_positions: Vec<[f64; 3]>,
     timeline: Vec<TimelineEntry>,
@@ -378,6 +380,7 @@ impl<F: Fleet> Simulation<F> {
             leader_events: Vec::new(),
             sensing: scenario.sensing_obstacles(),
             region_stats: RegionTally::default(),
+            region_epoch: None,
             snapshot_epochs: scenario
                 .regions
                 .as_ref()
@@ -660,6 +663,12 @@ impl<F: Fleet> Simulation<F> {
         }
         self.watch_leader_and_team(sink, t);
         self.snapshot(sink, t);
+        if let Some(c) = self.fleet.common_region() {
+            if self.region_epoch.is_none_or(|e| e < c.epoch) {
+                self.region_epoch = Some(c.epoch);
+                sink.common_region(t, c);
+            }
+        }
         if self.k.is_multiple_of(self.scenario.record_every()) {
             self.record(sink, t);
         }

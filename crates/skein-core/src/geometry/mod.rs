@@ -10,6 +10,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod lp;
+mod mesh;
 pub mod minnorm;
 
 use nalgebra::{SMatrix, SVector};
