@@ -16,8 +16,9 @@
 //! | `/agent_<id>/metrics`, `/leader/metrics` | JSON (`skein.Metrics`, JSON schema) | every recorded instant: ‖v‖, ‖a‖, ‖j‖ and their limits, mode, formation error ‖p_i − p_0 − Δp_i‖ |
 //! | `/events` | `foxglove.Log` | every event of events.jsonl, its JSON line as the message; contacts, violations, faults and stops as warnings |
 //!
-//! Plans and the common region come from the agents' outputs, which the in-process fleet hands
-//! to the sink; a run whose agents are processes (`--transport zenoh`) has every other topic.
+//! Plans come from the agents' outgoing messages, which only the in-process fleet hands to the
+//! sink; a run whose agents are processes (`--transport zenoh`) has every topic but `/plans`
+//! and `/leader_plan`.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -186,7 +187,7 @@ pub struct McapRecorder {
     moving: Vec<(usize, Obstacle)>,
     /// The epoch of each agent's latest drawn own path.
     drawn_paths: BTreeMap<u32, u64>,
-    /// The cheapest leader plan proposed in the latest epoch: (epoch, cost, origin, plan).
+    /// The cheapest leader plan proposed in the latest epoch (lowest cost, then origin).
     leader_best: Option<Candidate>,
     line: String,
 }
