@@ -238,6 +238,38 @@ fn a_crash_without_the_cycle_stops_the_team_and_the_restarted_agent_hovers() {
     }
 }
 
+/// Without the cycle nothing but a neighbour's own reports reaches an agent, so every
+/// non-neighbour used to be "lost" at 0.755 s of every fault-free run (63,420 events for 256
+/// agents, issue 21), filling the replay page's event list; the neighbours of a crashed agent
+/// still count it lost.
+#[test]
+fn regression_runs_without_the_cycle_counted_every_non_neighbour_lost() {
+    let lost = |sink: &MemorySink| -> Vec<(u32, u32)> {
+        sink.events
+            .iter()
+            .filter_map(|e| match e.event {
+                EventKind::Agent(AgentEvent::AgentLost { member, .. }) => Some((e.agent, member)),
+                _ => None,
+            })
+            .collect()
+    };
+    let mut sc = scenario("free-space.toml");
+    let (_, sink) = run(&sc);
+    assert_eq!(lost(&sink), [], "nobody is lost in a fault-free run");
+    sc.faults.agents.push(AgentFault { id: 2, at: 5.0, kind: AgentFaultKind::Crash, restart_after: None });
+    let (_, sink) = run(&sc);
+    let mut by: Vec<u32> = lost(&sink)
+        .iter()
+        .map(|&(by, member)| {
+            assert_eq!(member, 2, "only the crashed agent is lost");
+            by
+        })
+        .collect();
+    by.sort_unstable();
+    let neighbours: Vec<u32> = sc.graph.neighbours(skein_core::AgentId(2)).iter().map(|a| a.0).collect();
+    assert_eq!(by, neighbours, "each neighbour of the crashed agent counts it lost, once");
+}
+
 #[test]
 fn a_restarted_agent_in_the_paper_rejoins_at_the_next_switch() {
     let mut sc = scenario("paper.toml");

@@ -27,6 +27,10 @@ const STOP_BOX_MARGIN: f64 = 0.03;
 pub struct Liveness {
     /// Per team member (by index): when it was last heard of, directly or through others, s.
     heard_at: Vec<f64>,
+    /// Per team member: whether this agent can know it is alive, so that silence means it is
+    /// lost (everyone in the cycle, whose floods carry who was heard; only the neighbours
+    /// without it: nothing else reaches the agent).
+    judged: Vec<bool>,
     /// Team members counted lost.
     lost: Vec<bool>,
     /// The latest silence alarm handled, s.
@@ -43,11 +47,24 @@ impl Liveness {
     pub fn new(team: usize, t0: f64) -> Self {
         Self {
             heard_at: vec![t0; team],
+            judged: vec![true; team],
             lost: vec![false; team],
             alarm: None,
             pending: None,
             flood_seen: f64::NEG_INFINITY,
         }
+    }
+
+    /// Judges only `me` and its `neighbours` (an agent without the cycle hears of nobody else:
+    /// the others' silence says nothing about them). Ids outside the team are ignored.
+    pub fn only_neighbours(mut self, me: AgentId, neighbours: &[AgentId]) -> Self {
+        self.judged.iter_mut().for_each(|j| *j = false);
+        for m in neighbours.iter().chain([&me]) {
+            if let Some(j) = m.0.checked_sub(1).and_then(|i| self.judged.get_mut(i as usize)) {
+                *j = true;
+            }
+        }
+        self
     }
 
     /// Records evidence that member `m` is alive at `t` (s). Ids outside the team are ignored.
@@ -62,7 +79,7 @@ impl Liveness {
     pub fn tick(&mut self, t: f64, me: AgentId, limit: f64, events: &mut Vec<AgentEvent>) -> bool {
         let mut newly_lost = false;
         for k in 0..self.heard_at.len() {
-            if k == me.index() {
+            if k == me.index() || !self.judged[k] {
                 continue;
             }
             let silent_for = t - self.heard_at[k];

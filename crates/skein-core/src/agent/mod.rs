@@ -247,7 +247,11 @@ impl<P: LeaderPlanner> Agent<P> {
                 params.cycle.map(|c| (c.control_period, c.commit_steps)),
             ),
             links: NeighbourLinks::new(&params.neighbours, t0),
-            liveness: Liveness::new(team, t0),
+            liveness: if cycle.is_some() {
+                Liveness::new(team, t0)
+            } else {
+                Liveness::new(team, t0).only_neighbours(params.id, &params.neighbours)
+            },
             admission: Admission::new(&params),
             params,
             offset,
