@@ -130,6 +130,26 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         repeats: usize,
     },
+    /// Export a run folder for flight: `crazyswarm2` writes one piecewise-polynomial trajectory
+    /// per Crazyflie (Crazyswarm2's uploadTrajectory format), crazyflies.yaml, fly.py.
+    #[command(
+        after_help = "Examples:\n  skein export crazyswarm2 runs/paper --out runs/paper-cf\n  skein export crazyswarm2 runs/forest16 --out cf --max-error 0.005"
+    )]
+    Export {
+        /// Format: crazyswarm2.
+        format: String,
+        /// The run folder (written by `skein run`).
+        run: PathBuf,
+        /// Folder to write (default: <RUN>-crazyswarm2); replaced atomically if skein wrote it.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Largest position error of the fitted polynomials against the simulated flight, m.
+        #[arg(long, default_value_t = 0.01)]
+        max_error: f64,
+        /// Most polynomial pieces per upload (the Crazyflie's trajectory memory holds about 31).
+        #[arg(long, default_value_t = 31)]
+        max_pieces: usize,
+    },
     /// Run many random scenarios of a family in parallel and write runs.csv, report.json and
     /// report.md (methods side by side).
     #[command(
@@ -484,6 +504,50 @@ fn run(
     report_run(&sc, &text, folder, sink, summary, wall, reproducible, quiet, &[])
 }
 
+/// `skein export FORMAT RUN`: fits, checks, writes the folder and prints what it did.
+fn export(format: &str, run: &Path, out: Option<PathBuf>, max_error: f64, max_pieces: usize) -> Result<(), Failure> {
+    use skein_sim::export::{ExportError, ExportSettings};
+    if format != "crazyswarm2" {
+        return Err(bad_input(format!("export format must be \"crazyswarm2\", got \"{format}\"")));
+    }
+    let settings = ExportSettings { max_error, max_pieces, ..ExportSettings::default() };
+    let start = Instant::now();
+    let e = skein_sim::export::export(run, &settings).map_err(|e| match e {
+        ExportError::Io { .. } => failure(e),
+        _ => bad_input(e),
+    })?;
+    let out = out.unwrap_or_else(|| {
+        let name = run.file_name().map_or("run".into(), |n| n.to_string_lossy().into_owned());
+        run.with_file_name(format!("{name}-crazyswarm2"))
+    });
+    check_out_path(&out).map_err(bad_input)?;
+    skein_sim::output::write_files(&out, "export", &skein_sim::export::files(&e)).map_err(output_error)?;
+    let worst = e.vehicles.iter().map(|v| v.max_error).fold(0.0, f64::max);
+    let pieces: Vec<String> = e
+        .vehicles
+        .iter()
+        .map(|v| v.uploads.iter().map(|p| p.pieces.len().to_string()).collect::<Vec<_>>().join("+"))
+        .collect();
+    println!(
+        "{}: {} vehicles, {} upload(s), pieces per vehicle {}; position error ≤ {:.4} m (bound {}), closest pair {:.3} m; {:.2} s",
+        out.display(),
+        e.vehicles.len(),
+        e.splits.len() + 1,
+        pieces.join(" "),
+        worst,
+        settings.max_error,
+        e.min_pair_distance,
+        start.elapsed().as_secs_f64()
+    );
+    if e.time_scale > 1.0 {
+        println!(
+            "  flown {:.3} times slower than simulated (the same paths, all vehicles alike): the polynomials cannot follow the planner's jerk steps and would exceed a limit at full speed",
+            e.time_scale
+        );
+    }
+    Ok(())
+}
+
 /// `runs/<prefix><scenario name as a folder name>`: a scenario's name never makes a path.
 pub fn default_out(name: &str, prefix: &str) -> PathBuf {
     PathBuf::from("runs").join(folder_name(&format!("{prefix}{name}")))
@@ -669,6 +733,7 @@ fn main() -> ExitCode {
                 net::world(&sc, &text, &out, reproducible, quiet, &net, None)
             })
         }
+        Command::Export { format, run, out, max_error, max_pieces } => export(&format, &run, out, max_error, max_pieces),
         Command::Region { scene, json, repeats } => {
             region::region(&scene, json.as_deref(), repeats).map_err(|(code, message)| Failure { code, message })
         }

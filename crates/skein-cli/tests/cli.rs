@@ -589,3 +589,39 @@ fn batch_resumes_from_its_journal() {
     assert!(!c.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn export_crazyswarm2_writes_the_folder_or_refuses_in_one_line_and_writes_nothing() {
+    let d = tmp("export");
+    let run = d.join("run");
+    run_to(&run, &["--mcap"]);
+    assert!(run.join("run.mcap").is_file(), "--mcap writes run.mcap");
+    let out = d.join("cf");
+    let o = skein(&["export", "crazyswarm2", run.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["cf1.csv", "cf4.csv", "crazyflies.yaml", "fly.py", "export.json", "README.md"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    // A bound no fit meets: exit 2, one line naming the agent and the numbers, nothing written.
+    let none = d.join("none");
+    let o = skein(&[
+        "export",
+        "crazyswarm2",
+        run.to_str().unwrap(),
+        "--out",
+        none.to_str().unwrap(),
+        "--max-error",
+        "1e-7",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("agent 1") && err.contains("nothing was written"), "{err}");
+    assert!(!none.exists());
+    // Not a run folder; an unknown format.
+    let o = skein(&["export", "crazyswarm2", d.to_str().unwrap(), "--out", none.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a run folder written by skein"));
+    let o = skein(&["export", "px4", run.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -41,7 +41,8 @@ pub struct Marker {
 }
 
 impl Marker {
-    fn read(dir: &Path) -> Option<Marker> {
+    /// The marker of `dir`, if it holds a readable one of this format.
+    pub fn read(dir: &Path) -> Option<Marker> {
         let text = fs::read_to_string(dir.join(MARKER)).ok()?;
         // A marker is small; anything large is not ours.
         if text.len() > 1 << 20 {

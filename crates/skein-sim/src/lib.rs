@@ -14,6 +14,8 @@ pub mod arrival;
 #[cfg(feature = "report")]
 pub mod batch;
 #[cfg(feature = "report")]
+pub mod export;
+#[cfg(feature = "report")]
 pub mod fault_study;
 pub mod faults;
 pub mod fleet;

@@ -8,7 +8,7 @@
 //! obstacle clearance against 0, a lower bound from the faces).
 //!
 //! Every picture keeps its legend in a panel beside the data, never over it; labels that would
-//! overlap others are moved or left out ([`Labels`]); up to [`PALETTE`]'s eight followers have
+//! overlap others are moved or left out; up to [`PALETTE`]'s eight followers have
 //! their own colours (none of them red, the colour of limits and targets), larger teams a
 //! colour map over their ids with the legend compacted into one range. Drawn with plotters;
 //! text uses the DejaVu Sans font shipped in `assets/fonts/` (embedded in the binary), so no
