@@ -530,9 +530,9 @@ impl Node {
         let pending_events = std::mem::take(&mut self.out.events);
         let agent = self.agent.as_mut().expect("agent");
         let input = AgentInput { t: tick.t, measured: tick.measured, inbox: &self.inbox, view: tick.view.as_ref() };
-        let clock = Instant::now();
+        let clock = skein_sim::cpu::thread_seconds();
         agent.step(&input, &mut self.out);
-        let compute = clock.elapsed().as_secs_f64();
+        let compute = skein_sim::cpu::thread_seconds() - clock;
         self.last_k = Some(tick.k);
         let events: Vec<WireEvent> = std::mem::take(&mut self.start_events)
             .into_iter()

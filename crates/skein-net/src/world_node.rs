@@ -415,7 +415,8 @@ impl Fleet for RemoteFleet {
                     r.alive = true;
                     r.output.jerk = c.jerk;
                     r.output.events = c.events.into_iter().map(|e| e.0).collect();
-                    r.compute = c.compute;
+                    // A peer's number: only a finite, plausible one enters the statistics.
+                    r.compute = if c.compute.is_finite() { c.compute.clamp(0.0, 60.0) } else { 0.0 };
                     r.bytes_sent = c.bytes_sent;
                     r.map_bytes = c.map_bytes;
                     self.modes[i] = c.mode;

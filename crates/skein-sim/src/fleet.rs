@@ -282,9 +282,9 @@ impl<L: LinkModel> Fleet for LocalFleet<L> {
             let input = AgentInput { t, measured: measured[i], inbox: &self.inboxes[i], view: views[i].as_ref() };
             // Compute time is measured here, outside the pure agent; it never enters the
             // outputs of a reproducible run.
-            let clock = std::time::Instant::now();
+            let clock = crate::cpu::thread_seconds();
             self.agents[i].step(&input, &mut r.output);
-            r.compute = clock.elapsed().as_secs_f64();
+            r.compute = crate::cpu::thread_seconds() - clock;
             sink.agent_step(AgentId::from_index(i), &input, &r.output);
         }
         for i in 0..self.agents.len() {

@@ -13,6 +13,7 @@
 pub mod arrival;
 #[cfg(feature = "report")]
 pub mod batch;
+pub mod cpu;
 #[cfg(feature = "report")]
 pub mod export;
 #[cfg(feature = "report")]

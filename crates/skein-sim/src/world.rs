@@ -174,9 +174,11 @@ pub struct RunSummary {
     pub time_to_goal: Option<f64>,
     /// Time the virtual leader reached the last target, s (null if it did not).
     pub leader_time_to_goal: Option<f64>,
-    /// Mean compute time of one agent's cycle, ms (null in reproducible runs).
+    /// Mean compute time of one agent's cycle, ms: the thread CPU time of all its steps in one
+    /// epoch (null in reproducible runs).
     pub cycle_compute_mean_ms: Option<f64>,
-    /// Compute time of one agent's cycle (all its steps in one epoch), ms: [median, p99, max]
+    /// Compute time of one agent's cycle (the thread CPU time of all its steps in one epoch),
+    /// ms: [median, p99, max]
     /// (filled by the caller from [`Simulation::cycle_times`]; null in reproducible runs).
     pub cycle_compute_ms: Option<[f64; 3]>,
     /// Regions and Algorithm 1 (null when the scenario grows no regions).

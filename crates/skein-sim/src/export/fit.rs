@@ -249,13 +249,13 @@ pub fn peaks(poly: &Polynomials, rate: f64) -> [f64; 3] {
 mod tests {
     use super::*;
 
-    fn sampled(f: impl Fn(f64) -> [[f64; 3]; 3], t1: f64, rate: f64) -> Vec<Sample> {
+    fn sampled(f: impl Fn(f64) -> [[f64; 3]; 4], t1: f64, rate: f64) -> Vec<Sample> {
         let n = (t1 * rate) as usize;
         (0..=n)
             .map(|i| {
                 let t = i as f64 / rate;
-                let [p, v, a] = f(t);
-                Sample { t, p, v, a, j: [0.0; 3] }
+                let [p, v, a, j] = f(t);
+                Sample { t, p, v, a, j }
             })
             .collect()
     }
@@ -271,7 +271,11 @@ mod tests {
 
     #[test]
     fn a_cubic_is_fitted_exactly_by_one_piece() {
-        let s = sampled(|t| [[t * t * t, 1.0 - t, 2.0], [3.0 * t * t, -1.0, 0.0], [6.0 * t, 0.0, 0.0]], 2.0, 50.0);
+        let s = sampled(
+            |t| [[t * t * t, 1.0 - t, 2.0], [3.0 * t * t, -1.0, 0.0], [6.0 * t, 0.0, 0.0], [6.0, 0.0, 0.0]],
+            2.0,
+            50.0,
+        );
         let p = fit(&s, 1).unwrap();
         assert!(max_error(&p, &s) < 1e-9, "{}", max_error(&p, &s));
         assert!((p.at(1.0, 3)[0] - 6.0).abs() < 1e-6);
@@ -286,6 +290,7 @@ mod tests {
                     [(w * t).sin(), (w * t).cos(), 0.1 * t],
                     [w * (w * t).cos(), -w * (w * t).sin(), 0.1],
                     [-w * w * (w * t).sin(), -w * w * (w * t).cos(), 0.0],
+                    [-w * w * w * (w * t).cos(), w * w * w * (w * t).sin(), 0.0],
                 ]
             },
             10.0,

@@ -74,27 +74,34 @@ fn no_region_means_no_agreement_keep_and_brake() {
 }
 
 /// Rule 3: a member nobody mentions for max(stale_after, 3 cycles) is lost, and back when heard.
+/// In free flight only a neighbour's own reports reach the agent, so only neighbours are judged:
+/// the non-neighbour 3, of whom nothing could be heard, is never counted lost (it was, at 0.75 s
+/// of every run without the cycle, issue 21).
 #[test]
 fn rule_3_a_silent_member_is_lost_then_back() {
     let mut a = TestAgent::free();
-    // 2 and 4 report; nobody mentions 3 (free flight: no proposals or batches carry it).
-    while a.t < 0.8 {
+    // 2 reports throughout; the neighbour 4 falls silent from 0.1 s to 1.2 s; 3 is not a
+    // neighbour.
+    while a.t < 1.6 {
         a.send(TestAgent::report(2, a.t));
-        a.send(TestAgent::report(4, a.t));
+        if a.t < 0.1 || a.t >= 1.2 {
+            a.send(TestAgent::report(4, a.t));
+        }
         a.step();
     }
-    let lost: Vec<(f64, u32)> = a
+    let changes: Vec<(f64, u32, bool)> = a
         .events
         .iter()
         .filter_map(|(t, e)| match e {
-            AgentEvent::AgentLost { member, .. } => Some((*t, *member)),
+            AgentEvent::AgentLost { member, .. } => Some((*t, *member, true)),
+            AgentEvent::AgentBack { member } => Some((*t, *member, false)),
             _ => None,
         })
         .collect();
-    assert_eq!(lost.len(), 1);
-    assert_eq!(lost[0].1, 3);
-    assert!((lost[0].0 - 0.75).abs() <= 2.0 * H, "lost after 3 cycles of 0.25 s, at {}", lost[0].0);
-    assert!(a.agent.liveness.is_lost(AgentId(3)));
+    assert_eq!(changes.iter().map(|c| (c.1, c.2)).collect::<Vec<_>>(), [(4, true), (4, false)], "{changes:?}");
+    assert!((changes[0].0 - 0.85).abs() <= 2.0 * H, "lost after 3 cycles of 0.25 s of silence, at {}", changes[0].0);
+    assert!((changes[1].0 - 1.2).abs() <= 2.0 * H, "back when heard, at {}", changes[1].0);
+    assert!(!a.agent.liveness.is_lost(AgentId(3)) && !a.agent.liveness.is_lost(AgentId(4)));
 }
 
 /// Rule 3: a lost neighbour's stop is relayed to everyone at once (as a plan at rest).
