@@ -602,6 +602,10 @@ fn export_crazyswarm2_writes_the_folder_or_refuses_in_one_line_and_writes_nothin
     for f in ["cf1.csv", "cf4.csv", "crazyflies.yaml", "fly.py", "export.json", "README.md"] {
         assert!(out.join(f).is_file(), "{f}");
     }
+    // fly.py is valid Python (compiled, not run: crazyflie_py needs a Crazyswarm2 workspace).
+    if let Ok(o) = Command::new("python3").arg("-m").arg("py_compile").arg(out.join("fly.py")).output() {
+        assert!(o.status.success(), "fly.py: {}", String::from_utf8_lossy(&o.stderr));
+    }
     // A bound no fit meets: exit 2, one line naming the agent and the numbers, nothing written.
     let none = d.join("none");
     let o = skein(&[

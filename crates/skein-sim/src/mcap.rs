@@ -95,13 +95,7 @@ fn mode_color(mode: Option<Mode>) -> Color {
 }
 
 fn mode_name(r: &SampleRow) -> &'static str {
-    match (r.mode, r.jumped) {
-        (Some(Mode::Consensus), _) => "consensus",
-        (Some(Mode::Switching), _) => "switching",
-        (Some(Mode::GoalSeeking), _) => "goal_seeking",
-        (None, false) => "leader",
-        (None, true) => "leader_jump",
-    }
+    crate::replay::MODES[crate::replay::mode_code(r) as usize]
 }
 
 fn frame_of(agent: u32) -> String {

@@ -129,10 +129,12 @@ struct Ev {
     text: String,
 }
 
-/// Mode codes of the page: index into this list.
-const MODES: &[&str] = &["consensus", "switching", "goal_seeking", "leader", "leader_jump"];
+/// Mode codes of the page: index into this list (trajectory.csv's mode names; run.mcap's
+/// metrics use them too).
+pub(crate) const MODES: &[&str] = &["consensus", "switching", "goal_seeking", "leader", "leader_jump"];
 
-fn mode_code(r: &SampleRow) -> u8 {
+/// A row's index into [`MODES`].
+pub(crate) fn mode_code(r: &SampleRow) -> u8 {
     match (r.mode, r.jumped) {
         (Some(Mode::Consensus), _) => 0,
         (Some(Mode::Switching), _) => 1,
