@@ -254,11 +254,7 @@ impl McapRecorder {
     fn write_scene(&mut self, sc: &Scenario) {
         let mut entities = Vec::new();
         for (k, o) in sc.obstacles.iter().enumerate() {
-            let v = match o {
-                Obstacle::Box { velocity, .. } | Obstacle::Polytope { velocity, .. } => *velocity,
-                Obstacle::Points { .. } => Vec3::zeros(),
-            };
-            if v != Vec3::zeros() {
+            if o.velocity() != Vec3::zeros() {
                 self.moving.push((k, o.clone()));
             }
             entities.push(Self::obstacle_entity(0.0, k, o, Vec3::zeros()));
@@ -354,17 +350,7 @@ impl McapRecorder {
         self.vehicles.log_with_time(&SceneUpdate { deletions: Vec::new(), entities: vehicles }, time);
         self.tf.log_with_time(&FrameTransforms { transforms }, time);
         if !self.moving.is_empty() {
-            let entities = self
-                .moving
-                .iter()
-                .map(|(k, o)| {
-                    let v = match o {
-                        Obstacle::Box { velocity, .. } | Obstacle::Polytope { velocity, .. } => *velocity,
-                        Obstacle::Points { .. } => Vec3::zeros(),
-                    };
-                    Self::obstacle_entity(t, *k, o, v * t)
-                })
-                .collect();
+            let entities = self.moving.iter().map(|(k, o)| Self::obstacle_entity(t, *k, o, o.velocity() * t)).collect();
             self.scene.log_with_time(&SceneUpdate { deletions: Vec::new(), entities }, time);
         }
         self.instant = rows;

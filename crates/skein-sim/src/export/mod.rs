@@ -360,20 +360,16 @@ pub fn export(dir: &Path, st: &ExportSettings) -> Result<Export, ExportError> {
             continue;
         }
         let time_scale = time_scale(&sc, scale, st)?;
+        let t0 = team.iter().map(|(_, r)| r[0].t).fold(f64::INFINITY, f64::min);
         if time_scale > 1.0 {
             // The whole team slowed alike: the same paths, the same relative positions at every
             // instant; every vehicle's peaks within the limits.
-            let t0 = team.iter().map(|(_, r)| r[0].t).fold(f64::INFINITY, f64::min);
             for v in &mut vehicles {
                 v.uploads = v.uploads.iter().map(|p| p.slowed(time_scale, t0)).collect();
                 v.peaks = [v.peaks[0] / time_scale, v.peaks[1] / time_scale.powi(2), v.peaks[2] / time_scale.powi(3)];
             }
         }
-        let splits = cuts.iter().map(|c| {
-            let t0 = team.iter().map(|(_, r)| r[0].t).fold(f64::INFINITY, f64::min);
-            t0 + (c - t0) * time_scale
-        });
-        let splits = splits.collect();
+        let splits = cuts.iter().map(|c| t0 + (c - t0) * time_scale).collect();
         let min_pair_distance = min_pair(&vehicles, st.check_rate);
         let two_r = 2.0 * sc.vehicle_radius;
         if min_pair_distance < two_r {
@@ -399,12 +395,7 @@ fn time_scale(sc: &Scenario, needed: f64, st: &ExportSettings) -> Result<f64, Ex
     }
     // A little beyond what was needed, so that the scaled peaks are strictly within.
     let s = needed * (1.0 + 1e-6);
-    let moving = sc.obstacles.iter().any(|o| match o {
-        crate::scenario::Obstacle::Box { velocity, .. } | crate::scenario::Obstacle::Polytope { velocity, .. } => {
-            velocity.norm() > 0.0
-        }
-        crate::scenario::Obstacle::Points { .. } => false,
-    });
+    let moving = sc.obstacles.iter().any(|o| o.velocity() != skein_core::Vec3::zeros());
     let why = if moving {
         Some("the scenario has moving obstacles, so the flight cannot be slowed down".to_string())
     } else if s > st.max_time_scale {

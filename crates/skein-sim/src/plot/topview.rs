@@ -156,10 +156,7 @@ pub(super) fn draw<DB: DrawingBackend>(
     // Common regions at the snapshot instants; fields of view at the first only (all of them
     // would cover the picture).
     let green = RGBColor(30, 110, 60);
-    let moving = sc.obstacles.iter().any(|o| match o {
-        Obstacle::Box { velocity, .. } | Obstacle::Polytope { velocity, .. } => velocity.norm() > 0.0,
-        Obstacle::Points { .. } => false,
-    });
+    let moving = sc.obstacles.iter().any(|o| o.velocity() != skein_core::Vec3::zeros());
     let mut moved = false;
     for (k, sn) in snaps.iter().enumerate() {
         for o in sn.obstacles.iter().filter(|_| moving) {

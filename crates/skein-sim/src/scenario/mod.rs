@@ -316,6 +316,16 @@ pub enum Obstacle {
     },
 }
 
+impl Obstacle {
+    /// Its constant velocity, m/s (zero for a point cloud).
+    pub fn velocity(&self) -> Vec3 {
+        match self {
+            Obstacle::Box { velocity, .. } | Obstacle::Polytope { velocity, .. } => *velocity,
+            Obstacle::Points { .. } => Vec3::zeros(),
+        }
+    }
+}
+
 /// The world's bounds (m): the box every region lives in.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WorldBounds {
