@@ -33,6 +33,8 @@ pub mod output;
 pub mod plot;
 pub mod region_scene;
 pub mod replay;
+#[cfg(feature = "report")]
+pub mod run_record;
 pub mod scenario;
 pub mod sink;
 pub mod study;
