@@ -31,6 +31,7 @@ fn ellipsoid_into<'py, const D: usize>(py: Python<'py>, d: &Bound<'py, PyDict>, 
 fn iris_d<'py, const D: usize>(
     py: Python<'py>,
     obstacles: &[PyReadonlyArray2<'py, f64>],
+    boxes: &[bool],
     seeds: &PyReadonlyArray2<'py, f64>,
     domain_a: &PyReadonlyArray2<'py, f64>,
     domain_b: &PyReadonlyArray1<'py, f64>,
@@ -44,9 +45,25 @@ fn iris_d<'py, const D: usize>(
     let domain: HPolytope<D> = polytope(domain_a, domain_b, "domain.A", "domain.b")?;
     let mut obs = Vec::with_capacity(obstacles.len());
     for (k, o) in obstacles.iter().enumerate() {
-        let v = rows(o, &format!("obstacles[{k}]"), D)?;
+        let field = format!("obstacles[{k}]");
+        let v = rows(o, &field, D)?;
+        if boxes.get(k).copied().unwrap_or(false) {
+            // A box as (min, max) rows: both of its representations, exactly as scene files
+            // and scenarios give boxes to IRIS.
+            if v.len() != 2 {
+                return Err(bad(&field, format!("a box is 2 rows (min, max), got {}", v.len())));
+            }
+            if let Some(i) = (0..D).find(|&i| v[1][i] <= v[0][i]) {
+                return Err(bad(
+                    &format!("{field}.max[{i}]"),
+                    format!("must exceed min[{i}] = {} (a box needs positive extent on every axis), got {}", v[0][i], v[1][i]),
+                ));
+            }
+            obs.push(Obstacle::from_box(&point::<D>(&v[0]), &point::<D>(&v[1])));
+            continue;
+        }
         if v.is_empty() {
-            return Err(bad(&format!("obstacles[{k}]"), "has no vertices"));
+            return Err(bad(&field, "has no vertices"));
         }
         obs.push(Obstacle::from_vertices(v.iter().map(|r| point::<D>(r)).collect()));
     }
@@ -69,10 +86,11 @@ fn iris_d<'py, const D: usize>(
     Ok(out)
 }
 
-/// IRIS around the seed points (rows of `sample`); see python/skein/__init__.py for the
-/// documented signature.
+/// IRIS around the seed points (rows of `sample`); an obstacle is the convex hull of its rows,
+/// or, where `boxes[k]` is true, the box of rows (min, max). See python/skein/__init__.py for
+/// the documented signature.
 #[pyfunction]
-#[pyo3(signature = (obstacles, sample, domain_a, domain_b, *, iteration_limit=100, termination_threshold=2e-2,
+#[pyo3(signature = (obstacles, sample, domain_a, domain_b, *, boxes=Vec::new(), iteration_limit=100, termination_threshold=2e-2,
                     relative_termination_threshold=1e-3, initial_radius=1e-2, remove_redundant=false))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn iris<'py>(
@@ -81,6 +99,7 @@ pub(crate) fn iris<'py>(
     sample: PyReadonlyArray2<'py, f64>,
     domain_a: PyReadonlyArray2<'py, f64>,
     domain_b: PyReadonlyArray1<'py, f64>,
+    boxes: Vec<bool>,
     iteration_limit: i64,
     termination_threshold: f64,
     relative_termination_threshold: f64,
@@ -100,9 +119,12 @@ pub(crate) fn iris<'py>(
         initial_radius,
         ..IrisOptions::default()
     };
+    if boxes.len() > obstacles.len() {
+        return Err(bad("boxes", format!("has {} flags for {} obstacles", boxes.len(), obstacles.len())));
+    }
     match cols(&sample) {
-        3 => iris_d::<3>(py, &obstacles, &sample, &domain_a, &domain_b, options, remove_redundant),
-        4 => iris_d::<4>(py, &obstacles, &sample, &domain_a, &domain_b, options, remove_redundant),
+        3 => iris_d::<3>(py, &obstacles, &boxes, &sample, &domain_a, &domain_b, options, remove_redundant),
+        4 => iris_d::<4>(py, &obstacles, &boxes, &sample, &domain_a, &domain_b, options, remove_redundant),
         d => Err(bad("sample", format!("points have {d} coordinates; skein grows regions in 3-D or 4-D (x, y, z, t)"))),
     }
 }

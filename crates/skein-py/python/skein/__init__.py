@@ -74,7 +74,7 @@ class Box:
     Every ``hi[k]`` must exceed ``lo[k]``: a box with an empty or inverted extent is refused.
     """
 
-    __slots__ = ("lo", "hi", "_vertices")
+    __slots__ = ("lo", "hi", "_vertices", "_pair", "_faces")
 
     def __init__(self, lo: ArrayLike, hi: ArrayLike, *, field: str = "box") -> None:
         lo_a = _floats(lo, f"{field}.min", 1)
@@ -92,6 +92,13 @@ class Box:
         d = lo_a.size
         upper = ((np.arange(1 << d)[:, None] >> np.arange(d)) & 1).astype(bool)
         self._vertices = np.ascontiguousarray(np.where(upper, hi_a, lo_a))
+        self._pair = np.ascontiguousarray(np.vstack([lo_a, hi_a]))
+        a = np.zeros((2 * d, d))
+        a[0::2][np.arange(d), np.arange(d)] = 1.0
+        a[1::2][np.arange(d), np.arange(d)] = -1.0
+        b = np.empty(2 * d)
+        b[0::2], b[1::2] = hi_a, -lo_a
+        self._faces = (a, b)
 
     @property
     def dim(self) -> int:
@@ -102,9 +109,8 @@ class Box:
         return self._vertices.copy()
 
     def halfspaces(self) -> Tuple[np.ndarray, np.ndarray]:
-        """(A, b) with {x : A x ≤ b} the box."""
-        eye = np.eye(self.dim)
-        return np.vstack([eye, -eye]), np.concatenate([self.hi, -self.lo])
+        """(A, b) with {x : A x ≤ b} the box, faces in skein's order (+x, −x, +y, −y, …)."""
+        return self._faces[0].copy(), self._faces[1].copy()
 
     def __repr__(self) -> str:
         return f"Box({self.lo.tolist()}, {self.hi.tolist()})"
@@ -160,7 +166,7 @@ def _halfspaces(obj: Any, field: str, dim: Optional[int]) -> Tuple[np.ndarray, n
     if isinstance(obj, Box):
         if dim is not None and obj.dim != dim:
             raise ValueError(f"{field}: a {obj.dim}-D box, the points are {dim}-D")
-        return obj.halfspaces()
+        return obj._faces
     if isinstance(obj, Region):
         return obj.A, obj.b
     if callable(getattr(obj, "A", None)) and callable(getattr(obj, "b", None)):  # Drake's HPolyhedron
@@ -177,16 +183,19 @@ def _halfspaces(obj: Any, field: str, dim: Optional[int]) -> Tuple[np.ndarray, n
     )
 
 
-def _vertices(obj: Any, field: str, dim: int) -> np.ndarray:
-    """An obstacle's vertices (n, D): from a Box, a {"min", "max"} dict, a vertex array or a
-    Drake VPolytope (whose vertices() are D × n)."""
-    if isinstance(obj, Box):
-        if obj.dim != dim:
+def _obstacle(obj: Any, field: str, dim: int) -> Tuple[np.ndarray, bool]:
+    """An obstacle for the native call: a box as its (min, max) rows and True, or the vertices
+    (n, D) and False, from a Box, a {"min", "max"} dict, a vertex array or a Drake VPolytope
+    (whose vertices() are D × n)."""
+    if type(obj) is Box:  # the common case first: no conversion at all
+        if obj.lo.size != dim:
             raise ValueError(f"{field}: a {obj.dim}-D box, the sample is {dim}-D")
-        return obj._vertices
-    elif isinstance(obj, Mapping) and set(obj) == {"min", "max"}:
-        v = Box(obj["min"], obj["max"], field=field).vertices()
-    elif callable(getattr(obj, "vertices", None)):  # Drake's VPolytope: one column per vertex
+        return obj._pair, True
+    if isinstance(obj, Mapping) and set(obj) == {"min", "max"}:
+        return _obstacle(Box(obj["min"], obj["max"], field=field), field, dim)
+    if isinstance(obj, Box):
+        return _obstacle(Box(obj.lo, obj.hi, field=field), field, dim)
+    if callable(getattr(obj, "vertices", None)):  # Drake's VPolytope: one column per vertex
         v = _floats(obj.vertices(), field, 2).T
     elif callable(getattr(obj, "A", None)):
         raise ValueError(f"{field}: give obstacles by their vertices (Drake: VPolytope(hpolyhedron)) or as skein.Box")
@@ -199,7 +208,7 @@ def _vertices(obj: Any, field: str, dim: int) -> np.ndarray:
         raise ValueError(f"{field}: vertices have {v.shape[1]} coordinates, the sample has {dim}")
     if not np.all(np.isfinite(v)):
         raise ValueError(f"{field}: must be finite")
-    return v
+    return v, False
 
 
 def iris(
@@ -231,8 +240,8 @@ def iris(
     Returns a :class:`Region`. Raises ``ValueError`` for bad input and when the region cannot be
     grown (a seed outside the domain or inside an obstacle), naming the field.
     """
-    seeds = np.asarray(sample, dtype=np.float64) if not isinstance(sample, np.ndarray) else sample
-    seeds = _floats(seeds.reshape(1, -1) if np.ndim(seeds) == 1 else seeds, "sample", 2)
+    seeds = np.asarray(sample, dtype=np.float64)
+    seeds = _floats(seeds.reshape(1, -1) if seeds.ndim == 1 else seeds, "sample", 2)
     if seeds.shape[0] == 0:
         raise ValueError("sample: is empty: give at least one seed point")
     dim = int(seeds.shape[1])
@@ -240,15 +249,24 @@ def iris(
         raise ValueError(f"sample: points have {dim} coordinates; skein grows regions in 3-D or 4-D (x, y, z, t)")
     if isinstance(obstacles, (np.ndarray, Box)):
         raise ValueError("obstacles: expected a sequence of obstacles (a list), not one array or box")
-    obs = [_vertices(o, f"obstacles[{k}]", dim) for k, o in enumerate(obstacles)]
+    obs, boxes = [], []
+    for k, o in enumerate(obstacles):
+        v, is_box = _obstacle(o, f"obstacles[{k}]", dim)
+        obs.append(v)
+        boxes.append(is_box)
     a, b = _halfspaces(domain, "domain", dim)
     if a.ndim != 2 or a.shape[1] != dim or b.shape != (a.shape[0],):
         raise ValueError(f"domain: A has shape {a.shape} and b {b.shape}; expected (m, {dim}) and (m,)")
+    if a.dtype != np.float64 or not a.flags.c_contiguous:
+        a = np.ascontiguousarray(a, dtype=np.float64)
+    if b.dtype != np.float64 or not b.flags.c_contiguous:
+        b = np.ascontiguousarray(b, dtype=np.float64)
     out = _native.iris(
         obs,
         seeds,
-        np.ascontiguousarray(a, dtype=np.float64),
-        np.ascontiguousarray(b, dtype=np.float64),
+        a,
+        b,
+        boxes=boxes,
         iteration_limit=int(iteration_limit),
         termination_threshold=float(termination_threshold),
         relative_termination_threshold=float(relative_termination_threshold),
