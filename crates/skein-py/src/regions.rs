@@ -56,7 +56,10 @@ fn iris_d<'py, const D: usize>(
             if let Some(i) = (0..D).find(|&i| v[1][i] <= v[0][i]) {
                 return Err(bad(
                     &format!("{field}.max[{i}]"),
-                    format!("must exceed min[{i}] = {} (a box needs positive extent on every axis), got {}", v[0][i], v[1][i]),
+                    format!(
+                        "must exceed min[{i}] = {} (a box needs positive extent on every axis), got {}",
+                        v[0][i], v[1][i]
+                    ),
                 ));
             }
             obs.push(Obstacle::from_box(&point::<D>(&v[0]), &point::<D>(&v[1])));

@@ -53,4 +53,5 @@ def test_skein_beside_drake(capsys):
         print("\n   skein.iris and Drake's Iris from Python, median CPU time over", REPEATS, "repeats:")
         for line in lines:
             print("     " + line)
-    assert all(0.5 < r < 2.0 for r in ratios), lines
+    # The same algorithm with the same options: the same regions up to the solvers' tolerances.
+    assert all(0.9 < r < 1.1 for r in ratios), lines

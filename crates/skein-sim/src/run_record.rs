@@ -60,7 +60,7 @@ pub enum LoadError {
     },
 }
 
-/// trajectory.csv as columns: row k is (t[k], agent[k], MODES[mode[k]], p, v, a, j).
+/// trajectory.csv as columns: row k is `(t[k], agent[k], MODES[mode[k]], x[0][k], …, x[11][k])`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Trajectory {
     /// Time, s.
