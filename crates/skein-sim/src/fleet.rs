@@ -120,7 +120,14 @@ pub struct LocalFleet<L: LinkModel = PerfectLinks> {
     inboxes: Vec<Vec<Message>>,
     scratch: Vec<Message>,
     lost: u64,
+    /// Step the agents in parallel (with the `parallel` feature, from
+    /// [`PARALLEL_MIN_AGENTS`] agents on).
+    parallel: bool,
 }
+
+/// The smallest team whose agents step in parallel: below it one step of every agent costs
+/// less than handing the work to other threads.
+pub const PARALLEL_MIN_AGENTS: usize = 8;
 
 impl<L: LinkModel> LocalFleet<L> {
     /// The agents of `scenario` with link model `links` and the scenario's faults.
@@ -147,6 +154,7 @@ impl<L: LinkModel> LocalFleet<L> {
             inboxes: vec![Vec::new(); n],
             scratch: Vec::new(),
             lost: 0,
+            parallel: true,
         };
         // Start-up round: every agent announces its state so neighbours start with one.
         for (i, spec) in scenario.agents.iter().enumerate() {
@@ -154,6 +162,12 @@ impl<L: LinkModel> LocalFleet<L> {
             fleet.route(0.0, 0, i, &msg);
         }
         (fleet, events)
+    }
+
+    /// Whether the agents step in parallel (on by default; the results are the same bits
+    /// either way).
+    pub fn set_parallel(&mut self, on: bool) {
+        self.parallel = on;
     }
 
     /// The agents (for inspection by tests; agents never see this).
@@ -268,24 +282,41 @@ impl<L: LinkModel> Fleet for LocalFleet<L> {
                 self.inboxes[to].push(m);
             }
         }
-        for i in 0..self.agents.len() {
-            let r = &mut results[i];
+        // Every live agent steps on its own input: a pure function of its state and that input,
+        // so the agents step in parallel (rayon, both cores) in a large team and the results are
+        // bit-identical to the sequential loop (tested). Compute time is measured here, outside
+        // the pure agent, as the stepping thread's CPU time; it never enters the outputs of a
+        // reproducible run.
+        let (down, inboxes) = (&self.down, &self.inboxes);
+        let step_one = |(i, (agent, r)): (usize, (&mut Agent, &mut StepResult))| {
             r.bytes_sent = 0;
             r.map_bytes = 0;
             r.compute = 0.0;
-            if self.down[i] {
+            if down[i] {
                 r.alive = false;
                 r.output = AgentOutput::default();
-                continue;
+                return;
             }
             r.alive = true;
-            let input = AgentInput { t, measured: measured[i], inbox: &self.inboxes[i], view: views[i].as_ref() };
-            // Compute time is measured here, outside the pure agent; it never enters the
-            // outputs of a reproducible run.
+            let input = AgentInput { t, measured: measured[i], inbox: &inboxes[i], view: views[i].as_ref() };
             let clock = crate::cpu::thread_seconds();
-            self.agents[i].step(&input, &mut r.output);
+            agent.step(&input, &mut r.output);
             r.compute = crate::cpu::thread_seconds() - clock;
-            sink.agent_step(AgentId::from_index(i), &input, &r.output);
+        };
+        if self.parallel && cfg!(feature = "parallel") && self.agents.len() >= PARALLEL_MIN_AGENTS {
+            #[cfg(feature = "parallel")]
+            {
+                use rayon::prelude::*;
+                self.agents.par_iter_mut().zip(results.par_iter_mut()).enumerate().for_each(step_one);
+            }
+        } else {
+            self.agents.iter_mut().zip(results.iter_mut()).enumerate().for_each(step_one);
+        }
+        for i in 0..self.agents.len() {
+            if !self.down[i] {
+                let input = AgentInput { t, measured: measured[i], inbox: &self.inboxes[i], view: views[i].as_ref() };
+                sink.agent_step(AgentId::from_index(i), &input, &results[i].output);
+            }
         }
         for i in 0..self.agents.len() {
             if self.down[i] {

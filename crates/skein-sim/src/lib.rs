@@ -32,6 +32,7 @@ pub mod output;
 #[cfg(feature = "report")]
 pub mod plot;
 pub mod region_scene;
+#[cfg(feature = "report")]
 pub mod replay;
 #[cfg(feature = "report")]
 pub mod run_record;

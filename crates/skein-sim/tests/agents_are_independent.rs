@@ -173,3 +173,31 @@ fn regression_json_float_roundtrip_lost_an_ulp() {
         assert_eq!(back.to_bits(), x.to_bits(), "{x:e}");
     }
 }
+
+/// Issue 21: the agents of a large team step in parallel (rayon); the run is the sequential
+/// run's, bit for bit (samples, events and summary, the measured compute times aside).
+#[test]
+fn parallel_agents_give_the_sequential_run_bit_for_bit() {
+    let mut sc = scenario("forest16");
+    sc.duration = 6.0;
+    assert!(sc.n() >= skein_sim::fleet::PARALLEL_MIN_AGENTS, "the team is large enough to step in parallel");
+    let run = |parallel: bool| {
+        let mut sink = MemorySink::default();
+        let (mut fleet, events) = skein_sim::fleet::LocalFleet::new(&sc, skein_sim::world::PerfectLinks);
+        fleet.set_parallel(parallel);
+        let mut sim = Simulation::with_fleet(&sc, fleet, events, &mut sink);
+        while !sim.is_done() {
+            sim.step(&mut sink);
+        }
+        let mut summary = sim.finish(&mut sink);
+        summary.cycle_compute_ms = None;
+        summary.cycle_compute_mean_ms = None;
+        summary.wall_time = None;
+        (sink.samples, sink.events, serde_json::to_string(&summary).unwrap())
+    };
+    let (par, seq) = (run(true), run(false));
+    assert!(par.0.len() > 1000);
+    assert_eq!(par.0, seq.0, "samples");
+    assert_eq!(par.1, seq.1, "events");
+    assert_eq!(par.2, seq.2, "summary");
+}
