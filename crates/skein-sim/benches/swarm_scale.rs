@@ -12,74 +12,9 @@ use skein_core::dynamics::{Limits, State, Vec3};
 use skein_sim::metrics::Metrics;
 use skein_sim::{NullSink, Scenario};
 
-/// A side × side grid of followers 0.6 m apart flying consensus behind a leader in free space.
-pub fn grid_scenario(side: usize, duration: f64) -> Scenario {
-    let spacing = 0.6;
-    let c = (side as f64 - 1.0) / 2.0;
-    let id = |r: usize, q: usize| r * side + q + 1;
-    let mut agents = String::new();
-    let mut offsets = Vec::new();
-    let mut edges = Vec::new();
-    for r in 0..side {
-        for q in 0..side {
-            let (x, y) = ((q as f64 - c) * spacing, (r as f64 - c) * spacing);
-            agents.push_str(&format!("[[agents]]\nid = {}\nposition = [{x}, {y}, 1.0]\n", id(r, q)));
-            offsets.push(format!("[{x}, {y}, 0.0]"));
-            for (dr, dq) in [(0, 1), (1, 0), (1, 1), (1, -1)] {
-                let (r2, q2) = (r as i64 + dr, q as i64 + dq);
-                if r2 >= 0 && q2 >= 0 && (r2 as usize) < side && (q2 as usize) < side {
-                    edges.push(format!("[{}, {}]", id(r, q), id(r2 as usize, q2 as usize)));
-                }
-            }
-        }
-    }
-    let n = side * side;
-    let links: Vec<String> = (1..=n).map(|i| i.to_string()).collect();
-    let text = format!(
-        r#"name = "grid{n}"
-[vehicle]
-radius = 0.1
-v_max = 2.0
-a_max = 3.0
-j_max = 5.0
-field_of_view = 3.0
-[leader]
-start = [0.0, 0.0, 1.0]
-v_max = 1.0
-a_max = 2.0
-j_max = 4.0
-{agents}
-[graph]
-edges = [{}]
-leader_links = [{}]
-[[formations]]
-name = "grid"
-priority = 1
-offsets = [{}]
-[targets]
-points = [[6.0, 0.0, 1.0]]
-reach_radius = 0.15
-[control]
-epsilon = 0.1
-mu = 2.0
-formation = "grid"
-[timing]
-control_rate = 100.0
-planner_rate = 4.0
-prediction_rate = 2.0
-dt1 = 0.05
-dt2 = 0.2
-dt3 = 2.0
-[simulation]
-dt = 0.01
-duration = {duration}
-seed = 1
-record_rate = 10.0
-"#,
-        edges.join(", "),
-        links.join(", "),
-        offsets.join(", ")
-    );
+/// The scale study's free-space family: `n` followers on a grid (skein_sim::batch).
+fn grid_scenario(side: usize, duration: f64) -> Scenario {
+    let text = skein_sim::batch::free_space_grid(side * side, duration);
     Scenario::from_toml_str(&text, Path::new("grid.toml")).expect("the grid scenario is valid")
 }
 

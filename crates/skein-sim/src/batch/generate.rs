@@ -128,7 +128,9 @@ pub fn generate_with(family: Family, seed: u64, index: usize, method: Method, op
         if large { (&[24, 32, 48, 64], 24, 64) } else { (&[4, 4, 6, 8, 9, 12, 16], 4, 16) };
     let cap = options.max_agents.unwrap_or(hi).clamp(lo, hi);
     let drawn = sizes[rng.random_range(0..sizes.len())].min(cap);
-    let n = options.agents.map_or(drawn, |a| a.clamp(lo, hi));
+    // A team size asked for explicitly may go to 256 in `large` (the scale study, issue 21);
+    // drawn sizes stay as they were.
+    let n = options.agents.map_or(drawn, |a| a.clamp(lo, if large { 256 } else { hi }));
     // The frame grows with the team for `large` (1 otherwise, which keeps every number of the
     // other families as it was).
     let s = if large { (n as f64 / 16.0).sqrt() } else { 1.0 };
@@ -382,4 +384,80 @@ mod tests {
             generate(Family::Trap, 8, 0, Method::Framework, 16).toml
         );
     }
+}
+
+/// A scenario (TOML text) of `n` followers on a square grid 0.6 m apart flying consensus behind
+/// a straight-line leader in free space to a target 6 m ahead: 8-neighbour graph, every
+/// follower linked to the leader, one `grid` template, 3 m field of view, control at 100 Hz,
+/// `duration` s. The free-space family of the scale study (issue 21) and its benchmark.
+pub fn free_space_grid(n: usize, duration: f64) -> String {
+    use std::fmt::Write as _;
+    let side = (n as f64).sqrt().ceil().max(1.0) as usize;
+    let spacing = 0.6;
+    let rows = n.div_ceil(side);
+    let (cx, cy) = ((side as f64 - 1.0) / 2.0, (rows as f64 - 1.0) / 2.0);
+    let at = |k: usize| (((k % side) as f64 - cx) * spacing, ((k / side) as f64 - cy) * spacing);
+    let mut agents = String::new();
+    let mut offsets = Vec::with_capacity(n);
+    let mut edges = Vec::new();
+    for k in 0..n {
+        let (x, y) = at(k);
+        let _ = write!(agents, "[[agents]]\nid = {}\nposition = [{x}, {y}, 1.0]\n", k + 1);
+        offsets.push(format!("[{x}, {y}, 0.0]"));
+        let (r, q) = ((k / side) as i64, (k % side) as i64);
+        for (dr, dq) in [(0, 1), (1, 0), (1, 1), (1, -1)] {
+            let (r2, q2) = (r + dr, q + dq);
+            let j = r2 * side as i64 + q2;
+            if q2 >= 0 && q2 < side as i64 && j < n as i64 {
+                edges.push(format!("[{}, {}]", k + 1, j + 1));
+            }
+        }
+    }
+    let links: Vec<String> = (1..=n).map(|i| i.to_string()).collect();
+    format!(
+        r#"name = "free-space-grid{n}"
+description = "{n} followers on a grid in free space, consensus only (the scale study's free-space family)"
+[vehicle]
+radius = 0.1
+v_max = 2.0
+a_max = 3.0
+j_max = 5.0
+field_of_view = 3.0
+[leader]
+start = [0.0, 0.0, 1.0]
+v_max = 1.0
+a_max = 2.0
+j_max = 4.0
+{agents}
+[graph]
+edges = [{edges}]
+leader_links = [{links}]
+[[formations]]
+name = "grid"
+priority = 1
+offsets = [{offsets}]
+[targets]
+points = [[6.0, 0.0, 1.0]]
+reach_radius = 0.15
+[control]
+epsilon = 0.1
+mu = 2.0
+formation = "grid"
+[timing]
+control_rate = 100.0
+planner_rate = 4.0
+prediction_rate = 2.0
+dt1 = 0.05
+dt2 = 0.2
+dt3 = 2.0
+[simulation]
+dt = 0.01
+duration = {duration}
+seed = 1
+record_rate = 10.0
+"#,
+        edges = edges.join(", "),
+        links = links.join(", "),
+        offsets = offsets.join(", ")
+    )
 }

@@ -109,7 +109,7 @@ impl std::str::FromStr for Method {
 }
 
 mod generate;
-pub use generate::{generate, generate_sized, generate_with, Case, CaseOptions};
+pub use generate::{free_space_grid, generate, generate_sized, generate_with, Case, CaseOptions};
 
 /// The measurements of one run (one CSV row). Timing columns are null in reproducible batches.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
