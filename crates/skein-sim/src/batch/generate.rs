@@ -331,61 +331,6 @@ pub fn generate_with(family: Family, seed: u64, index: usize, method: Method, op
     Case { index, kind, parameter, agents: n, templates: templates.iter().map(|x| x.0.clone()).collect(), toml: t }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::scenario::Scenario;
-
-    #[test]
-    fn every_family_gives_valid_deterministic_scenarios() {
-        for family in [
-            Family::Forest,
-            Family::Corridor,
-            Family::Trap,
-            Family::Doorway,
-            Family::Rooms,
-            Family::Mixed,
-            Family::Large,
-        ] {
-            for i in 0..12 {
-                let a = generate_with(family, 7, i, Method::Framework, &CaseOptions::default());
-                assert_eq!(a, generate_with(family, 7, i, Method::Framework, &CaseOptions::default()));
-                let sc = Scenario::from_toml_str(&a.toml, std::path::Path::new("case.toml"))
-                    .unwrap_or_else(|e| panic!("{family:?} case {i}: {e}\n{}", a.toml));
-                let (lo, hi) = if family == Family::Large { (24, 64) } else { (4, 16) };
-                assert!((lo..=hi).contains(&sc.n()), "{family:?} case {i}: {} agents", sc.n());
-                assert!(sc.cycle.is_some());
-                assert!(!sc.obstacles.is_empty(), "{family:?} case {i} has something in the way");
-            }
-        }
-    }
-
-    #[test]
-    fn no_template_fits_a_doorway() {
-        for i in 0..20 {
-            let a = generate_with(Family::Doorway, 3, i, Method::Framework, &CaseOptions::default());
-            assert!(!a.templates.iter().any(|t| t == "column"), "{:?}", a.templates);
-            assert!((0.40..0.75).contains(&a.parameter));
-        }
-    }
-
-    #[test]
-    fn the_clearance_option_reaches_the_scenario() {
-        let o = CaseOptions { clearance: Some(0.05), ..Default::default() };
-        let a = generate_with(Family::Rooms, 1, 0, Method::Framework, &o);
-        let sc = Scenario::from_toml_str(&a.toml, std::path::Path::new("case.toml")).unwrap();
-        assert_eq!(sc.planning_clearance, 0.05);
-    }
-
-    #[test]
-    fn seeds_differ() {
-        assert_ne!(
-            generate(Family::Trap, 7, 0, Method::Framework, 16).toml,
-            generate(Family::Trap, 8, 0, Method::Framework, 16).toml
-        );
-    }
-}
-
 /// A scenario (TOML text) of `n` followers on a square grid 0.6 m apart flying consensus behind
 /// a straight-line leader in free space to a target 6 m ahead: 8-neighbour graph, every
 /// follower linked to the leader, one `grid` template, 3 m field of view, control at 100 Hz,
@@ -460,4 +405,69 @@ record_rate = 10.0
         links = links.join(", "),
         offsets = offsets.join(", ")
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    #[test]
+    fn every_family_gives_valid_deterministic_scenarios() {
+        for family in [
+            Family::Forest,
+            Family::Corridor,
+            Family::Trap,
+            Family::Doorway,
+            Family::Rooms,
+            Family::Mixed,
+            Family::Large,
+        ] {
+            for i in 0..12 {
+                let a = generate_with(family, 7, i, Method::Framework, &CaseOptions::default());
+                assert_eq!(a, generate_with(family, 7, i, Method::Framework, &CaseOptions::default()));
+                let sc = Scenario::from_toml_str(&a.toml, std::path::Path::new("case.toml"))
+                    .unwrap_or_else(|e| panic!("{family:?} case {i}: {e}\n{}", a.toml));
+                let (lo, hi) = if family == Family::Large { (24, 64) } else { (4, 16) };
+                assert!((lo..=hi).contains(&sc.n()), "{family:?} case {i}: {} agents", sc.n());
+                assert!(sc.cycle.is_some());
+                assert!(!sc.obstacles.is_empty(), "{family:?} case {i} has something in the way");
+            }
+        }
+    }
+
+    #[test]
+    fn no_template_fits_a_doorway() {
+        for i in 0..20 {
+            let a = generate_with(Family::Doorway, 3, i, Method::Framework, &CaseOptions::default());
+            assert!(!a.templates.iter().any(|t| t == "column"), "{:?}", a.templates);
+            assert!((0.40..0.75).contains(&a.parameter));
+        }
+    }
+
+    #[test]
+    fn the_clearance_option_reaches_the_scenario() {
+        let o = CaseOptions { clearance: Some(0.05), ..Default::default() };
+        let a = generate_with(Family::Rooms, 1, 0, Method::Framework, &o);
+        let sc = Scenario::from_toml_str(&a.toml, std::path::Path::new("case.toml")).unwrap();
+        assert_eq!(sc.planning_clearance, 0.05);
+    }
+
+    #[test]
+    fn seeds_differ() {
+        assert_ne!(
+            generate(Family::Trap, 7, 0, Method::Framework, 16).toml,
+            generate(Family::Trap, 8, 0, Method::Framework, 16).toml
+        );
+    }
+
+    #[test]
+    fn the_free_space_grid_is_a_valid_scenario_of_any_size() {
+        for n in [1, 2, 9, 10, 64, 256] {
+            let text = free_space_grid(n, 5.0);
+            let sc = crate::Scenario::from_toml_str(&text, std::path::Path::new("grid.toml")).unwrap();
+            assert_eq!(sc.n(), n);
+            assert_eq!(sc.duration, 5.0);
+        }
+    }
 }
