@@ -11,10 +11,9 @@ mod regions;
 mod runs;
 
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-create_exception!(_native, SkeinError, PyException, "Base class of the errors skein raises.");
 create_exception!(
     _native,
     ScenarioError,
@@ -36,7 +35,6 @@ pub(crate) fn bad(field: &str, why: impl std::fmt::Display) -> PyErr {
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    m.add("SkeinError", m.py().get_type::<SkeinError>())?;
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add("RunFolderError", m.py().get_type::<RunFolderError>())?;
     m.add_function(wrap_pyfunction!(regions::iris, m)?)?;

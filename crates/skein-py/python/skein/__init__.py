@@ -30,7 +30,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from . import _native
-from ._native import Plan, RunFolderError, ScenarioError, SkeinError, __version__
+from ._native import Plan, RunFolderError, ScenarioError, __version__
 
 __all__ = [
     "Box",
@@ -40,7 +40,6 @@ __all__ = [
     "Run",
     "RunFolderError",
     "ScenarioError",
-    "SkeinError",
     "iris",
     "load",
     "mvie",
