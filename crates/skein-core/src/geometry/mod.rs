@@ -111,11 +111,25 @@ impl<const D: usize> HPolytope<D> {
         out
     }
 
+    /// The empty set in its canonical form: the two faces x₀ ≤ −1 and −x₀ ≤ −1.
+    pub fn empty() -> Self {
+        let mut e = Point::<D>::zeros();
+        e[0] = 1.0;
+        Self { a: vec![e, -e], b: vec![-1.0, -1.0] }
+    }
+
     /// The same set with redundant faces removed: face k is dropped when maximising aₖᵀx over
     /// the remaining faces stays within bₖ (exact LP per face, [`lp::maximize`]). Duplicate
-    /// faces keep one copy. The polytope must be bounded and non-empty.
+    /// faces keep one copy. The polytope must be bounded. An empty polytope becomes
+    /// [`Self::empty`]: no face of an empty set is redundant by the LP test (every LP is
+    /// infeasible), so without this an empty region would keep, and Algorithm 1 would flood,
+    /// every face it was ever cut by (issue 21: 1,451 faces at 64 agents).
     pub fn without_redundant(&self) -> Self {
         let mut p = self.normalized();
+        let chebyshev = p.chebyshev_lp();
+        if chebyshev == lp::LpStatus::Infeasible {
+            return Self::empty();
+        }
         // Exact duplicates first (the same plane relayed by several neighbours).
         let mut seen: Vec<(Point<D>, f64)> = Vec::with_capacity(p.faces());
         for (a, b) in p.a.iter().zip(&p.b) {
@@ -128,7 +142,10 @@ impl<const D: usize> HPolytope<D> {
         let mut keep: Vec<bool> = vec![true; m];
         // A cheap certificate of non-redundancy: from an interior point c, the ray along aₖ
         // leaves the polytope through face k strictly first. Only the other faces need an LP.
-        let centre = p.chebyshev_center().filter(|(_, r)| *r > 1e-9).map(|(c, _)| c);
+        let centre = match chebyshev {
+            lp::LpStatus::Optimal { x, .. } if x[D] > 1e-9 => Some(Point::<D>::from_fn(|i, _| x[i])),
+            _ => None,
+        };
         let mut certain = vec![false; m];
         if let Some(c) = centre {
             for k in 0..m {
@@ -174,6 +191,14 @@ impl<const D: usize> HPolytope<D> {
     /// The Chebyshev centre: the centre and radius of the largest ball (in all D coordinates)
     /// inside the polytope, by LP. `None` if the polytope is empty or unbounded.
     pub fn chebyshev_center(&self) -> Option<(Point<D>, f64)> {
+        match self.chebyshev_lp() {
+            lp::LpStatus::Optimal { x, .. } => Some((Point::<D>::from_fn(|i, _| x[i]), x[D])),
+            _ => None,
+        }
+    }
+
+    /// The Chebyshev LP: maximise r over (c, r) with aₖᵀc + r‖aₖ‖ ≤ bₖ, r ≥ 0.
+    fn chebyshev_lp(&self) -> lp::LpStatus {
         let rows: Vec<Vec<f64>> =
             self.a.iter().map(|a| a.iter().copied().chain(std::iter::once(a.norm())).collect()).collect();
         let mut c = vec![0.0; D + 1];
@@ -185,10 +210,7 @@ impl<const D: usize> HPolytope<D> {
         neg_r[D] = -1.0;
         rows.push(neg_r);
         rhs.push(0.0);
-        match lp::maximize(&c, &rows, &rhs) {
-            lp::LpStatus::Optimal { x, .. } => Some((Point::<D>::from_fn(|i, _| x[i]), x[D])),
-            _ => None,
-        }
+        lp::maximize(&c, &rows, &rhs)
     }
 }
 
@@ -477,6 +499,33 @@ mod tests {
         for x in [Vector3::new(0.9, 0.9, 0.9), Vector3::new(0.5, 0.5, 0.5), Vector3::new(1.0, 1.0, 0.4)] {
             assert_eq!(p.contains(&x, 1e-12), r.contains(&x, 1e-12));
         }
+    }
+
+    #[test]
+    fn an_empty_polytope_becomes_the_canonical_empty_set_of_two_faces() {
+        // Two disjoint boxes and a pile of further faces: every LP of the redundancy test is
+        // infeasible, so all faces used to be kept.
+        let mut p = HPolytope::<3>::from_box(&Vector3::zeros(), &Vector3::from_element(1.0));
+        p = p.intersect(&HPolytope::from_box(&Vector3::from_element(2.0), &Vector3::from_element(3.0)));
+        for k in 0..40 {
+            let t = k as f64 * 0.3;
+            p.push(Vector3::new(t.cos(), t.sin(), 0.2), 4.0);
+        }
+        let e = p.without_redundant();
+        assert_eq!(e, HPolytope::empty());
+        assert_eq!(e.without_redundant(), e);
+        assert!(e.chebyshev_center().is_none());
+        // 4-D as well, and a point is never inside.
+        let e4 = HPolytope::<4>::from_box(&nalgebra::Vector4::zeros(), &nalgebra::Vector4::from_element(1.0))
+            .intersect(&HPolytope::new(vec![-nalgebra::Vector4::x()], vec![-2.0]))
+            .without_redundant();
+        assert_eq!(e4, HPolytope::empty());
+        for x in [-1.0, 0.0, 1.0] {
+            assert!(!e.contains(&Vector3::new(x, 0.0, 0.0), 1e-9));
+        }
+        // A thin but non-empty polytope is not empty.
+        let thin = HPolytope::<3>::from_box(&Vector3::zeros(), &Vector3::new(1.0, 1.0, 0.0));
+        assert_ne!(thin.without_redundant(), HPolytope::empty());
     }
 
     #[test]

@@ -414,4 +414,39 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn an_empty_common_region_floods_two_faces_not_every_face_it_was_cut_by() {
+        // A chain of 8 agents whose regions do not all overlap: the intersection is empty after
+        // a few rounds, and the batches then carry the canonical empty set only (the bug:
+        // redundant-face removal kept every face of an empty set, 1,451 at 64 agents).
+        let n: usize = 8;
+        let regions: Vec<HPolytope<3>> = (0..n)
+            .map(|i| {
+                let x = i as f64 * 0.6;
+                HPolytope::<3>::from_box(&Vector3::new(x, 0.0, 0.0), &Vector3::new(x + 1.0, 1.0, 1.0))
+            })
+            .collect();
+        let mut a: Vec<CommonRegion<3>> =
+            regions.iter().enumerate().map(|(i, r)| CommonRegion::new(0, AgentId::from_index(i), r, 7)).collect();
+        let mut sent = Vec::new();
+        for _ in 0..7 {
+            let out: Vec<PlaneBatch> = a.iter_mut().map(|c| c.outgoing().unwrap()).collect();
+            sent.push(out.iter().map(|b| b.planes.len()).max().unwrap());
+            for i in 0..n {
+                for j in [i.wrapping_sub(1), i + 1] {
+                    if j < n {
+                        a[i].receive(AgentId::from_index(j), &out[j]).unwrap();
+                    }
+                }
+            }
+            a.iter_mut().for_each(|c| {
+                c.end_round();
+            });
+        }
+        for c in &a {
+            assert_eq!(c.held(), &HPolytope::empty());
+        }
+        assert!(*sent.last().unwrap() <= 2, "faces sent per round: {sent:?}");
+    }
 }
