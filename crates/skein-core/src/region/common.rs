@@ -433,10 +433,10 @@ mod tests {
         for _ in 0..7 {
             let out: Vec<PlaneBatch> = a.iter_mut().map(|c| c.outgoing().unwrap()).collect();
             sent.push(out.iter().map(|b| b.planes.len()).max().unwrap());
-            for i in 0..n {
+            for (i, c) in a.iter_mut().enumerate() {
                 for j in [i.wrapping_sub(1), i + 1] {
                     if j < n {
-                        a[i].receive(AgentId::from_index(j), &out[j]).unwrap();
+                        c.receive(AgentId::from_index(j), &out[j]).unwrap();
                     }
                 }
             }
