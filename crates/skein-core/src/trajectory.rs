@@ -190,6 +190,51 @@ impl Trajectory {
     pub fn state_at(&self, t: f64) -> State {
         self.sample(t).0
     }
+
+    /// The smallest axis-aligned box (lo, hi, m) holding every position from time `t` (s) on,
+    /// exact: per piece and axis, the cubic's values at the ends and at its turning points.
+    /// `None` when the trajectory does not end at rest (after its last piece it drifts without
+    /// bound); a residual speed and acceleration below 1e-6 (m/s, m/s²) counts as rest, padded
+    /// by 1 mm.
+    pub fn bounds_from(&self, t: f64) -> Option<(Vec3, Vec3)> {
+        let end = self.final_state();
+        if end.v.norm() > 1e-6 || end.a.norm() > 1e-6 {
+            return None;
+        }
+        let here = self.state_at(t.min(self.end_time())).p;
+        let (mut lo, mut hi) = (here, here);
+        let mut grow = |p: &Vec3| {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        };
+        for seg in self.segments.iter().filter(|s| s.t1() > t) {
+            let from = (t - seg.t0).max(0.0);
+            let to = seg.duration;
+            let x = &seg.start;
+            grow(&x.propagate(&seg.jerk, from).p);
+            grow(&x.propagate(&seg.jerk, to).p);
+            for k in 0..3 {
+                // v(τ) = v0 + a0 τ + j τ²/2 = 0.
+                let (c0, c1, c2) = (x.v[k], x.a[k], 0.5 * seg.jerk[k]);
+                let mut roots = [f64::NAN; 2];
+                if c2.abs() > 1e-15 {
+                    let disc = c1 * c1 - 4.0 * c2 * c0;
+                    if disc >= 0.0 {
+                        let r = disc.sqrt();
+                        roots = [(-c1 - r) / (2.0 * c2), (-c1 + r) / (2.0 * c2)];
+                    }
+                } else if c1.abs() > 1e-15 {
+                    roots[0] = -c0 / c1;
+                }
+                for tau in roots.into_iter().filter(|r| *r > from && *r < to) {
+                    grow(&x.propagate(&seg.jerk, tau).p);
+                }
+            }
+        }
+        grow(&end.p);
+        let pad = Vec3::repeat(1e-3);
+        Some((lo - pad, hi + pad))
+    }
 }
 
 #[cfg(test)]
@@ -241,5 +286,31 @@ mod tests {
         // After the end: zero jerk from the final state.
         let xf = tr.final_state();
         assert_eq!(tr.state_at(4.0), xf.propagate(&Vec3::zeros(), 1.0));
+    }
+
+    #[test]
+    fn bounds_from_hold_every_sampled_position_and_are_tight() {
+        // A plan that swings out and back and ends at rest.
+        let x0 = State::at_rest(Vec3::new(1.0, -2.0, 0.5));
+        let j = Vec3::new(4.0, -3.0, 1.0);
+        let tr = Trajectory::from_jerks(0.0, x0, &[(0.5, j), (1.0, -j), (0.5, j)]);
+        assert!(tr.final_state().v.norm() < 1e-12 && tr.final_state().a.norm() < 1e-12);
+        for t0 in [0.0, 0.3, 0.9, 1.7, 2.5] {
+            let (lo, hi) = tr.bounds_from(t0).unwrap();
+            let (mut slo, mut shi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+            for k in 0..=4000 {
+                let t = t0 + k as f64 * 1e-3;
+                let p = tr.state_at(t).p;
+                assert!(p.iter().zip(lo.iter().zip(hi.iter())).all(|(v, (l, h))| *v >= *l && *v <= *h), "{t}");
+                slo = slo.inf(&p);
+                shi = shi.sup(&p);
+            }
+            // Tight: within the padding and the sampling.
+            assert!((slo - lo).amax() < 2e-3 && (hi - shi).amax() < 2e-3, "{t0}: {lo:?} {slo:?}");
+        }
+        // Not at rest at the end: no bound.
+        let moving = Trajectory::from_jerks(0.0, x0, &[(0.5, j)]);
+        assert!(moving.bounds_from(0.0).is_none());
+        assert!(Trajectory::hold(0.0, x0).bounds_from(3.0).is_some());
     }
 }

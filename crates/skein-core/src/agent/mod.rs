@@ -73,6 +73,7 @@ pub use guide::lead_half_width;
 pub use known_map::{KnownMap, MapReject, GROW_TOLERANCE, HULL_POINTS, MAP_BATCH, MAP_ENTRIES};
 pub use links::{LatencyWindow, Link, Neighbour, NeighbourLinks, LATENCY_WINDOW};
 pub use liveness::{down_neighbours, stop_boxes, Failsafe, Liveness, SILENCE_ALARM};
+pub use own_path::{cannot_meet, LOCALITY_SLACK};
 pub use params::{AgentParams, AgentRegionParams, ParamsError};
 pub use passage::{PASSAGE_REACH, SAME_PASSAGE};
 pub use paths::{KnownPath, PathBook};

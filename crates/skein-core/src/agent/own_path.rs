@@ -3,7 +3,7 @@
 //! safe corridors against the plans it knows of the others ([`super::PathBook`]).
 
 use crate::cycle;
-use crate::dynamics::State;
+use crate::dynamics::{State, Vec3};
 use crate::graph::AgentId;
 use crate::leader::LeaderPlanner;
 use crate::message::{Candidate, Message, Payload};
@@ -13,6 +13,26 @@ use crate::region::sensing::SensorView;
 use crate::trajectory::Trajectory;
 
 use super::{Agent, AgentEvent, AgentOutput};
+
+/// Room, m, beyond the geometric bounds of the locality rule ([`cannot_meet`]) for where a
+/// vehicle is against where its path says (tracking) and for rounding.
+pub const LOCALITY_SLACK: f64 = 0.1;
+
+/// The locality rule of the switching planner's corridors (issue 21): whether a new plan that
+/// stays in the box `mine` (lo, hi, m: the planning agent's region) can meet nothing another
+/// agent flies from `t` (s) on — the path `theirs` known for it, or a new plan it makes at the
+/// same time, which stays in its own region, grown inside its field of view around where it
+/// is: within `reach` (m) of where `theirs` has it at `t`. True when both lie farther than
+/// `gap` (m, 2r + margin) from `mine`: then no corridor plane is needed against it. False when
+/// `theirs` does not end at rest (it has no bound).
+pub fn cannot_meet(mine: &(Vec3, Vec3), theirs: &Trajectory, t: f64, reach: f64, gap: f64) -> bool {
+    let Some((lo, hi)) = theirs.bounds_from(t) else { return false };
+    let here = theirs.state_at(t).p;
+    let (lo, hi) = (lo.inf(&(here - Vec3::repeat(reach))), hi.sup(&(here + Vec3::repeat(reach))));
+    // The distance between the boxes, per axis the gap between the intervals.
+    let d = (lo - mine.1).sup(&(mine.0 - hi)).sup(&Vec3::zeros());
+    d.norm() > gap
+}
 
 impl<P: LeaderPlanner> Agent<P> {
     /// Grows the agent's own region around itself (towards its goal) from the view at the
@@ -70,6 +90,25 @@ impl<P: LeaderPlanner> Agent<P> {
         // Who planned at the last commit, as this epoch's proposals say (`planned`).
         let flood = cs.agreement.as_ref().filter(|a| a.epoch() == epoch).map(cycle::Agreement::proposal);
         let followed = |j: AgentId| flood.is_some_and(|p| p.heard.contains(j) && !p.planned.contains(j));
+        // Locality (issue 21): the new plan stays in this agent's region (`mine`), and another
+        // agent j flies, whatever it plans at the same time, either the path known for it or a
+        // new plan in its own region, which is grown inside its field of view around where it
+        // is (within the last epoch): a ball of radius fov + v_max·epoch around where its path
+        // has it now. When both lie farther than 2r + margin from the region, no plan either
+        // makes can meet the other's, so no corridor plane is cut (a plan j makes later is cut
+        // by j against this one). The QP's rows then follow the neighbours that can matter, not
+        // the team's size.
+        let mine = snap.and_then(|s| s.region.spatial_bounds());
+        let their_reach = self
+            .params
+            .regions
+            .as_ref()
+            .map(|rp| rp.spec.fov_radius + self.params.limits.v_max * epoch_len + LOCALITY_SLACK);
+        let apart = 2.0 * cs.p.radius + cs.p.margin + LOCALITY_SLACK;
+        let far = |k: &super::KnownPath| match (&mine, their_reach) {
+            (Some(mine), Some(reach)) => cannot_meet(mine, &k.path, t, reach, apart),
+            _ => false,
+        };
         for (j, known) in cs.paths.iter().filter(|_| !paced) {
             let Some(k) = known.filter(|_| j != me.index()) else { continue };
             // A prediction is the latest only at the commit that made it (the switch's start),
@@ -80,15 +119,23 @@ impl<P: LeaderPlanner> Agent<P> {
             let predicted = !k.real && k.epoch < epoch && !followed(AgentId::from_index(j));
             // A plan stands until its author's `next`; after that a newer one may be missing.
             if k.next < epoch || predicted {
-                stale_any = true;
-                out.events.push(AgentEvent::PathStale { other: AgentId::from_index(j) });
                 // j is within 2·v_max·age of where its old plan says (both started from the same
                 // state), and both move at most v_max over the horizon.
                 let age = (t - k.path.start_time()).max(0.0);
                 let reach = reach_speed * (cs.p.switch.mpc.horizon + age) + 2.0 * cs.p.radius + cs.p.margin;
-                if stale_near.is_none() && (k.path.state_at(t).p - measured.p).norm() < reach {
+                if (k.path.state_at(t).p - measured.p).norm() >= reach {
+                    // Beyond the reach j cannot meet this agent over the horizon, whatever
+                    // either plans: no plane against a plan it no longer flies.
+                    continue;
+                }
+                stale_any = true;
+                out.events.push(AgentEvent::PathStale { other: AgentId::from_index(j) });
+                if stale_near.is_none() {
                     stale_near = Some(AgentId::from_index(j));
                 }
+            }
+            if far(k) {
+                continue;
             }
             others.push((AgentId::from_index(j), &k.path));
         }
@@ -180,5 +227,52 @@ impl<P: LeaderPlanner> Agent<P> {
             cs.paths.set(me.index(), super::KnownPath { epoch, next, real: true, stop: false, path: own.clone() });
         }
         sw.plan = Some(own);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rule's claim, sampled: whenever it says two agents cannot meet, every point of the
+    /// box and every point the other can be at (on its path from `t`, or within `reach` of
+    /// where the path has it at `t`) are more than `gap` apart.
+    #[test]
+    fn cannot_meet_holds_for_every_point_of_both_sides() {
+        let mut seed = 7u64;
+        let mut rnd = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (reach, gap) = (1.5, 0.35);
+        let (mut apart, mut near) = (0, 0);
+        for _ in 0..400 {
+            let c = Vec3::new(rnd() * 10.0, rnd() * 10.0, 1.0);
+            let mine = (c - Vec3::new(rnd(), rnd(), 0.3), c + Vec3::new(rnd(), rnd(), 0.3));
+            let start = State::at_rest(Vec3::new(rnd() * 10.0, rnd() * 10.0, 1.0));
+            let j = Vec3::new(rnd() - 0.5, rnd() - 0.5, 0.0) * 8.0;
+            let theirs = Trajectory::from_jerks(0.0, start, &[(0.5, j), (1.0, -j), (0.5, j)]);
+            let t = rnd() * 2.0;
+            if !cannot_meet(&mine, &theirs, t, reach, gap) {
+                near += 1;
+                continue;
+            }
+            apart += 1;
+            let here = theirs.state_at(t).p;
+            let clamp = |p: &Vec3| p.sup(&mine.0).inf(&mine.1);
+            for k in 0..300 {
+                let p = theirs.state_at(t + k as f64 * 0.01).p;
+                assert!((p - clamp(&p)).norm() > gap, "on the path");
+            }
+            for _ in 0..50 {
+                let u = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5);
+                let p = here + u.normalize() * reach * rnd();
+                assert!((p - clamp(&p)).norm() > gap, "in the other's reach");
+            }
+        }
+        assert!(apart > 50 && near > 50, "both outcomes drawn: {apart} apart, {near} near");
+        // A path that does not end at rest has no bound: never skipped.
+        let drifting = Trajectory::from_jerks(0.0, State::at_rest(Vec3::repeat(50.0)), &[(0.5, Vec3::x())]);
+        assert!(!cannot_meet(&(Vec3::zeros(), Vec3::repeat(1.0)), &drifting, 0.0, reach, gap));
     }
 }

@@ -86,6 +86,37 @@ impl HeldRegion {
         }
     }
 
+    /// The smallest axis-aligned box (lo, hi, m) holding the region's positions (at any time
+    /// of a 4-D region), by six LPs; `None` if it is empty or unbounded.
+    pub fn spatial_bounds(&self) -> Option<(Vec3, Vec3)> {
+        fn extent<const D: usize>(p: &HPolytope<D>) -> Option<(Vec3, Vec3)> {
+            let rows: Vec<Vec<f64>> = p.a.iter().map(|a| a.iter().copied().collect()).collect();
+            let mut ws = crate::geometry::lp::LpWorkspace::default();
+            let (mut lo, mut hi) = (Vec3::zeros(), Vec3::zeros());
+            for k in 0..3 {
+                for sign in [1.0, -1.0] {
+                    let mut c = vec![0.0; D];
+                    c[k] = sign;
+                    let crate::geometry::lp::LpStatus::Optimal { value, .. } =
+                        crate::geometry::lp::maximize_with(&c, rows.iter().map(|r| r.as_slice()), &p.b, &mut ws)
+                    else {
+                        return None;
+                    };
+                    if sign > 0.0 {
+                        hi[k] = value;
+                    } else {
+                        lo[k] = -value;
+                    }
+                }
+            }
+            Some((lo, hi))
+        }
+        match self {
+            HeldRegion::D3(p) => extent(p),
+            HeldRegion::D4(p) => extent(p),
+        }
+    }
+
     /// Whether the point p (m) at the region's time 0 is inside.
     pub fn contains(&self, p: &Vec3, tol: f64) -> bool {
         match self {

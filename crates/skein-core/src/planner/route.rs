@@ -236,8 +236,14 @@ pub struct RouteGrid {
     /// The obstacles' growth, m.
     inflate: f64,
     blocked: Vec<bool>,
-    clearance: Vec<f64>,
+    /// Per cell, µm: the brushfire's integer distances as they are (4 bytes a cell instead of
+    /// 8: a grid per agent of a 48 m × 32 m world at 5 cm is 615 k cells), read as m by
+    /// [`RouteGrid::clear`], the same f64 the distance over 1e6 always was.
+    clearance: Vec<u32>,
 }
+
+/// [`CLEARANCE_CAP`] in the grid's unit, µm.
+const CAP_UM: u32 = (CLEARANCE_CAP * 1e6) as u32;
 
 /// Clearances are computed up to this, m: wider than any formation's half width; beyond it a
 /// passage counts as open space, and a change far away leaves a cell's clearance alone.
@@ -304,7 +310,7 @@ impl RouteGrid {
             ny,
             inflate: s.inflate,
             blocked: vec![false; nx * ny],
-            clearance: vec![CLEARANCE_CAP; nx * ny],
+            clearance: vec![CAP_UM; nx * ny],
         };
         // The bounds, grown by the inflation, block too.
         for j in 0..ny {
@@ -376,13 +382,13 @@ impl RouteGrid {
         use std::collections::BinaryHeap;
         let mut heap = BinaryHeap::with_capacity(seeds.len());
         for k in seeds {
-            self.clearance[k] = 0.0;
+            self.clearance[k] = 0;
             heap.push(Reverse((0u64, k)));
         }
         let unit = 1e6 * self.cell;
-        let cap = (CLEARANCE_CAP * 1e6) as u64;
+        let cap = u64::from(CAP_UM);
         while let Some(Reverse((d, k))) = heap.pop() {
-            if (d as f64) / 1e6 > self.clearance[k] + 1e-12 {
+            if d > u64::from(self.clearance[k]) {
                 continue;
             }
             let (i, j) = ((k % self.nx) as i64, (k / self.nx) as i64);
@@ -394,8 +400,9 @@ impl RouteGrid {
                 let step = if di != 0 && dj != 0 { unit * std::f64::consts::SQRT_2 } else { unit };
                 let nd = d + step.round() as u64;
                 let m = b as usize * self.nx + a as usize;
-                if nd < cap && (nd as f64) / 1e6 < self.clearance[m] {
-                    self.clearance[m] = nd as f64 / 1e6;
+                if nd < cap && nd < u64::from(self.clearance[m]) {
+                    // nd < cap ≤ u32::MAX.
+                    self.clearance[m] = nd as u32;
                     heap.push(Reverse((nd, m)));
                 }
             }
@@ -436,7 +443,12 @@ impl RouteGrid {
             return 0.0;
         }
         let (i, j) = self.index_clamped(p);
-        self.clearance[j * self.nx + i]
+        self.clear(j * self.nx + i)
+    }
+
+    /// The clearance of cell `k`, m.
+    fn clear(&self, k: usize) -> f64 {
+        f64::from(self.clearance[k]) / 1e6
     }
 
     /// A free cell at or next to `p` (within two cells), if any.
@@ -474,7 +486,7 @@ impl RouteGrid {
         }
         let to = self.index_clamped(goal);
         let unit = 1e6 * self.cell;
-        let narrow = |k: usize| self.clearance[k] < s.preferred_half_width;
+        let narrow = |k: usize| self.clear(k) < s.preferred_half_width;
         let goal_c = self.centre(to.0, to.1);
         let found = astar(
             &from,
@@ -505,7 +517,7 @@ impl RouteGrid {
             |&c| c == to,
         );
         let Some((cells, _)) = found else { return RouteOutcome::Unreachable };
-        let narrowest = cells.iter().map(|&(i, j)| self.clearance[j * self.nx + i]).fold(f64::INFINITY, f64::min);
+        let narrowest = cells.iter().map(|&(i, j)| self.clear(j * self.nx + i)).fold(f64::INFINITY, f64::min);
         let pts: Vec<[f64; 2]> = cells.iter().map(|&(i, j)| self.centre(i, j)).collect();
         let mut points = self.pull(&pts, s);
         if let Some(first) = points.first_mut() {
@@ -689,10 +701,8 @@ mod tests {
             grown.add(std::slice::from_ref(o));
         }
         assert_eq!(grown.blocked, built.blocked);
-        for (a, b) in grown.clearance.iter().zip(&built.clearance) {
-            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
-        }
-        assert!(built.clearance.iter().all(|c| *c <= CLEARANCE_CAP));
+        assert_eq!(grown.clearance, built.clearance);
+        assert!((0..built.clearance.len()).all(|k| built.clear(k) <= CLEARANCE_CAP));
         assert_eq!(grown.plan([1.0, 3.0], [9.0, 3.0], &s), built.plan([1.0, 3.0], [9.0, 3.0], &s));
         // An obstacle wholly outside the grid changes nothing.
         grown.add(&[rect(50.0, 50.0, 51.0, 51.0)]);
