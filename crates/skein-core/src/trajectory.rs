@@ -197,19 +197,26 @@ impl Trajectory {
     /// bound); a residual speed and acceleration below 1e-6 (m/s, m/s²) counts as rest, padded
     /// by 1 mm.
     pub fn bounds_from(&self, t: f64) -> Option<(Vec3, Vec3)> {
+        self.bounds_between(t, f64::INFINITY)
+    }
+
+    /// [`Self::bounds_from`] over the times [`ta`, `tb`] (s) only; `None` when `tb` lies after
+    /// the last piece and the trajectory does not end at rest.
+    pub fn bounds_between(&self, ta: f64, tb: f64) -> Option<(Vec3, Vec3)> {
         let end = self.final_state();
-        if end.v.norm() > 1e-6 || end.a.norm() > 1e-6 {
+        let tail = tb > self.end_time();
+        if tail && (end.v.norm() > 1e-6 || end.a.norm() > 1e-6) {
             return None;
         }
-        let here = self.state_at(t.min(self.end_time())).p;
+        let here = self.state_at(ta.min(self.end_time())).p;
         let (mut lo, mut hi) = (here, here);
         let mut grow = |p: &Vec3| {
             lo = lo.inf(p);
             hi = hi.sup(p);
         };
-        for seg in self.segments.iter().filter(|s| s.t1() > t) {
-            let from = (t - seg.t0).max(0.0);
-            let to = seg.duration;
+        for seg in self.segments.iter().filter(|s| s.t1() > ta && s.t0 < tb) {
+            let from = (ta - seg.t0).max(0.0);
+            let to = (tb - seg.t0).min(seg.duration);
             let x = &seg.start;
             grow(&x.propagate(&seg.jerk, from).p);
             grow(&x.propagate(&seg.jerk, to).p);
@@ -231,7 +238,11 @@ impl Trajectory {
                 }
             }
         }
-        grow(&end.p);
+        if tail {
+            grow(&end.p);
+        } else if tb < self.start_time() || self.segments.is_empty() {
+            grow(&self.state_at(tb).p);
+        }
         let pad = Vec3::repeat(1e-3);
         Some((lo - pad, hi + pad))
     }
@@ -308,9 +319,22 @@ mod tests {
             // Tight: within the padding and the sampling.
             assert!((slo - lo).amax() < 2e-3 && (hi - shi).amax() < 2e-3, "{t0}: {lo:?} {slo:?}");
         }
-        // Not at rest at the end: no bound.
+        // Windows: every sample inside, and within the padding of the sampled extremes.
+        for (ta, tb) in [(0.0, 0.3), (0.2, 0.9), (0.45, 1.6), (1.9, 2.6), (-1.0, 0.1), (3.0, 4.0)] {
+            let (lo, hi) = tr.bounds_between(ta, tb).unwrap();
+            let (mut slo, mut shi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+            for k in 0..=1000 {
+                let p = tr.state_at(ta + (tb - ta) * k as f64 / 1000.0).p;
+                assert!(p.iter().zip(lo.iter().zip(hi.iter())).all(|(v, (l, h))| *v >= *l && *v <= *h), "{ta}..{tb}");
+                slo = slo.inf(&p);
+                shi = shi.sup(&p);
+            }
+            assert!((slo - lo).amax() < 2e-3 && (hi - shi).amax() < 2e-3, "{ta}..{tb}: {lo:?} {slo:?}");
+        }
+        // Not at rest at the end: no bound after the end, a bound within the pieces.
         let moving = Trajectory::from_jerks(0.0, x0, &[(0.5, j)]);
         assert!(moving.bounds_from(0.0).is_none());
+        assert!(moving.bounds_between(0.0, 0.4).is_some());
         assert!(Trajectory::hold(0.0, x0).bounds_from(3.0).is_some());
     }
 }

@@ -16,6 +16,10 @@ pub mod minnorm;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
+/// How far (m, along unit normals) a polytope must miss every point for
+/// [`HPolytope::without_redundant`] to take it for the empty set.
+pub const EMPTY_BY: f64 = 1e-7;
+
 /// A point or direction in D dimensions.
 pub type Point<const D: usize> = SVector<f64, D>;
 
@@ -127,7 +131,12 @@ impl<const D: usize> HPolytope<D> {
     pub fn without_redundant(&self) -> Self {
         let mut p = self.normalized();
         let chebyshev = p.chebyshev_lp();
-        if chebyshev == lp::LpStatus::Infeasible {
+        // Empty when no point is within 100 nm of every face (the normals are unit): a set empty
+        // only by rounding goes the way it always went. Decided by a plain feasibility LP in D
+        // variables, not by the Chebyshev LP's status: that LP (D + 1 variables) was found to
+        // answer "infeasible" for a region of the regions scenario that holds its seed 0.9 m
+        // inside (the regression test below), which only cost the ray certificate before.
+        if chebyshev == lp::LpStatus::Infeasible && p.misses_every_point(EMPTY_BY) {
             return Self::empty();
         }
         // Exact duplicates first (the same plane relayed by several neighbours).
@@ -195,6 +204,17 @@ impl<const D: usize> HPolytope<D> {
             lp::LpStatus::Optimal { x, .. } => Some((Point::<D>::from_fn(|i, _| x[i]), x[D])),
             _ => None,
         }
+    }
+
+    /// Whether no point satisfies every face relaxed by `slack` (aₖᵀx ≤ bₖ + slack), by an LP
+    /// in D variables.
+    fn misses_every_point(&self, slack: f64) -> bool {
+        let rows: Vec<&[f64]> = self.a.iter().map(|a| a.as_slice()).collect();
+        let rhs: Vec<f64> = self.b.iter().map(|b| b + slack).collect();
+        let mut c = vec![0.0; D];
+        c[0] = 1.0;
+        let mut ws = lp::LpWorkspace::default();
+        lp::maximize_with(&c, rows.into_iter(), &rhs, &mut ws) == lp::LpStatus::Infeasible
     }
 
     /// The Chebyshev LP: maximise r over (c, r) with aₖᵀc + r‖aₖ‖ ≤ bₖ, r ≥ 0.
@@ -526,6 +546,83 @@ mod tests {
         // A thin but non-empty polytope is not empty.
         let thin = HPolytope::<3>::from_box(&Vector3::zeros(), &Vector3::new(1.0, 1.0, 0.0));
         assert_ne!(thin.without_redundant(), HPolytope::empty());
+    }
+
+    /// Regression: the regions scenario's agent 2 at 4.26 s held a region of 56 faces that holds
+    /// the seed 0.9 m inside, and the Chebyshev LP (4 variables) called it infeasible; taking that
+    /// for an empty region made three agents' common regions empty. Emptiness is decided by a
+    /// feasibility LP in 3 variables now.
+    #[test]
+    #[allow(clippy::approx_constant)] // faces as the run printed them
+    fn regression_a_region_the_chebyshev_lp_called_infeasible_is_not_empty() {
+        const FACES: [[f64; 4]; 56] = [
+            [-0.0, -0.0, -1.0, -0.1],
+            [0.0, -0.7071067811865476, -0.7071067811865476, 0.6829542789046162],
+            [0.5773502691896258, -0.5773502691896258, -0.5773502691896258, 2.7971878397767695],
+            [0.7071067811865476, 0.0, -0.7071067811865476, 3.332707630344334],
+            [0.0, 0.7071067811865476, -0.7071067811865476, 1.2486397038538544],
+            [0.5773502691896258, 0.5773502691896258, -0.5773502691896258, 3.2590680551284703],
+            [0.0, -1.0, 0.0, 1.2729037725657824],
+            [0.7071067811865476, -0.7071067811865476, 0.0, 3.7569716990562627],
+            [0.0, 1.0, 0.0, 2.0729037725657826],
+            [0.7071067811865476, 0.7071067811865476, 0.0, 4.322657124005501],
+            [-0.5773502691896258, -0.5773502691896258, 0.5773502691896258, 0.08673949000309497],
+            [0.0, -0.7071067811865476, 0.7071067811865476, 2.0971678412777113],
+            [0.5773502691896258, -0.5773502691896258, 0.5773502691896258, 3.951888378156021],
+            [-0.7071067811865476, 0.0, 0.7071067811865476, 0.013099914787231591],
+            [0.0, 0.0, 1.0, 2.6729037725657823],
+            [0.7071067811865476, 0.0, 0.7071067811865476, 4.74692119271743],
+            [-0.5773502691896258, 0.5773502691896258, 0.5773502691896258, 0.5486197053547958],
+            [0.0, 0.7071067811865476, 0.7071067811865476, 2.6628532662269495],
+            [0.5773502691896258, 0.5773502691896258, 0.5773502691896258, 4.413768593507722],
+            [0.997458699830735, 0.07124704998791019, 0.0, 4.9300417291464225],
+            [-0.5585453916705131, -0.8294739570617231, 0.0, -1.0827095963653794],
+            [-0.9747576972530045, 0.22326538389553335, 0.0, -2.4309069370771326],
+            [-0.5773502691896258, -0.5773502691896258, -0.5773502691896258, -1.5298412637278564],
+            [0.5773502691896258, -0.5773502691896258, -0.5773502691896258, 3.2590680551284694],
+            [-0.7071067811865476, 0.0, -0.7071067811865476, -1.966799072535101],
+            [-0.5773502691896258, 0.5773502691896258, -0.5773502691896258, -1.0679610483761557],
+            [0.5773502691896258, 0.5773502691896258, -0.5773502691896258, 3.72094827048017],
+            [-0.7071067811865476, -0.7071067811865476, 0.0, -1.5425350038231724],
+            [0.7071067811865476, -0.7071067811865476, 0.0, 4.3226571240055005],
+            [-1.0, 0.0, 0.0, -2.474413353983828],
+            [-0.7071067811865476, 0.7071067811865476, 0.0, -0.9768495788739344],
+            [-0.5773502691896258, -0.5773502691896258, 0.5773502691896258, -0.3751407253486049],
+            [0.5773502691896258, -0.5773502691896258, 0.5773502691896258, 4.413768593507721],
+            [-0.7071067811865476, 0.0, 0.7071067811865476, -0.5525855101620059],
+            [0.7071067811865476, 0.0, 0.7071067811865476, 5.312606617666667],
+            [-0.5773502691896258, 0.5773502691896258, 0.5773502691896258, 0.08673949000309586],
+            [0.5773502691896258, 0.5773502691896258, 0.5773502691896258, 4.875648808859422],
+            [0.997458699830735, 0.07124704998790975, 0.0, 4.930041729146422],
+            [-0.9799027606314732, 0.1994757622038774, 0.0, -2.466209267721488],
+            [-0.5648609845226911, -0.8251860809320866, 0.0, -1.1072522514729353],
+            [-0.0, -1.0, -0.0, 1.4],
+            [0.5773502691896258, -0.5773502691896258, -0.5773502691896258, 3.2590680551284703],
+            [-0.7071067811865476, 0.0, -0.7071067811865476, -1.4011136475858637],
+            [0.0, 0.7071067811865476, -0.7071067811865476, 0.6829542789046162],
+            [0.5773502691896258, 0.5773502691896258, -0.5773502691896258, 2.7971878397767695],
+            [0.7071067811865476, -0.7071067811865476, 0.0, 4.322657124005501],
+            [1.0, 0.0, 0.0, 5.020220899115394],
+            [0.0, 1.0, 0.0, 1.2729037725657824],
+            [0.7071067811865476, 0.7071067811865476, 0.0, 3.7569716990562627],
+            [0.0, -0.7071067811865476, 0.7071067811865476, 2.6628532662269495],
+            [0.5773502691896258, -0.5773502691896258, 0.5773502691896258, 4.413768593507722],
+            [-0.5773502691896258, 0.5773502691896258, 0.5773502691896258, 0.08673949000309497],
+            [0.0, 0.7071067811865476, 0.7071067811865476, 2.0971678412777113],
+            [0.5773502691896258, 0.5773502691896258, 0.5773502691896258, 3.951888378156021],
+            [-0.728893445333872, 0.6846271579110179, 0.0, -1.3518478602815387],
+            [-0.4811100286213955, -0.8766602194464627, 0.0, -0.786641146233254],
+        ];
+        let p = HPolytope::<3>::new(
+            FACES.iter().map(|f| Vector3::new(f[0], f[1], f[2])).collect(),
+            FACES.iter().map(|f| f[3]).collect(),
+        );
+        let seed = Vector3::new(3.7487, 0.0, 1.0);
+        assert!(p.violation(&seed) < -0.8);
+        let r = p.without_redundant();
+        assert_ne!(r, HPolytope::empty());
+        assert!(r.contains(&seed, 0.0) && r.faces() < p.faces());
+        assert!(!p.misses_every_point(0.0));
     }
 
     #[test]

@@ -215,6 +215,10 @@ pub struct SwitchProblem<'a> {
     pub margin: f64,
 }
 
+/// Room, m, in the per-piece locality test of [`plan_switch_cached`]: where a vehicle is against
+/// where its path says (tracking) and rounding.
+pub const PIECE_SLACK: f64 = 0.1;
+
 /// Points whose convex hull contains `tr` on [ta, tb]: the Bézier control points of every
 /// constant-jerk sub-piece (before and after the plan, the held state).
 pub fn hull_points(tr: &Trajectory, ta: f64, tb: f64) -> Vec<Vec3> {
@@ -338,9 +342,26 @@ pub fn plan_switch_cached(problem: &SwitchProblem<'_>, settings: &SwitchSettings
     let keep = problem.radius + 0.5 * problem.margin;
     let mut halfspaces = Vec::with_capacity(n * problem.neighbours.len());
     let mut min_sep = f64::INFINITY;
+    let v = problem.limits.v_max;
+    let apart = 2.0 * problem.radius + problem.margin + PIECE_SLACK;
     for &(id, theirs) in problem.neighbours {
+        let here = theirs.state_at(problem.t0).p;
         for k in 0..n {
             let ta = problem.t0 + k as f64 * h;
+            // Per piece (issue 21): over [ta, ta + h] this plan stays within v_max·(ta + h − t0)
+            // of its start (its speed is held to v_max), and the other flies its known piece or,
+            // planning at the same instant from where that path has it, stays as near its start
+            // (the team's vehicles share their limits). Boxes of both farther apart than
+            // 2r + margin: this piece cannot meet the other's, whatever either plans — no plane.
+            let reach = v * (ta + h - problem.t0) + PIECE_SLACK;
+            let mine = (problem.start.p - Vec3::repeat(reach), problem.start.p + Vec3::repeat(reach));
+            if let Some((lo, hi)) = theirs.bounds_between(ta, ta + h) {
+                let (lo, hi) = (lo.inf(&(here - Vec3::repeat(reach))), hi.sup(&(here + Vec3::repeat(reach))));
+                let d = (lo - mine.1).sup(&(mine.0 - hi)).sup(&Vec3::zeros());
+                if d.norm() > apart {
+                    continue;
+                }
+            }
             let (nrm, c, sep) = corridor_plane(problem.me, problem.previous, id, theirs, ta, ta + h);
             min_sep = min_sep.min(sep);
             halfspaces.push((k, nrm, c + keep));
@@ -585,6 +606,44 @@ mod tests {
             assert_eq!(o.failures, 0, "case {case}");
             assert!(o.arrived_at.is_some(), "case {case}: goals not reached");
         }
+    }
+
+    /// Locality per piece: a neighbour that no piece can reach adds no plane (the separation
+    /// of the previous plans over the kept planes is then infinite); one within reach of the
+    /// late pieces only adds planes for those, and the plan keeps 2r + margin from it.
+    #[test]
+    fn pieces_that_cannot_meet_the_neighbours_add_no_plane() {
+        let lim = Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 };
+        let st = SwitchSettings::default();
+        let prev = Trajectory::hold(0.0, State::at_rest(Vec3::new(0.0, 0.0, 1.0)));
+        let plan_against = |other: &Trajectory| {
+            let nb = [(AgentId(2), other)];
+            let pr = SwitchProblem {
+                me: AgentId(1),
+                t0: 0.0,
+                start: prev.state_at(0.0),
+                slot: Vec3::new(2.0, 0.0, 1.0),
+                limits: lim,
+                region: RegionRef::None,
+                previous: &prev,
+                neighbours: &nb,
+                radius: 0.1,
+                margin: 0.02,
+            };
+            plan_switch(&pr, &st)
+        };
+        // 20 m away: out of reach over the whole horizon.
+        let far = Trajectory::hold(0.0, State::at_rest(Vec3::new(20.0, 0.0, 1.0)));
+        let (plan, sep) = plan_against(&far);
+        assert!(plan.trajectory.is_some() && sep == f64::INFINITY, "{sep}");
+        // 2.5 m away, just beyond the slot: the early pieces cannot reach it, the late ones keep
+        // their planes.
+        let mid = Trajectory::hold(0.0, State::at_rest(Vec3::new(2.5, 0.0, 1.0)));
+        let (plan, sep) = plan_against(&mid);
+        let tr = plan.trajectory.expect("a plan");
+        assert!(sep.is_finite());
+        let closest = (0..=3000).map(|k| (tr.state_at(k as f64 * 1e-3).p - Vec3::new(2.5, 0.0, 1.0)).norm());
+        assert!(closest.fold(f64::INFINITY, f64::min) >= 0.22 - 1e-6);
     }
 
     /// Infeasible starts are statuses, never panics or NaN: beyond the speed limit, outside an
