@@ -161,6 +161,9 @@ pub struct Proposal {
     /// per agent, by agent id (agent/passage.rs): merged as a union, so every agent holds the
     /// same claims at the commit and gives way by the same order.
     pub passages: Vec<PassageClaim>,
+    /// The jammed agents' notes and the right of way's holders' (agent/give_way.rs), one per
+    /// agent, by agent id: merged as a union, so every agent picks the same holders.
+    pub jams: Vec<JamNote>,
     /// The switch (or goal-seeking phase) that some agent heard is flying, if any: the earliest
     /// of those merged (a total order, so the flood settles on one). An agent still flying the
     /// formation that hears of it joins it (agent/commit.rs): the consensus law does not avoid
@@ -231,6 +234,25 @@ pub struct PassageClaim {
     /// The agent has made no progress for its deadlock window, or waits at the passage: the
     /// order is kept on this passage.
     pub jammed: bool,
+}
+
+/// A switching or goal-seeking agent's note that it is jammed (no progress for its deadlock
+/// window) or holds the right of way (agent/give_way.rs): its way, the straight segment from
+/// where it was at the commit to what it aims at, and its rank. Single precision: the way is a
+/// choice of who gives way, not a plan (plans keep every agent safe whatever it says).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JamNote {
+    /// The jammed agent.
+    pub agent: AgentId,
+    /// Where it was at the commit, m.
+    pub from: [f32; 3],
+    /// The end of its way (what it aims at, at most [`crate::agent::WAY_AHEAD`] ahead), m.
+    pub to: [f32; 3],
+    /// Its rank: the distance still to go, m, plus [`crate::agent::WAY_PENALTY`] per right of way it
+    /// held without getting through (smaller goes first).
+    pub key: f32,
+    /// It held the right of way at the last commit (and keeps it until it arrives).
+    pub holds: bool,
 }
 
 /// Most passage claims in a proposal.

@@ -98,6 +98,7 @@ fn proposal(id: usize, cost: u8, ready: bool, complete: bool, along: u32) -> Pro
         route: Vec::new(),
         stage: None,
         passages: Vec::new(),
+        jams: Vec::new(),
         switch: None,
         planned: AgentSet::default(),
     }

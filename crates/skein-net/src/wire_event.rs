@@ -155,6 +155,13 @@ enum AgentEventDef {
         entry: [f64; 2],
         behind: u32,
     },
+    RightOfWay {
+        to: [f64; 3],
+    },
+    GiveWay {
+        to: u32,
+        point: [f64; 3],
+    },
     OffSlotAtStart {
         distance: f64,
         slot: [f64; 3],
@@ -256,6 +263,8 @@ mod tests {
                 shift: 0.4,
             },
             AgentEvent::PassageWait { entry: [4.0, 3.0], behind: 2 },
+            AgentEvent::RightOfWay { to: [4.0, 3.0, 1.0] },
+            AgentEvent::GiveWay { to: 2, point: [4.0, 3.5, 1.0] },
             AgentEvent::OffSlotAtStart { distance: 3.0, slot: [3.5, 2.5, 1.0] },
             AgentEvent::SwitchCompleted {
                 formation: "b".into(),

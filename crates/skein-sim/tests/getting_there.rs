@@ -317,3 +317,16 @@ max = [5.1, 6.0, 2.5]
     let gs = s.switches.first().expect("a goal-seeking phase");
     assert!(gs.to == "goal_seeking" && gs.t_start < 0.1 && gs.t_end.is_some(), "{gs:?}");
 }
+
+/// Regression (issue 16, item 5): in case 62 of the `large` batch (seed 2026, 32 agents among 32
+/// pillars) agent 14's goal lay behind agent 13, already at its own: 14 pressed against 13,
+/// 0.22 m apart and 1 m from its goal, and its deadlock detours brought it back there for 45 s.
+/// With the give-way rule 14 gets the right of way and 13 waits beside its way.
+#[test]
+fn regression_an_agent_whose_goal_lay_behind_an_arrived_one_pressed_against_it_to_the_end() {
+    let case = skein_sim::batch::generate_sized(Family::Large, 2026, 62, Method::Framework, 32, Some(32));
+    let row = run_case(&case, Method::Framework, true).unwrap();
+    assert_eq!(row.agent_collisions + row.obstacle_contacts + row.limit_violations, 0, "{row:?}");
+    assert_eq!(row.decision_mismatches, 0);
+    assert!(row.success, "every follower at its goal: {row:?}");
+}

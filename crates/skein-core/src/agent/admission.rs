@@ -228,6 +228,14 @@ impl Admission {
             self.id(cl.agent.0)?;
             finite(cl.entry.iter().chain(&cl.exit).chain([&cl.to_entry]).map(|&v| f64::from(v)))?;
         }
+        cap(p.jams.len(), PASSAGE_CLAIMS.min(self.team))?;
+        for n in &p.jams {
+            self.id(n.agent.0)?;
+            finite(n.from.iter().chain(&n.to).chain([&n.key]).map(|&v| f64::from(v)))?;
+            let v3 = |q: [f32; 3]| Vec3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
+            self.position(&v3(n.from))?;
+            self.position(&v3(n.to))?;
+        }
         if let Some(n) = &p.switch {
             self.template(n.to.0)?;
             self.position(&n.c)?;

@@ -173,6 +173,7 @@ mod tests {
             guide: None,
             passage: None,
             hold: None,
+            way: Default::default(),
             settle: false,
         });
     }

@@ -47,12 +47,14 @@ impl<P: LeaderPlanner> Agent<P> {
                 let ready = cs.p.target_set.contains(measured, &s.goal);
                 let jammed = s.hold.is_some() || s.monitor.stalled(t_commit);
                 let passages = s.passage.map(|c| PassageClaim { jammed, ..c }).into_iter().collect();
+                let jams = self.jam_note(t_commit, measured).into_iter().collect();
                 let goal_seek = matches!(self.flight, Flight::GoalSeeking(_));
                 let switch = Some(SwitchNote { to: s.to, c: s.c, started: s.started, goal_seek });
                 let planned = if cs.sent_plan { AgentSet::only(me) } else { AgentSet::default() };
                 Proposal {
                     stage,
                     passages,
+                    jams,
                     switch,
                     planned,
                     ..cycle::abstain(epoch, t_commit, me, s.c, ready, templates, complete)
@@ -293,6 +295,7 @@ impl<P: LeaderPlanner> Agent<P> {
             Step5::Continue => {
                 if let Some(p) = agreed.as_ref().filter(|_| view_ok) {
                     self.right_of_way(&p.passages, measured, out);
+                    self.give_way(&p.jams, t, measured, out);
                 }
                 self.plan_own(epoch, t, measured, out);
                 Commit::Continue
@@ -584,6 +587,7 @@ impl<P: LeaderPlanner> Agent<P> {
             guide: None,
             passage: None,
             hold: None,
+            way: Default::default(),
             settle: false,
         };
         self.flight = if goal_seek { Flight::GoalSeeking(switch) } else { Flight::Switching(switch) };

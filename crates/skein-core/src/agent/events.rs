@@ -389,6 +389,20 @@ pub enum AgentEvent {
         /// The agent with the right of way.
         behind: u32,
     },
+    /// A jammed agent got the right of way (agent/give_way.rs): the others move out of its way
+    /// until it is through.
+    RightOfWay {
+        /// Its goal, m.
+        to: [f64; 3],
+    },
+    /// The agent moves out of the way of the holder `to` and waits beside it, at `point` (m),
+    /// until the holder is past (agent/give_way.rs).
+    GiveWay {
+        /// The agent with the right of way.
+        to: u32,
+        /// Where it waits, m.
+        point: [f64; 3],
+    },
     /// Every agent is inside its set T_i: the consensus law takes over with the leader at rest
     /// at c. The values are this agent's own, measured.
     SwitchCompleted {

@@ -52,6 +52,8 @@ pub struct Switch {
     pub passage: Option<PassageClaim>,
     /// While it gives way at a passage: where it waits, m (agent/passage.rs).
     pub hold: Option<Vec3>,
+    /// Giving way to a jammed agent, or holding the right of way (agent/give_way.rs).
+    pub way: super::give_way::Way,
     /// A phase entered without a complete agreement (a decentralised fallback or a join,
     /// agent/fallback.rs): a plan that ends at rest in T_i is flown to its end, not replanned.
     pub settle: bool,
@@ -190,6 +192,7 @@ mod tests {
             guide: None,
             passage: None,
             hold: None,
+            way: Default::default(),
             settle: false,
         };
         assert_eq!(Flight::GoalSeeking(s.clone()).mode(), Mode::GoalSeeking);

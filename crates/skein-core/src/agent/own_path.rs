@@ -61,8 +61,12 @@ impl<P: LeaderPlanner> Agent<P> {
         // between, the agent flies the path it made and sends none (the others cut their planes
         // against it until its `next`).
         let paced = !cs.pacing.due(epoch);
-        let (goal, detour) = match (sw.hold, sw.guide) {
-            // Waiting at a passage (agent/passage.rs).
+        // Giving way to a jammed agent (agent/give_way.rs): no longer than the wait allows.
+        if sw.way.give.is_some_and(|g| t > g.until) {
+            sw.way.give = None;
+        }
+        let (goal, detour) = match (sw.hold.or(sw.way.give.map(|g| g.point)), sw.guide) {
+            // Waiting at a passage (agent/passage.rs) or beside a holder's way.
             (Some(h), _) => sw.monitor.goal(t, &measured.p, &h, &cs.p.target_set),
             (None, Some(g)) => sw.monitor.goal_along(t, &measured.p, &g.point, g.remaining, &cs.p.target_set),
             (None, None) => sw.monitor.goal(t, &measured.p, &sw.goal, &cs.p.target_set),

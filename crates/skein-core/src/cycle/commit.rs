@@ -177,6 +177,7 @@ mod tests {
             route: Vec::new(),
             stage: None,
             passages: Vec::new(),
+            jams: Vec::new(),
             switch: None,
             planned: AgentSet::default(),
         }

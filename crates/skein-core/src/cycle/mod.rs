@@ -43,7 +43,7 @@ use crate::dynamics::Vec3;
 use crate::formation::{FormationId, FormationSelector, FormationTemplate};
 use crate::geometry::HPolytope;
 use crate::graph::AgentSet;
-use crate::message::{Candidate, PassageClaim, Proposal, Stage, Verdict, PASSAGE_CLAIMS};
+use crate::message::{Candidate, JamNote, PassageClaim, Proposal, Stage, Verdict, PASSAGE_CLAIMS};
 use crate::planner::leader::{control_points, MpcSettings};
 use crate::planner::switching::{DeadlockMonitor, SwitchSettings, TargetSet};
 use crate::trajectory::Trajectory;
@@ -90,6 +90,17 @@ pub struct CycleParams {
     /// Goal-seeking agents pass single-file passages one at a time in an agreed order, the
     /// others waiting outside (agent/passage.rs). Framework only, with routes.
     pub passage_order: bool,
+    /// Agents that fly their own plans give way to a jammed one, in an agreed order
+    /// (agent/give_way.rs); off: deadlocks are left to the detours alone.
+    pub give_way: bool,
+}
+
+impl CycleParams {
+    /// Whether the give-way rule runs (agent/give_way.rs): set, in the framework's cycle, with
+    /// routes (the paper's cycle has none).
+    pub fn gives_way(&self) -> bool {
+        self.give_way && self.baseline == Baseline::Framework && self.route.is_some()
+    }
 }
 
 /// What the cycle runs: the paper's framework or a baseline for comparison.
@@ -246,6 +257,14 @@ fn claims_valid(claims: &[PassageClaim], heard: &AgentSet) -> bool {
         })
 }
 
+fn notes_valid(notes: &[JamNote], heard: &AgentSet) -> bool {
+    notes.len() <= PASSAGE_CLAIMS
+        && notes.windows(2).all(|w| w[0].agent < w[1].agent)
+        && notes
+            .iter()
+            .all(|n| n.from.iter().chain(&n.to).chain([&n.key]).all(|v| v.is_finite()) && heard.contains(n.agent))
+}
+
 /// The better of two stages for the agreement (see [`Agreement::receive`]).
 fn better_stage<'a>(a: Option<&'a Stage>, b: Option<&'a Stage>) -> Option<&'a Stage> {
     match (a, b) {
@@ -305,6 +324,7 @@ impl Agreement {
                     && st.moved_valid(usize::MAX)
             })
             && claims_valid(&p.passages, &p.heard)
+            && notes_valid(&p.jams, &p.heard)
             && p.switch.is_none_or(|n| {
                 n.c.iter().all(|v| v.is_finite()) && n.started.is_finite() && (n.to.0 as usize) < templates
             });
@@ -350,6 +370,13 @@ impl Agreement {
         for cl in &p.passages {
             if let Err(k) = self.proposal.passages.binary_search_by_key(&cl.agent, |c| c.agent) {
                 self.proposal.passages.insert(k, *cl);
+                self.dirty = true;
+            }
+        }
+        // The jam notes: a union by agent, as the claims.
+        for n in &p.jams {
+            if let Err(k) = self.proposal.jams.binary_search_by_key(&n.agent, |c| c.agent) {
+                self.proposal.jams.insert(k, *n);
                 self.dirty = true;
             }
         }
@@ -502,6 +529,7 @@ mod tests {
             route: Vec::new(),
             stage: None,
             passages: Vec::new(),
+            jams: Vec::new(),
             switch: None,
             planned: AgentSet::default(),
         }

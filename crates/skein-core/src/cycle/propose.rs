@@ -84,6 +84,7 @@ pub fn abstain(
         route: Vec::new(),
         stage: None,
         passages: Vec::new(),
+        jams: Vec::new(),
         switch: None,
         planned: AgentSet::default(),
     }
@@ -216,6 +217,7 @@ pub fn propose(input: &ProposeInput<'_>, caches: &mut Vec<MpcCache>) -> Proposed
         route: Vec::new(),
         stage: None,
         passages: Vec::new(),
+        jams: Vec::new(),
         switch: None,
         planned: AgentSet::default(),
     };

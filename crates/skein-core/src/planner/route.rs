@@ -480,10 +480,11 @@ impl RouteGrid {
     /// The route from `start` to `goal` (m).
     pub fn plan(&self, start: [f64; 2], goal: [f64; 2], s: &RouteSettings) -> RouteOutcome {
         let Some(from) = self.free_near(start) else { return RouteOutcome::StartBlocked };
-        if self.is_blocked(goal) {
-            return RouteOutcome::GoalBlocked;
-        }
-        let to = self.index_clamped(goal);
+        // The goal as the start: a goal clear of the obstacles by r + clearance can still lie
+        // in a blocked cell, whose centre is nearer (a moved goal 0.107 m above a pillar, for
+        // 0.11 m of inflation: 0.1 m cells). Said blocked, it had no route, and its agent flew
+        // straight at it into the pillar in front (a `large` batch case, 45 s stuck).
+        let Some(to) = self.free_near(goal) else { return RouteOutcome::GoalBlocked };
         let unit = 1e6 * self.cell;
         let narrow = |k: usize| self.clear(k) < s.preferred_half_width;
         let goal_c = self.centre(to.0, to.1);
@@ -656,6 +657,19 @@ mod tests {
         let fallback = found(g.plan([1.0, 5.0], [9.0, 5.0], &s));
         assert!((through(&fallback).unwrap() - 5.0).abs() < 0.3, "{:?}", fallback.points);
         assert!(fallback.narrowest < 0.5);
+    }
+
+    #[test]
+    fn regression_a_goal_clear_of_the_obstacle_in_a_blocked_cell_has_a_route() {
+        let s = RouteSettings::default();
+        // 0.115 m above the box's top, more than the 0.11 m of inflation; its cell's centre is
+        // 0.07 m above it.
+        let g = RouteGrid::build([0.0, 0.0], [10.0, 6.0], &[rect(4.0, 1.0, 5.0, 2.48), rect(2.0, 2.0, 2.4, 3.4)], &s);
+        let goal = [4.5, 2.595];
+        assert!(g.is_blocked(goal), "the case: the goal's cell is blocked");
+        let RouteOutcome::Found(r) = g.plan([1.0, 2.6], goal, &s) else { panic!("no route to a clear goal") };
+        assert_eq!(r.points.last(), Some(&goal));
+        assert!(r.length < 4.5, "around the pillar in front, not far: {}", r.length);
     }
 
     #[test]

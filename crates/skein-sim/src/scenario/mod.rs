@@ -109,6 +109,7 @@ struct RawPlanner {
     route: Option<bool>,
     reform_after_bottleneck: Option<bool>,
     passage_order: Option<bool>,
+    give_way: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -378,6 +379,9 @@ pub struct PlannerDefaults {
     /// Goal-seeking agents pass single-file passages one at a time in an agreed order (with
     /// `route`; docs/cycle.md).
     pub passage_order: bool,
+    /// Agents that fly their own plans give way to a jammed one, in an agreed order
+    /// (docs/cycle.md).
+    pub give_way: bool,
 }
 
 impl Default for PlannerDefaults {
@@ -394,6 +398,7 @@ impl Default for PlannerDefaults {
             route: true,
             reform_after_bottleneck: false,
             passage_order: false,
+            give_way: true,
         }
     }
 }
@@ -801,6 +806,7 @@ mod tests {
         assert_eq!(row("route"), d.route.to_string());
         assert_eq!(row("reform_after_bottleneck"), d.reform_after_bottleneck.to_string());
         assert_eq!(row("passage_order"), d.passage_order.to_string());
+        assert_eq!(row("give_way"), d.give_way.to_string());
     }
 
     #[test]

@@ -679,6 +679,7 @@ impl Scenario {
                         }),
                         reform_after_bottleneck: pl.reform_after_bottleneck.unwrap_or(defaults.reform_after_bottleneck),
                         passage_order: pl.passage_order.unwrap_or(defaults.passage_order),
+                        give_way: pl.give_way.unwrap_or(defaults.give_way),
                         baseline: match pl.baseline.as_deref() {
                             None | Some("framework") => Baseline::Framework,
                             Some("consensus") => Baseline::ConsensusOnly,

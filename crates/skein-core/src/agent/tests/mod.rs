@@ -5,6 +5,7 @@
 mod cycle_rules;
 mod fallback;
 mod faults;
+mod give_way;
 mod inbox;
 mod pacing;
 
@@ -93,6 +94,7 @@ pub fn params(id: u32, cycle: bool, baseline: Baseline) -> AgentParams {
         route: Some(crate::planner::route::RouteSettings::default()),
         reform_after_bottleneck: false,
         passage_order: false,
+        give_way: true,
     };
     AgentParams {
         id: AgentId(id),
@@ -215,6 +217,7 @@ impl TestAgent {
             route: Vec::new(),
             stage: None,
             passages: Vec::new(),
+            jams: Vec::new(),
             switch: None,
             planned: AgentSet::default(),
         };
