@@ -150,6 +150,9 @@ impl Admission {
     }
 
     fn position(&self, p: &Vec3) -> Result<(), DropReason> {
+        // NaN passes every comparison below: a switch note's NaN point reached the agreement,
+        // which refused it as of the wrong epoch (found by the jam-note test's harness).
+        finite(p.iter().copied())?;
         if let Some((lo, hi)) = &self.bounds {
             let out = (0..3).any(|i| p[i] < lo[i] - BOUNDS_SLACK || p[i] > hi[i] + BOUNDS_SLACK);
             if out {

@@ -122,12 +122,20 @@ fn a_malformed_switch_note_is_refused() {
         (SwitchNote { to: FormationId(1), c: Vec3::new(f64::NAN, 2.0, 1.0), started: 0.0, goal_seek: false }, "nan"),
     ];
     for (note, what) in bad {
-        let mut a = TestAgent::cycle();
-        a.step();
+        // In the running agreement: refused for the note, not for the epoch (the first version
+        // of this test sent it before the agreement ran and passed on `wrong_epoch` alone).
+        let mut a = TestAgent::agreeing();
         a.send(noted(0, Some(note)));
         a.step();
-        assert_eq!(a.dropped().len(), 1, "{what}: {:?}", a.out.events);
+        let d = a.dropped();
+        assert_eq!(d.len(), 1, "{what}: {:?}", a.out.events);
+        assert!(!matches!(d[0], DropReason::WrongEpoch { .. }), "{what}: {d:?}");
     }
+    let mut a = TestAgent::agreeing();
+    let fine = SwitchNote { to: FormationId(1), c: Vec3::new(1.0, 2.0, 1.0), started: 0.0, goal_seek: false };
+    a.send(noted(0, Some(fine)));
+    a.step();
+    assert!(a.dropped().is_empty(), "{:?}", a.out.events);
 }
 
 /// With every message 100 ms late (the paper's cycle is timed for none), no agreement is ever

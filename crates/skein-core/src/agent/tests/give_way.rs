@@ -180,35 +180,16 @@ fn a_malformed_jam_note_is_refused() {
         }
         m
     };
-    // The agent under test, stepped until its agreement of epoch 0 runs (it sends a proposal).
-    let agreeing = || {
-        let mut a = TestAgent::cycle();
-        for _ in 0..100 {
-            a.hear_neighbours();
-            let sent = a.step().outbox.iter().any(|m| matches!(m.payload, Payload::Proposal(_)));
-            a.t += H;
-            if sent {
-                return a;
-            }
-        }
-        panic!("no proposal within 100 steps");
-    };
-    let dropped = |a: &TestAgent| {
-        a.out.events.iter().filter(|e| matches!(e, AgentEvent::MessageDropped { .. })).cloned().collect::<Vec<_>>()
-    };
     for (note, what) in bad {
-        let mut a = agreeing();
+        let mut a = TestAgent::agreeing();
         a.send(with(note));
         a.step();
-        let d = dropped(&a);
+        let d = a.dropped();
         assert_eq!(d.len(), 1, "{what}: {d:?}");
-        assert!(
-            !matches!(d[0], AgentEvent::MessageDropped { reason: DropReason::WrongEpoch { .. }, .. }),
-            "{what}: {d:?}"
-        );
+        assert!(!matches!(d[0], DropReason::WrongEpoch { .. }), "{what}: {d:?}");
     }
-    let mut a = agreeing();
+    let mut a = TestAgent::agreeing();
     a.send(with(good));
     a.step();
-    assert!(dropped(&a).is_empty(), "{:?}", a.out.events);
+    assert!(a.dropped().is_empty(), "{:?}", a.out.events);
 }

@@ -174,6 +174,22 @@ impl TestAgent {
         Self::with(params(1, true, Baseline::Framework))
     }
 
+    /// Agent 1 with the cycle, stepped (hearing its neighbours) until its agreement of epoch 0
+    /// runs: it has sent its proposal, so a proposal of epoch 0 is taken or refused on its
+    /// content, not for its epoch.
+    pub fn agreeing() -> Self {
+        let mut a = Self::cycle();
+        for _ in 0..100 {
+            a.hear_neighbours();
+            let sent = a.step().outbox.iter().any(|m| matches!(m.payload, Payload::Proposal(_)));
+            a.t += H;
+            if sent {
+                return a;
+            }
+        }
+        panic!("no proposal within 100 steps");
+    }
+
     /// Queues a message for the next step.
     pub fn send(&mut self, m: Message) {
         self.inbox.push(m);
