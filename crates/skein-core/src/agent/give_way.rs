@@ -8,8 +8,12 @@
 //! for 45 s. The one in its way has arrived and has no reason to move.
 //!
 //! **Notes.** An agent is *jammed* when its deadlock monitor has seen no progress for its window
-//! (a detour is due) while it is farther than the target radius from its goal, neither waiting
-//! at a passage nor giving way itself. A jammed agent, and one that holds the right of way, puts a [`JamNote`] in its
+//! after a detour that brought none either (the next detour is due: detours were tried and did
+//! not help) while it is farther than the target radius from its goal, neither waiting at a
+//! passage nor giving way itself. A jam that a detour dissolves is left to the detours: a
+//! first version that took every stall for a jam made the teams of the `large` batch give way
+//! where they would have jostled through (27.3 → 34.3 s and 28.5 → 41.8 s on its cases 0 and
+//! 1). A jammed agent, and one that holds the right of way, puts a [`JamNote`] in its
 //! proposal: its *way*, the straight segment from where it is to what it aims at (its route's
 //! guide point or its goal), at most [`WAY_AHEAD`] long, and its key, the distance still to go
 //! plus [`WAY_PENALTY`] per right of way it held without getting through. The flood merges the
@@ -166,7 +170,7 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         // As the monitor's detour: within the target radius an agent only settles.
         let near = (sw.goal - measured.p).norm() <= cs.p.target_set.radius;
-        let jammed = !near && sw.hold.is_none() && sw.way.give.is_none() && sw.monitor.stalled(t);
+        let jammed = !near && sw.hold.is_none() && sw.way.give.is_none() && sw.monitor.stalled_again(t);
         if !(jammed || sw.way.holds) {
             return None;
         }

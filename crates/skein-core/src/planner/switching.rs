@@ -148,6 +148,12 @@ impl DeadlockMonitor {
         self.best.is_finite() && t >= self.detour_until && t - self.since > self.window + self.stagger
     }
 
+    /// Whether [`Self::stalled`] holds at `t` (s) after a detour that brought no progress: the
+    /// detours have been tried and did not help (the give-way rule's jam, agent/give_way.rs).
+    pub fn stalled_again(&self, t: f64) -> bool {
+        self.stalled(t) && self.before.is_finite() && self.best >= self.before - 0.01
+    }
+
     /// The point to plan towards at time `t` (s) from position `p` for `slot` (m), and whether a
     /// detour started now (to be reported).
     pub fn goal(&mut self, t: f64, p: &Vec3, slot: &Vec3, target: &TargetSet) -> (Vec3, bool) {

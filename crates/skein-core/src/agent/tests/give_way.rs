@@ -32,12 +32,27 @@ fn sw(a: &TestAgent) -> &Switch {
     a.agent.flight.switch().expect("a switch")
 }
 
-/// Makes agent `a`'s monitor see no progress from `t0` (s) on.
+/// Makes agent `a`'s monitor see no progress from `t0` (s) on, after a detour (from t0 − 2 s to
+/// t0 − 1 s) that brought none either: at t0 + 1.5 s it is jammed.
 fn stall(a: &mut TestAgent, t0: f64) {
     let (p, target) = (a.measured.p, TargetSet::default());
     let s = a.agent.flight.switch_mut().expect("a switch");
     let goal = s.goal;
+    let _ = s.monitor.goal(t0 - 3.0, &p, &goal, &target);
+    let (_, detour) = s.monitor.goal(t0 - 1.98, &p, &goal, &target);
     let _ = s.monitor.goal(t0, &p, &goal, &target);
+    assert!(detour || (goal - p).norm() <= target.radius, "the first stall starts a detour");
+}
+
+#[test]
+fn a_first_stall_is_left_to_the_detour() {
+    let mut a = seeking(Vec3::new(4.0, 2.0, 1.0), Vec3::new(1.0, 2.0, 1.0));
+    let (p, target) = (a.measured.p, TargetSet::default());
+    let s = a.agent.flight.switch_mut().expect("a switch");
+    let goal = s.goal;
+    let _ = s.monitor.goal(0.0, &p, &goal, &target);
+    assert!(sw(&a).monitor.stalled(1.5));
+    assert_eq!(a.agent.jam_note(1.5, &a.measured), None);
 }
 
 fn holder(agent: u32, from: [f32; 3], to: [f32; 3]) -> JamNote {
