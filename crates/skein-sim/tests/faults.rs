@@ -393,6 +393,23 @@ fn a_team_with_a_member_down_flies_on_in_formation_without_its_slot() {
     }
 }
 
+/// Crash sweep (issue 18): agent 1 crashed at 4–7 s of the paper, when it was about to lead
+/// the line into the corridor, and its vehicle stopped 0.34 m before the entry. The goal-seeking
+/// routes did not know the stopped vehicle (it is not an obstacle on the shared map) and led
+/// agent 2 to its narrow side, between it and the wall's corner, where it detoured until the
+/// end: 1 of 4 targets. The routes now go around the vehicles known to fly no plan.
+#[test]
+fn regression_a_vehicle_stopped_at_the_corridor_entry_held_a_team_mate_beside_it_to_the_end() {
+    for at in [4.0, 5.0] {
+        let mut sc = scenario("paper.toml");
+        sc.faults.agents.push(AgentFault { id: 1, at, kind: AgentFaultKind::Crash, restart_after: None });
+        let (s, _) = run(&sc);
+        assert_safe(&s);
+        assert_eq!(s.targets_reached, 4, "agent 1 at {at} s: {:?}", s.formation_timeline);
+        assert_eq!(s.live_followers, 3);
+    }
+}
+
 /// Run 62 of `skein faults scenarios/forest16.toml --runs 100 --seed 2026` (30 % loss, no
 /// delay): agents 4, 11 and 16 planned their corridors against plans of each other that were
 /// epochs old (lost path messages), so each cut a different plane and three new plans met in

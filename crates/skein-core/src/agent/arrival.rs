@@ -174,7 +174,6 @@ mod tests {
             passage: None,
             hold: None,
             way: Default::default(),
-            settle: false,
         });
     }
 

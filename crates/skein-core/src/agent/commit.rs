@@ -588,7 +588,6 @@ impl<P: LeaderPlanner> Agent<P> {
             passage: None,
             hold: None,
             way: Default::default(),
-            settle: false,
         };
         self.flight = if goal_seek { Flight::GoalSeeking(switch) } else { Flight::Switching(switch) };
         // The reference point: the leader waits at rest at c for the consensus law to resume.

@@ -75,7 +75,6 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         self.flight = Flight::Formation;
         self.start_switch(epoch, (t, n.started), n.to, n.c, n.goal_seek, out);
-        self.settle();
         out.events.push(AgentEvent::SwitchJoined {
             started: n.started,
             c: [n.c.x, n.c.y, n.c.z],
@@ -129,20 +128,8 @@ impl<P: LeaderPlanner> Agent<P> {
         self.seek_from(x0.p, None);
         self.flight = Flight::Formation;
         self.start_switch(epoch, (t, t), to, c, true, out);
-        self.settle();
         out.events.push(AgentEvent::Fallback { held });
         true
-    }
-
-    /// Marks the phase just started as entered without a complete agreement: its final
-    /// approach flies a plan that ends in T_i to its end. (Replanning from a few centimetres
-    /// away converges slowly — 2.5 to 3.4 s from 5 cm to T_i's 0.02 m/s at 100 ms of delay —
-    /// and the phase completes only on an agreement made after everyone is in T_i, which a slow
-    /// link makes late too.)
-    fn settle(&mut self) {
-        if let Some(sw) = self.flight.switch_mut() {
-            sw.settle = true;
-        }
     }
 }
 

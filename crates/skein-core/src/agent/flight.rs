@@ -54,9 +54,6 @@ pub struct Switch {
     pub hold: Option<Vec3>,
     /// Giving way to a jammed agent, or holding the right of way (agent/give_way.rs).
     pub way: super::give_way::Way,
-    /// A phase entered without a complete agreement (a decentralised fallback or a join,
-    /// agent/fallback.rs): a plan that ends at rest in T_i is flown to its end, not replanned.
-    pub settle: bool,
 }
 
 /// A point on the agent's route to its goal, what its own plans aim at while goal seeking.
@@ -193,7 +190,6 @@ mod tests {
             passage: None,
             hold: None,
             way: Default::default(),
-            settle: false,
         };
         assert_eq!(Flight::GoalSeeking(s.clone()).mode(), Mode::GoalSeeking);
         assert_eq!(Flight::Switching(s).steer(0.0, 0.01), Steer::Jerk(Vec3::zeros()), "no plan yet");

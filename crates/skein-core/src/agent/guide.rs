@@ -23,7 +23,7 @@ use crate::dynamics::{State, Vec3};
 use crate::formation::FormationTemplate;
 use crate::leader::LeaderPlanner;
 use crate::message::{Stage, StageKind, ROUTE_POINTS};
-use crate::planner::route::{Route, RouteGrid, RouteOutcome, RouteSettings};
+use crate::planner::route::{Footprint, Route, RouteGrid, RouteOutcome, RouteSettings};
 use crate::region::sensing::SensorView;
 
 use super::workspace::GridCache;
@@ -38,6 +38,9 @@ pub struct LeaderRoute {
     route: Route,
 }
 
+/// A goal-seeking route goes around the vehicles known to fly no plan unless that makes it
+/// longer than the map's route by more than this, m (`Agent::route_on_map`).
+pub const AROUND_STOPPED_SLACK: f64 = 2.0;
 /// A leader on its route farther than this from it gets a new one, m.
 const OFF_ROUTE: f64 = 0.5;
 /// The passages looked at lie within the leader plan's reach (Δt3 · v0_max) and this much more
@@ -90,7 +93,8 @@ impl<P: LeaderPlanner> Agent<P> {
         let Flight::GoalSeeking(sw) = &self.flight else { return };
         let (goal, before, planned) = (sw.goal, sw.guide.is_some(), sw.plan.is_some());
         let p = [measured.p.x, measured.p.y];
-        let outcome = self.route_on_map(p, goal, &rs);
+        let stopped = self.stopped_footprints(goal.z);
+        let outcome = self.route_on_map(p, goal, &rs, &stopped);
         let ordered = self.cycle.as_ref().is_some_and(|cs| cs.p.passage_order && cs.p.baseline == Baseline::Framework);
         let claim = match &outcome {
             Some(RouteOutcome::Found(route)) if ordered => self.claim_on(route, p, goal.z, &rs),
@@ -139,7 +143,7 @@ impl<P: LeaderPlanner> Agent<P> {
         if !keep {
             let lead =
                 RouteSettings { preferred_half_width: self.lead_width(), narrow_penalty: LEAD_NARROW_PENALTY, ..rs };
-            let planned = match self.route_on_map(p, target, &lead) {
+            let planned = match self.route_on_map(p, target, &lead, &[]) {
                 Some(RouteOutcome::Found(route)) => Some(LeaderRoute { version, target, route }),
                 _ => None,
             };
@@ -201,7 +205,7 @@ impl<P: LeaderPlanner> Agent<P> {
         if cs.seek_plan.as_ref().is_none_or(|(v, _)| *v != version) {
             let lead =
                 RouteSettings { preferred_half_width: self.lead_width(), narrow_penalty: LEAD_NARROW_PENALTY, ..rs };
-            let planned = match self.route_on_map([from.x, from.y], target, &lead) {
+            let planned = match self.route_on_map([from.x, from.y], target, &lead, &[]) {
                 Some(RouteOutcome::Found(route)) => Some((version, route)),
                 _ => None,
             };
@@ -292,9 +296,38 @@ impl<P: LeaderPlanner> Agent<P> {
 
     /// A route from `p` (m, horizontal) to `goal` (m) on the known map at the goal's altitude:
     /// with the obstacles grown as `rs` says, and where that leaves no way (a door only one
-    /// vehicle fits) grown only as the regions grow them, on cells of half the size. None
-    /// without regions (no bounds, no sensor: no map).
-    fn route_on_map(&mut self, p: [f64; 2], goal: Vec3, rs: &RouteSettings) -> Option<RouteOutcome> {
+    /// vehicle fits) grown only as the regions grow them, on cells of half the size. With
+    /// `stopped` (footprints of vehicles that fly no plan, [`Self::stopped_footprints`]) the
+    /// route goes around them too, unless that is longer than the map's route by more than
+    /// [`AROUND_STOPPED_SLACK`] or finds no way: the planners squeeze past a stopped vehicle
+    /// where there is room for one (its own corridor planes keep them clear of it), and a way
+    /// around a whole corridor it stands in costs more than that. None without regions (no
+    /// bounds, no sensor: no map).
+    fn route_on_map(
+        &mut self,
+        p: [f64; 2],
+        goal: Vec3,
+        rs: &RouteSettings,
+        stopped: &[Footprint],
+    ) -> Option<RouteOutcome> {
+        let map = self.route_with(p, goal, rs, &[])?;
+        if stopped.is_empty() {
+            return Some(map);
+        }
+        match (self.route_with(p, goal, rs, stopped)?, &map) {
+            (RouteOutcome::Found(around), RouteOutcome::Found(direct))
+                if around.length > direct.length + AROUND_STOPPED_SLACK =>
+            {
+                Some(map)
+            }
+            (around @ RouteOutcome::Found(_), _) => Some(around),
+            _ => Some(map),
+        }
+    }
+
+    /// [`Self::route_on_map`] on the map with `extra` footprints added (on a copy of the cached
+    /// grid: a stopped vehicle moves on when it restarts, the map's obstacles do not).
+    fn route_with(&mut self, p: [f64; 2], goal: Vec3, rs: &RouteSettings, extra: &[Footprint]) -> Option<RouteOutcome> {
         let rp = self.params.regions.as_ref()?;
         let (lo, hi) = plane_bounds(rp);
         let fallback = RouteSettings { inflate: rp.spec.inflate.min(rs.inflate), cell: rs.cell / 2.0, ..*rs };
@@ -304,12 +337,42 @@ impl<P: LeaderPlanner> Agent<P> {
                 break;
             }
             let grid = grid_for(&mut self.workspace.route_grids, &self.map, lo, hi, goal.z, s);
-            outcome = grid.plan(p, [goal.x, goal.y], s);
+            outcome = if extra.is_empty() {
+                grid.plan(p, [goal.x, goal.y], s)
+            } else {
+                let mut g = grid.clone();
+                g.add(extra);
+                g.plan(p, [goal.x, goal.y], s)
+            };
             if matches!(outcome, RouteOutcome::Found(_)) {
                 break;
             }
         }
         Some(outcome)
+    }
+
+    /// The footprints of the vehicles this agent knows to fly no plan (their stops, relayed by
+    /// whoever found them down, or a hovering agent's: [`super::KnownPath::stop`]) near the
+    /// altitude `z` (m): an octagon around where each comes to rest, containing its disc of
+    /// the vehicle radius (the route grid grows it by the inflation, so the route keeps two
+    /// radii and the clearance from its centre).
+    fn stopped_footprints(&self, z: f64) -> Vec<Footprint> {
+        let Some(rp) = self.params.regions.as_ref() else { return Vec::new() };
+        let r = rp.vehicle_radius / (std::f64::consts::PI / 8.0).cos();
+        let (Some(cs), own) = (self.cycle.as_ref(), self.params.id.index()) else { return Vec::new() };
+        cs.paths
+            .iter()
+            .filter_map(|(j, k)| k.filter(|k| k.stop && j != own).map(|k| k.path.final_state().p))
+            .filter(|c| c.iter().all(|v| v.is_finite()) && (c.z - z).abs() <= 2.0 * rp.vehicle_radius)
+            .map(|c| Footprint {
+                points: (0..8)
+                    .map(|i| {
+                        let a = (i as f64 + 0.5) * std::f64::consts::PI / 4.0;
+                        [c.x + r * a.cos(), c.y + r * a.sin()]
+                    })
+                    .collect(),
+            })
+            .collect()
     }
 }
 

@@ -147,11 +147,17 @@ impl<P: LeaderPlanner> Agent<P> {
         if !paced {
             cs.repeat_paths = stale_any;
         }
-        // Settling (agent/fallback.rs): the plan flown ends at rest in T_i; a kept plan is safe
-        // whatever the others plan (above), and it is sent again as the latest.
-        let settled = sw.settle
-            && sw.hold.is_none()
-            && sw.plan.as_ref().is_some_and(|p| cs.p.target_set.contains(&p.final_state(), &sw.goal));
+        // Settling: a plan flown that ends at rest in T_i, and that the vehicle follows, is
+        // flown to its end instead of replanned. Replanning from a few centimetres away
+        // converges slowly (the crash sweep's phases after a member was lost: 3.7 s from 0.3 m
+        // to T_i's 0.02 m/s; a fallback at 100 ms of delay: 2.5–3.4 s from 5 cm), and the phase
+        // completes only when everyone is in T_i. A kept plan is safe whatever the others plan
+        // (above), and it is sent again as the latest. Not while it waits at a passage or
+        // beside a holder's way: it must leave its goal then.
+        let follows = |p: &Trajectory| (p.state_at(t).p - measured.p).norm() <= 0.5 * cs.p.target_set.radius;
+        let settled = sw.hold.is_none()
+            && sw.way.give.is_none()
+            && sw.plan.as_ref().is_some_and(|p| cs.p.target_set.contains(&p.final_state(), &sw.goal) && follows(p));
         let plan = match (stale_near, snap) {
             _ if paced || settled => None,
             (Some(other), _) => {

@@ -23,7 +23,6 @@ fn seeking(goal: Vec3, at: Vec3) -> TestAgent {
         passage: None,
         hold: None,
         way: Default::default(),
-        settle: false,
     });
     a
 }

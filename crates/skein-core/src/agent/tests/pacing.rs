@@ -63,30 +63,61 @@ fn a_path_that_stands_too_long_or_not_at_all_is_refused() {
     }
 }
 
-/// In a phase entered by the fallback, a plan that ends at rest in T_i is flown to its end:
-/// every path the agent sends after it, until the phase completes, is that same plan (sent
-/// again under later epochs), not a new one.
+/// Whether agent `id` of `team`, switching to `goal` (m) in a phase that completed at `done`
+/// (s), flew the first plan it sent that ends at rest in T_i to its end: every path it sent
+/// after that one is the same plan (sent again under later epochs). None: no plan ended in T_i.
+fn settled_on(team: &Team, id: u32, goal: &Vec3, done: f64) -> Option<bool> {
+    let ts = TargetSet::default();
+    let paths: Vec<&Candidate> = team.sent.iter().filter(|(a, c)| *a == id && c.t0 < done).map(|(_, c)| c).collect();
+    let ends_in = |c: &Candidate| ts.contains(&crate::cycle::candidate_trajectory(c).final_state(), goal);
+    let k = paths.iter().position(|c| ends_in(c))?;
+    let same = |c: &Candidate| (c.t0, c.start, &c.jerks) == (paths[k].t0, paths[k].start, &paths[k].jerks);
+    Some(paths[k..].iter().all(|c| same(c)))
+}
+
+/// In a phase entered by the fallback (100 ms of delay), a plan that ends at rest in T_i is
+/// flown to its end, not replanned.
 #[test]
 fn a_fallback_phase_flies_a_plan_that_ends_in_t_i_to_its_end() {
     let mut team = Team::new(Vec::new(), Baseline::Framework);
     team.delay_steps = 20;
     team.record_paths = true;
     team.run_until(8.0);
-    let ts = TargetSet::default();
     let mut settled = 0;
     for id in 1..=TEAM as u32 {
         let (_, e) = team.first(id, |e| matches!(e, AgentEvent::GoalSeekingStarted { .. })).expect("goal seeking");
         let AgentEvent::GoalSeekingStarted { goal } = e else { unreachable!() };
-        let goal = Vec3::from(*goal);
         let (done, _) = team.first(id, |e| matches!(e, AgentEvent::SwitchCompleted { .. })).expect("completed");
-        let paths: Vec<&Candidate> =
-            team.sent.iter().filter(|(a, c)| *a == id && c.t0 < done).map(|(_, c)| c).collect();
-        let ends_in = |c: &Candidate| ts.contains(&crate::cycle::candidate_trajectory(c).final_state(), &goal);
-        if let Some(k) = paths.iter().position(|c| ends_in(c)) {
+        if let Some(flown) = settled_on(&team, id, &Vec3::from(*goal), done) {
+            assert!(flown, "agent {id} replanned after a plan that ends in T_i");
             settled += 1;
-            let same = |c: &Candidate| (c.t0, c.start, &c.jerks) == (paths[k].t0, paths[k].start, &paths[k].jerks);
-            assert!(paths[k..].iter().all(|c| same(c)), "agent {id} replanned after a plan that ends in T_i");
         }
     }
     assert!(settled > 0, "some agent's plan ended in T_i before the phase completed");
+}
+
+/// So is every other phase: the paper's switch square → line on an agreement, with no delay
+/// (replanning from centimetres away took 1 s more per switch, and 3.7 s after a member was
+/// lost in the crash sweep).
+#[test]
+fn a_switch_flies_a_plan_that_ends_in_t_i_to_its_end() {
+    let mut team = Team::new(paper_obstacles(), Baseline::Framework);
+    team.record_paths = true;
+    let mut goals = [None; TEAM];
+    while team.t < 9.0 && !team.events.iter().any(|(_, _, e)| matches!(e, AgentEvent::SwitchCompleted { .. })) {
+        team.step();
+        for (g, a) in goals.iter_mut().zip(&team.agents) {
+            *g = g.or(a.flight().switch().map(|s| s.goal));
+        }
+    }
+    let mut settled = 0;
+    for id in 1..=TEAM as u32 {
+        let goal = goals[id as usize - 1].expect("a switch");
+        let (done, _) = team.first(id, |e| matches!(e, AgentEvent::SwitchCompleted { .. })).expect("completed");
+        if let Some(flown) = settled_on(&team, id, &goal, done) {
+            assert!(flown, "agent {id} replanned after a plan that ends in T_i");
+            settled += 1;
+        }
+    }
+    assert_eq!(settled, TEAM, "every agent's plan ended in T_i before the switch completed");
 }
