@@ -346,7 +346,10 @@ fn regression_crashes_that_ran_a_team_mate_into_the_stopped_vehicle() {
 /// (6 s, 15 s) left the team split for the rest of the run: the agent that counted the crashed
 /// member lost first completed the switch a commit before the others and flew the formation,
 /// whose plans (from a common region the switching agents did not help build, so incomplete)
-/// kept them switching, and it holding, for ever.
+/// kept them switching, and it holding, for ever. (Agent 2 at 8 s stops in the middle of the
+/// corridor once the switches are flown to their end: a route around it, outside the
+/// corridor, took the agent behind it 11 s, 3 of 4 targets; a route around a stopped vehicle
+/// is taken only when at most 2 m longer than the map's.)
 #[test]
 fn a_team_with_a_member_down_flies_on_in_formation_without_its_slot() {
     for (id, at) in [(2, 8.0), (3, 6.0), (3, 15.0)] {
