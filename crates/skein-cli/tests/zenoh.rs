@@ -249,6 +249,7 @@ fn forged_and_replayed_traffic_from_an_unauthenticated_peer_is_refused_and_the_r
     let origin0 = Candidate {
         epoch: 1,
         next: 2,
+        pace: 1,
         cost: 0.0,
         origin: AgentId(0),
         t0: 1.0,

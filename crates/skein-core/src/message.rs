@@ -14,7 +14,7 @@ use crate::formation::FormationId;
 use crate::graph::{AgentId, AgentSet};
 
 /// Version of the message schema; receivers drop messages of another version.
-pub const WIRE_VERSION: u16 = 8;
+pub const WIRE_VERSION: u16 = 9;
 
 /// One agent's state broadcast.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -340,6 +340,11 @@ pub struct Candidate {
     /// their corridors against it until then (agent/pacing.rs). `epoch + 1` for leader plans and
     /// stops, and for own paths on a link fast enough for the cycle.
     pub next: u64,
+    /// The plan period the author's own link measurements call for (epochs,
+    /// 1..=[`MAX_PLAN_PERIOD`]; agent/pacing.rs): own paths stand for the largest one heard
+    /// across the team, so that every agent plans in the same epochs. 1 for leader plans and for
+    /// stops relayed for others.
+    pub pace: u64,
     /// MPC cost of the plan (lower wins; ties go to the lower origin id).
     pub cost: f64,
     /// The agent that computed it.

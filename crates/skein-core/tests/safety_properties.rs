@@ -82,6 +82,7 @@ fn proposal(id: usize, cost: u8, ready: bool, complete: bool, along: u32) -> Pro
         candidate: Candidate {
             epoch: 9,
             next: 10,
+            pace: 1,
             // Few distinct costs, so that ties (broken by the lower id) are common.
             cost: f64::from(cost % 4),
             origin: AgentId::from_index(id),

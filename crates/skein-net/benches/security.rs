@@ -44,6 +44,7 @@ fn bench(c: &mut Criterion) {
     let plan = Candidate {
         epoch: 7,
         next: 8,
+        pace: 1,
         cost: 1.0,
         origin: AgentId(2),
         t0: 0.0,

@@ -713,6 +713,7 @@ mod tests {
         let plan = |x: f64| Candidate {
             epoch: 1,
             next: 2,
+            pace: 1,
             cost: 1.0,
             origin: AgentId(4),
             t0: 0.0,

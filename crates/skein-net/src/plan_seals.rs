@@ -151,6 +151,7 @@ mod tests {
         Candidate {
             epoch,
             next: epoch + 1,
+            pace: 1,
             cost: 1.0,
             origin: AgentId(origin),
             t0: 0.0,

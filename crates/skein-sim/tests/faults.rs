@@ -526,3 +526,44 @@ fn regression_a_silent_agent_decided_on_a_merge_that_only_looked_complete() {
         assert!(!decided, "agent {id} decided while nobody heard it");
     }
 }
+
+/// Regression (issue 18: the paper at 300 ms of delay and 10 % loss, 3 of 4 targets in the 30 s).
+/// Goal seeking aimed at the route's next corner, which in the narrow band beside the
+/// corridor's wall lies a few centimetres ahead (the route turns to the corridor's middle
+/// there); every plan ends at rest at its aim, and with paths standing for three epochs on this
+/// link each vehicle stopped there until its next plan: 0.1–0.5 m/s, 11.9 s for the corridor's
+/// leg. The guide point now lies as far along the route as the vehicle can see (4.7 s).
+#[test]
+fn regression_at_300_ms_every_vehicle_braked_to_a_corner_just_ahead_in_the_corridor() {
+    let mut sc = scenario("paper.toml");
+    sc.faults = Faults { loss: 0.1, delay: 0.3, ..Faults::default() };
+    let (s, _) = run(&sc);
+    assert_safe(&s);
+    assert!(s.success, "every target, as the team: {:?}", s.targets);
+    assert!(s.time_to_goal.is_some_and(|t| t < 28.0), "{:?}", s.time_to_goal);
+}
+
+/// Regression (issue 18: the 16-agent forest at 300 ms of delay and 10 % loss, 0 of 2 targets
+/// in 46 s). Agents in the middle of the graph measured a plan period of 3 epochs, those at its
+/// edges 4 (their plans cross one more hop); at every planning epoch of one the other's newest
+/// plan was missing, and 335 plans were kept. Own paths now stand for the largest pace heard
+/// (docs/cycle.md, "Plan at the link's pace").
+#[test]
+fn regression_at_300_ms_agents_planning_at_different_periods_kept_their_plans() {
+    let mut sc = scenario("forest16.toml");
+    sc.faults = Faults { loss: 0.1, delay: 0.3, ..Faults::default() };
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    assert!(s.success, "both targets, as the team: {:?}", s.targets);
+    let kept = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::PlanKept { .. })));
+    assert!(kept < 120, "{kept} plans kept (335 before)");
+    // The period each agent flies last (the middle ones start at 3, before they hear a pace).
+    let mut last = std::collections::BTreeMap::new();
+    for e in &sink.events {
+        if let EventKind::Agent(AgentEvent::PlanPeriod { period, .. }) = &e.event {
+            last.insert(e.agent, *period);
+        }
+    }
+    let periods: Vec<u64> = last.values().copied().collect();
+    assert!(periods.len() == 16 && periods.iter().all(|&d| d == periods[0] && d > 1), "one period: {last:?}");
+}

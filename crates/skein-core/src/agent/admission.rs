@@ -11,7 +11,7 @@
 //! |---|---|
 //! | numbers | every `f64`/`f32` finite ([`DropReason::NonFinite`]) |
 //! | ids | every agent id (a candidate's origin, a passage claim, a set member) in 1..=N, a template id below the templates ([`DropReason::BadId`]) |
-//! | time | report stamps and alarms at most one control period ahead of the receiver's clock and at most [`PAST_WINDOW`] behind; plan starts within [`PAST_WINDOW`] either way; epochs at most one ahead of the receiver's; a plan's next planning epoch 1..=[`MAX_PLAN_PERIOD`] after its own ([`DropReason::OutOfWindow`]) |
+//! | time | report stamps and alarms at most one control period ahead of the receiver's clock and at most [`PAST_WINDOW`] behind; plan starts within [`PAST_WINDOW`] either way; epochs at most one ahead of the receiver's; a plan's next planning epoch 1..=[`MAX_PLAN_PERIOD`] after its own ([`DropReason::OutOfWindow`]); its pace 1..=[`MAX_PLAN_PERIOD`] ([`DropReason::OutOfRange`]) |
 //! | state | a reported state within the world bounds grown by [`BOUNDS_SLACK`] and within the vehicle limits times 1 + [`LIMIT_TOLERANCE`] ([`DropReason::OutOfRange`]) |
 //! | lengths | faces ≤ [`MAX_FACES`], plan pieces ≤ [`MAX_PIECES`], paths ≤ N, agent sets ≤ ⌈N/64⌉ words, a verdict per template, route ≤ [`ROUTE_POINTS`], a stage's moved goals ≤ N (slots below N, increasing, inside the bounds grown by [`BOUNDS_SLACK`]), claims ≤ [`PASSAGE_CLAIMS`], map ≤ [`MAP_BATCH`] ([`DropReason::TooLarge`]) |
 //!
@@ -187,6 +187,10 @@ impl Admission {
         // A plan stands for at least its own epoch and at most MAX_PLAN_PERIOD epochs.
         if c.next <= c.epoch || c.next - c.epoch > MAX_PLAN_PERIOD {
             return Err(DropReason::OutOfWindow);
+        }
+        // A pace beyond the longest period would hold the whole team's paths to it.
+        if c.pace == 0 || c.pace > MAX_PLAN_PERIOD {
+            return Err(DropReason::OutOfRange);
         }
         cap(c.jerks.len(), MAX_PIECES)?;
         finite([c.t0, c.step])?;

@@ -113,9 +113,9 @@ impl<P: LeaderPlanner> Agent<P> {
             if let Flight::Stopping { plan } = &self.flight {
                 // It stands as long as the own paths do (agent/pacing.rs): the first plan of a
                 // fallback comes no earlier than the others may expect it.
-                let next = cs.pacing.next_after(epoch);
+                let (next, pace) = (cs.pacing.next_after(epoch), cs.pacing.measured());
                 if let Some(msg) = crate::cycle::path_message(epoch, me, plan) {
-                    out.outbox.push(Message::new(me, Payload::Paths(vec![Candidate { next, ..msg }])));
+                    out.outbox.push(Message::new(me, Payload::Paths(vec![Candidate { next, pace, ..msg }])));
                     let path = plan.clone();
                     cs.paths.set(me.index(), super::KnownPath { epoch, next, real: true, stop: false, path });
                 }

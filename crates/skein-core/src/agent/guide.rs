@@ -94,7 +94,11 @@ impl<P: LeaderPlanner> Agent<P> {
         let (goal, before, planned) = (sw.goal, sw.guide.is_some(), sw.plan.is_some());
         let p = [measured.p.x, measured.p.y];
         let stopped = self.stopped_footprints(goal.z);
-        let outcome = self.route_on_map(p, goal, &rs, &stopped);
+        let found = self.route_on_map(p, goal, &rs, &stopped, Some(rs.ahead));
+        let (outcome, sight) = match found {
+            Some((o, g)) => (Some(o), g),
+            None => (None, None),
+        };
         let ordered = self.cycle.as_ref().is_some_and(|cs| cs.p.passage_order && cs.p.baseline == Baseline::Framework);
         let claim = match &outcome {
             Some(RouteOutcome::Found(route)) if ordered => self.claim_on(route, p, goal.z, &rs),
@@ -104,7 +108,7 @@ impl<P: LeaderPlanner> Agent<P> {
         sw.passage = claim;
         match outcome {
             Some(RouteOutcome::Found(route)) => {
-                let g = route.lookahead(p, rs.ahead);
+                let g = sight.unwrap_or_else(|| route.lookahead(p, rs.ahead));
                 sw.guide = Some(Guide { point: Vec3::new(g[0], g[1], goal.z), remaining: route.length });
             }
             Some(other) => {
@@ -143,7 +147,7 @@ impl<P: LeaderPlanner> Agent<P> {
         if !keep {
             let lead =
                 RouteSettings { preferred_half_width: self.lead_width(), narrow_penalty: LEAD_NARROW_PENALTY, ..rs };
-            let planned = match self.route_on_map(p, target, &lead, &[]) {
+            let planned = match self.route_on_map(p, target, &lead, &[], None).map(|(o, _)| o) {
                 Some(RouteOutcome::Found(route)) => Some(LeaderRoute { version, target, route }),
                 _ => None,
             };
@@ -205,7 +209,7 @@ impl<P: LeaderPlanner> Agent<P> {
         if cs.seek_plan.as_ref().is_none_or(|(v, _)| *v != version) {
             let lead =
                 RouteSettings { preferred_half_width: self.lead_width(), narrow_penalty: LEAD_NARROW_PENALTY, ..rs };
-            let planned = match self.route_on_map([from.x, from.y], target, &lead, &[]) {
+            let planned = match self.route_on_map([from.x, from.y], target, &lead, &[], None).map(|(o, _)| o) {
                 Some(RouteOutcome::Found(route)) => Some((version, route)),
                 _ => None,
             };
@@ -302,53 +306,71 @@ impl<P: LeaderPlanner> Agent<P> {
     /// [`AROUND_STOPPED_SLACK`] or finds no way: the planners squeeze past a stopped vehicle
     /// where there is room for one (its own corridor planes keep them clear of it), and a way
     /// around a whole corridor it stands in costs more than that. None without regions (no
-    /// bounds, no sensor: no map).
+    /// bounds, no sensor: no map). With `ahead` (m), also the guide point on the route found,
+    /// checked on the grid it was planned on ([`Route::lookahead_in_sight`]).
     fn route_on_map(
         &mut self,
         p: [f64; 2],
         goal: Vec3,
         rs: &RouteSettings,
         stopped: &[Footprint],
-    ) -> Option<RouteOutcome> {
-        let map = self.route_with(p, goal, rs, &[])?;
+        ahead: Option<f64>,
+    ) -> Option<(RouteOutcome, Option<[f64; 2]>)> {
+        let map = self.route_with(p, goal, rs, &[], ahead)?;
         if stopped.is_empty() {
             return Some(map);
         }
-        match (self.route_with(p, goal, rs, stopped)?, &map) {
-            (RouteOutcome::Found(around), RouteOutcome::Found(direct))
+        match (self.route_with(p, goal, rs, stopped, ahead)?, &map.0) {
+            ((RouteOutcome::Found(around), _), RouteOutcome::Found(direct))
                 if around.length > direct.length + AROUND_STOPPED_SLACK =>
             {
                 Some(map)
             }
-            (around @ RouteOutcome::Found(_), _) => Some(around),
+            (around @ (RouteOutcome::Found(_), _), _) => Some(around),
             _ => Some(map),
         }
     }
 
     /// [`Self::route_on_map`] on the map with `extra` footprints added (on a copy of the cached
     /// grid: a stopped vehicle moves on when it restarts, the map's obstacles do not).
-    fn route_with(&mut self, p: [f64; 2], goal: Vec3, rs: &RouteSettings, extra: &[Footprint]) -> Option<RouteOutcome> {
+    fn route_with(
+        &mut self,
+        p: [f64; 2],
+        goal: Vec3,
+        rs: &RouteSettings,
+        extra: &[Footprint],
+        ahead: Option<f64>,
+    ) -> Option<(RouteOutcome, Option<[f64; 2]>)> {
         let rp = self.params.regions.as_ref()?;
         let (lo, hi) = plane_bounds(rp);
         let fallback = RouteSettings { inflate: rp.spec.inflate.min(rs.inflate), cell: rs.cell / 2.0, ..*rs };
         let mut outcome = RouteOutcome::Unreachable;
+        let mut sight = None;
+        let guide = |grid: &RouteGrid, o: &RouteOutcome| match (o, ahead) {
+            (RouteOutcome::Found(r), Some(a)) => {
+                Some(r.lookahead_in_sight(p, a, 0.5 * grid.cell(), |x, y| grid.sees(x, y)))
+            }
+            _ => None,
+        };
         for (k, s) in [*rs, fallback].iter().enumerate() {
             if k == 1 && s.inflate >= rs.inflate {
                 break;
             }
             let grid = grid_for(&mut self.workspace.route_grids, &self.map, lo, hi, goal.z, s);
-            outcome = if extra.is_empty() {
-                grid.plan(p, [goal.x, goal.y], s)
+            if extra.is_empty() {
+                outcome = grid.plan(p, [goal.x, goal.y], s);
+                sight = guide(grid, &outcome);
             } else {
                 let mut g = grid.clone();
                 g.add(extra);
-                g.plan(p, [goal.x, goal.y], s)
-            };
+                outcome = g.plan(p, [goal.x, goal.y], s);
+                sight = guide(&g, &outcome);
+            }
             if matches!(outcome, RouteOutcome::Found(_)) {
                 break;
             }
         }
-        Some(outcome)
+        Some((outcome, sight))
     }
 
     /// The footprints of the vehicles this agent knows to fly no plan (their stops, relayed by

@@ -415,6 +415,7 @@ impl<P: LeaderPlanner> Agent<P> {
                         if let Some(made) = clock.commit_time(c.epoch) {
                             pacing.arrived(t, made, c.origin);
                         }
+                        pacing.heard_pace(t, c.pace, c.origin);
                     });
                 }
             }
@@ -563,11 +564,11 @@ impl<P: LeaderPlanner> Agent<P> {
         let lossy = t - cs.lossy_at <= 2.0 * self.params.planner_period;
         if again && (cs.repeat_paths || lossy) {
             // Under this epoch, standing as promised (agent/pacing.rs).
-            let next = cs.pacing.next_after(epoch);
+            let (next, pace) = (cs.pacing.next_after(epoch), cs.pacing.measured());
             if let Some(msg) =
                 self.flight.switch().and_then(|sw| sw.plan.as_ref()).and_then(|p| cycle::path_message(epoch, me, p))
             {
-                out.outbox.push(Message::new(me, Payload::Paths(vec![Candidate { next, ..msg }])));
+                out.outbox.push(Message::new(me, Payload::Paths(vec![Candidate { next, pace, ..msg }])));
             }
         }
         if let Some(list) = cs.paths.take_relay() {

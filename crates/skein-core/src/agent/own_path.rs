@@ -228,7 +228,8 @@ impl<P: LeaderPlanner> Agent<P> {
             out.events.push(AgentEvent::PlanPeriod { period, age });
         }
         let next = cs.pacing.stand(epoch, period);
-        let msg = cycle::path_message(epoch, me, &own).map(|m| Candidate { next, ..m });
+        let pace = cs.pacing.measured();
+        let msg = cycle::path_message(epoch, me, &own).map(|m| Candidate { next, pace, ..m });
         cs.sent_plan = msg.is_some();
         if let Some(msg) = msg {
             out.outbox.push(Message::new(me, Payload::Paths(vec![msg])));

@@ -55,6 +55,11 @@ pub fn max_period(horizon: f64, epoch_len: f64) -> u64 {
 pub struct PlanPacing {
     /// (arrival time s, age s, author) of the plans received last, oldest first.
     ages: VecDeque<(f64, f64, AgentId)>,
+    /// (arrival time s, pace, author) of the paces heard last ([`crate::message::Candidate::pace`]),
+    /// oldest first.
+    paces: VecDeque<(f64, u64, AgentId)>,
+    /// The period this agent's own ages call for, epochs (1 before any; sent as its pace).
+    measured: u64,
     /// The period of the own path flown, epochs (0 before the first).
     period: u64,
     /// The earliest epoch this agent plans again (its paths' `next`; 0: any).
@@ -74,12 +79,36 @@ impl PlanPacing {
         self.ages.push_back((t, age, author));
     }
 
+    /// Records the pace a plan of `author` arrived with at `t` (s); out-of-range paces are
+    /// refused by admission before they come here, and clamped here all the same.
+    pub fn heard_pace(&mut self, t: f64, pace: u64, author: AgentId) {
+        if !t.is_finite() {
+            return;
+        }
+        if self.paces.len() >= PACE_SAMPLES {
+            self.paces.pop_front();
+        }
+        self.paces.push_back((t, pace.clamp(1, MAX_PLAN_PERIOD), author));
+    }
+
+    /// The period this agent's own ages call for (its pace, sent in its own paths), epochs.
+    pub fn measured(&self) -> u64 {
+        self.measured.max(1)
+    }
+
     /// The period for a path made at `t` (s) with epochs of `epoch_len` s and control steps of
     /// `h` s: the smallest D with D·Δt > (the [`PACE_QUANTILE_PERCENT`] % quantile
     /// of the recent ages of the plans of those within reach, `near`) + h, at most `cap` (and
     /// [`MAX_PLAN_PERIOD`]).
-    /// Also returns that oldest age (s).
-    pub fn period(&self, t: f64, epoch_len: f64, h: f64, cap: u64, near: impl Fn(AgentId) -> bool) -> (u64, f64) {
+    /// That is this agent's own measure (its pace, [`Self::measured`]); the period flown is the
+    /// largest of it and the paces heard in the last [`PACE_MEMORY`] s from those within
+    /// reach: ages differ across a team (an agent at the edge of the graph is more hops from
+    /// the far side than one in the middle), and agents that plan at different periods find each
+    /// other's newest plans missing at their planning epochs and keep their own (the 16-agent
+    /// forest at 300 ms: periods 3 in the middle and 4 at the edges, two of every three plans
+    /// kept). Paces are measured, never adopted values, so the largest falls when the link
+    /// recovers. Also returns that oldest age (s).
+    pub fn period(&mut self, t: f64, epoch_len: f64, h: f64, cap: u64, near: impl Fn(AgentId) -> bool) -> (u64, f64) {
         let mut ages: Vec<f64> = self
             .ages
             .iter()
@@ -99,7 +128,15 @@ impl PlanPacing {
         while d < cap && d as f64 * epoch_len <= oldest + h {
             d += 1;
         }
-        (d.min(cap), oldest)
+        self.measured = d.min(cap);
+        let heard = self
+            .paces
+            .iter()
+            .filter(|(at, _, who)| t - at <= PACE_MEMORY && near(*who))
+            .map(|(_, pace, _)| *pace)
+            .max()
+            .unwrap_or(1);
+        (self.measured.max(heard).min(cap), oldest)
     }
 
     /// Whether this agent may plan in `epoch` (it promised not to before `next`).
@@ -178,6 +215,32 @@ mod tests {
         p.arrived(1.21, 0.9, AgentId(3));
         p.arrived(1.22, 0.9, AgentId(3)); // three of 22 (> 10 %): the link is slow
         assert_eq!(p.period(1.22, 0.25, 0.005, 8, ALL).0, 2);
+    }
+
+    /// Regression (issue 18: the 16-agent forest at 300 ms): agents in the middle of the graph
+    /// measured period 3, those at its edges 4; at every planning epoch of one the other's newest
+    /// plan was missing, and two of every three plans were kept (0 of 2 targets in 46 s). The
+    /// period flown is the largest pace heard; the pace sent is the own measure, so it falls
+    /// when the link recovers.
+    #[test]
+    fn regression_agents_with_different_periods_kept_each_others_plans_missing() {
+        let mut p = PlanPacing::default();
+        p.arrived(1.0, 0.7, AgentId(2)); // 0.3 s: 2 epochs of 0.25 s
+        p.heard_pace(1.0, 4, AgentId(3));
+        assert_eq!(p.period(1.0, 0.25, 0.005, 8, ALL).0, 4, "the largest pace heard");
+        assert_eq!(p.measured(), 2, "sent: the own measure, not the adopted period");
+        assert_eq!(p.period(1.0, 0.25, 0.005, 3, ALL).0, 3, "capped");
+        assert_eq!(p.period(1.0, 0.25, 0.005, 8, |a| a != AgentId(3)).0, 2, "only those within reach");
+        // Forgotten after the memory: the team's period falls with the link's ages.
+        assert_eq!(p.period(1.0 + PACE_MEMORY + 0.1, 0.25, 0.005, 8, ALL).0, 1);
+        assert_eq!(p.measured(), 1);
+        // Bounded, and clamped whatever arrives.
+        for k in 0..1000 {
+            p.heard_pace(2.0 + 1e-3 * f64::from(k), u64::MAX, AgentId(2));
+            p.heard_pace(f64::NAN, 8, AgentId(2));
+        }
+        assert!(p.paces.len() <= PACE_SAMPLES);
+        assert_eq!(p.period(3.0, 0.25, 0.005, 8, ALL).0, MAX_PLAN_PERIOD);
     }
 
     #[test]

@@ -135,6 +135,7 @@ impl PathBook {
             self.relay_stops.push(Candidate {
                 epoch,
                 next: epoch + 1,
+                pace: 1,
                 cost: 0.0,
                 origin: AgentId::from_index(j),
                 t0: t,
@@ -195,6 +196,7 @@ mod tests {
         Candidate {
             epoch,
             next: epoch + 1,
+            pace: 1,
             cost: 0.0,
             origin: AgentId(origin),
             t0: 0.0,

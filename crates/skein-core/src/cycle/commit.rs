@@ -162,6 +162,7 @@ mod tests {
             candidate: Candidate {
                 epoch: 1,
                 next: 2,
+                pace: 1,
                 cost: 1.0,
                 origin: AgentId(1),
                 t0: 0.0,

@@ -427,6 +427,7 @@ pub fn path_message(epoch: u64, origin: crate::graph::AgentId, tr: &Trajectory) 
     segs.iter().all(|s| (s.duration - step).abs() <= 1e-9 * step.max(1.0)).then(|| Candidate {
         epoch,
         next: epoch + 1,
+        pace: 1,
         cost: 0.0,
         origin,
         t0: tr.start_time(),
@@ -514,6 +515,7 @@ mod tests {
             candidate: Candidate {
                 epoch,
                 next: epoch + 1,
+                pace: 1,
                 cost,
                 origin: crate::graph::AgentId(origin),
                 t0: 0.0,

@@ -69,6 +69,7 @@ pub fn abstain(
         candidate: Candidate {
             epoch,
             next: epoch + 1,
+            pace: 1,
             cost: 0.0,
             origin: me,
             t0: t_commit,
@@ -199,6 +200,7 @@ pub fn propose(input: &ProposeInput<'_>, caches: &mut Vec<MpcCache>) -> Proposed
     let mut candidate = path_message(epoch, me, &traj).unwrap_or(Candidate {
         epoch,
         next: epoch + 1,
+        pace: 1,
         cost,
         origin: me,
         t0: t_commit,

@@ -139,6 +139,63 @@ impl Route {
 }
 
 impl Route {
+    /// The farthest point within `ahead` metres along the route beyond the point closest to
+    /// `p` (m) — across corners, sampled every `step` m, and the goal when less remains — to
+    /// which the straight way from `p` is free by `sees`; at least [`Self::lookahead`] (the
+    /// next corner, whose way is free for a route planned from `p`).
+    ///
+    /// Why past corners: every plan ends at rest at its aim, so an aim at a corner a few
+    /// centimetres ahead (a route that leaves a narrow band beside a wall for the middle of a
+    /// corridor turns there) brakes the vehicle to it, and on a slow link, where a path stands
+    /// for several epochs (agent/pacing.rs), the vehicle stops there until its next plan (the
+    /// paper at 300 ms: 0.1–0.2 m aims in its corridor, 0.1–0.5 m/s).
+    pub fn lookahead_in_sight(
+        &self,
+        p: [f64; 2],
+        ahead: f64,
+        step: f64,
+        sees: impl Fn([f64; 2], [f64; 2]) -> bool,
+    ) -> [f64; 2] {
+        let corner = self.lookahead(p, ahead);
+        let pts = &self.points;
+        if pts.len() < 2 || step.is_nan() || step <= 0.0 || !ahead.is_finite() {
+            return corner;
+        }
+        let k0 = (0..pts.len() - 1)
+            .map(|k| (k, segment_distance(pts[k], pts[k + 1], p)))
+            .fold((0, f64::INFINITY), |b, x| if x.1 < b.1 { x } else { b })
+            .0;
+        // Walk the route from the projection of p, keeping the points beyond the first
+        // segment's end (the corner) in order.
+        let (a, b) = (pts[k0], pts[k0 + 1]);
+        let len0 = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        let along0 = if len0 > 0.0 {
+            (((p[0] - a[0]) * (b[0] - a[0]) + (p[1] - a[1]) * (b[1] - a[1])) / len0).clamp(0.0, len0)
+        } else {
+            0.0
+        };
+        let mut left = ahead - (len0 - along0);
+        let mut beyond: Vec<[f64; 2]> = Vec::new();
+        for k in (k0 + 1)..pts.len() - 1 {
+            if left <= 0.0 {
+                break;
+            }
+            let (a, b) = (pts[k], pts[k + 1]);
+            let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            let mut s = step.min(len);
+            while s <= len.min(left) + 1e-12 {
+                let f = if len > 0.0 { s / len } else { 1.0 };
+                beyond.push([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]);
+                s += step;
+            }
+            if len <= left && beyond.last() != Some(&b) {
+                beyond.push(b);
+            }
+            left -= len;
+        }
+        beyond.into_iter().rev().find(|&q| sees(p, q)).unwrap_or(corner)
+    }
+
     /// The corner to aim at from `p` (m): the end of the segment closest to `p`, or a later
     /// corner while that one is within `pass` (m) of `p` — a vehicle that comes to a corner
     /// aims at the next one, instead of settling on the corner (where both segments are equally
@@ -535,6 +592,23 @@ impl RouteGrid {
         RouteOutcome::Found(Route { points, length, narrowest })
     }
 
+    /// Whether the straight segment a → b (m) crosses no blocked cell (sampled every half
+    /// cell) beyond one cell from `a`: a vehicle on it keeps the inflation from every obstacle
+    /// on the grid once it is off its own cell (which it may share with the inflation when it
+    /// flies close to a wall: the planners keep the radius and clearance, the grid's cells
+    /// round them up).
+    pub fn sees(&self, a: [f64; 2], b: [f64; 2]) -> bool {
+        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        if !len.is_finite() {
+            return false;
+        }
+        let n = ((len / (0.5 * self.cell)).ceil() as usize).max(1);
+        (0..=n).all(|k| {
+            let s = k as f64 / n as f64;
+            s * len < self.cell || !self.is_blocked([a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])])
+        })
+    }
+
     /// The smallest clearance on the straight segment a → b, sampled every half cell, or None
     /// if it crosses a blocked cell.
     fn segment_clearance(&self, a: [f64; 2], b: [f64; 2]) -> Option<f64> {
@@ -702,6 +776,43 @@ mod tests {
         assert_eq!(ahead.first().map(|s| s.0), Some([3.0, 0.0]));
         assert!(ahead.iter().any(|s| s.1 == [0.0, 1.0]), "round the corner: {ahead:?}");
         assert!(ahead.len() <= 5 && ahead.iter().all(|s| s.0[1] <= 1.0 + 1e-9), "{ahead:?}");
+    }
+
+    #[test]
+    fn the_guide_point_in_sight_passes_the_corners_it_can_see_past() {
+        let r = Route { points: vec![[0.0, 0.0], [0.2, 0.2], [3.0, 0.2]], length: 3.08, narrowest: 1.0 };
+        let d = |q: [f64; 2], x: f64, y: f64| ((q[0] - x).powi(2) + (q[1] - y).powi(2)).sqrt();
+        let all = r.lookahead_in_sight([0.0, 0.0], 1.5, 0.05, |_, _| true);
+        let along = 1.5 - 0.2 * std::f64::consts::SQRT_2;
+        assert!(d(all, 0.2 + along, 0.2) < 0.05 + 1e-9, "1.5 m along, past the corner: {all:?}");
+        let walled = r.lookahead_in_sight([0.0, 0.0], 1.5, 0.05, |_, b| b[0] <= 1.0);
+        assert!(d(walled, 1.0, 0.2) < 0.05 + 1e-9, "the farthest in sight: {walled:?}");
+        assert_eq!(r.lookahead_in_sight([0.0, 0.0], 1.5, 0.05, |_, _| false), [0.2, 0.2], "at least the corner");
+        assert_eq!(r.lookahead_in_sight([2.9, 0.2], 1.5, 0.05, |_, _| true), [3.0, 0.2], "the goal when less remains");
+        assert_eq!(r.lookahead_in_sight([0.0, 0.0], 0.1, 0.05, |_, _| true), r.lookahead([0.0, 0.0], 0.1));
+        for step in [0.0, -1.0, f64::NAN] {
+            assert_eq!(r.lookahead_in_sight([0.0, 0.0], 1.5, step, |_, _| true), [0.2, 0.2], "step {step}");
+        }
+    }
+
+    /// Regression (issue 18: the paper at 300 ms of delay): in the narrow band beside a
+    /// corridor's wall the route turns towards the corridor's middle a few centimetres ahead,
+    /// the guide point was that corner, and every plan (each ends at rest at its aim) braked to
+    /// it: 0.1–0.5 m/s through the corridor, 11.9 s for its leg instead of 4.7 s.
+    #[test]
+    fn regression_the_guide_point_was_a_corner_a_few_centimetres_ahead() {
+        let s = RouteSettings { preferred_half_width: 0.12, ..RouteSettings::default() };
+        let walls = [rect(1.0, 0.0, 5.0, 0.55), rect(1.0, 1.45, 5.0, 2.0)];
+        let grid = RouteGrid::build([0.0, 0.0], [7.0, 2.0], &walls, &s);
+        let p = [2.0, 0.69];
+        let r = found(grid.plan(p, [6.5, 0.7], &s));
+        let d = |q: [f64; 2]| ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
+        let corner = r.lookahead(p, s.ahead);
+        assert!(d(corner) < 0.5, "the route turns just ahead: {corner:?} on {:?}", r.points);
+        let sight = r.lookahead_in_sight(p, s.ahead, 0.5 * grid.cell(), |a, b| grid.sees(a, b));
+        assert!(d(sight) > 1.2 && grid.sees(p, sight), "{sight:?}");
+        assert!(!grid.sees(p, [3.0, 0.5]) && grid.sees(p, [3.0, 0.8]), "sight is the inflated grid's");
+        assert!(!grid.sees(p, [f64::NAN, 0.8]));
     }
 
     #[test]

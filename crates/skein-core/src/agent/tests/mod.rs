@@ -218,6 +218,7 @@ impl TestAgent {
             candidate: Candidate {
                 epoch,
                 next: epoch + 1,
+                pace: 1,
                 cost: 1.0,
                 origin: AgentId(from),
                 t0: 0.0,
@@ -302,6 +303,7 @@ pub fn path(origin: u32, epoch: u64, next: u64) -> Candidate {
     Candidate {
         epoch,
         next,
+        pace: 1,
         cost: 0.0,
         origin: AgentId(origin),
         t0: 0.0,

@@ -63,6 +63,25 @@ fn a_path_that_stands_too_long_or_not_at_all_is_refused() {
     }
 }
 
+/// A path whose pace is 0 or beyond MAX_PLAN_PERIOD (which would hold every own path of the
+/// team to it) is refused before use.
+#[test]
+fn a_path_with_a_pace_out_of_range_is_refused() {
+    use crate::message::MAX_PLAN_PERIOD;
+    for pace in [0, MAX_PLAN_PERIOD + 1, u64::MAX] {
+        let mut a = TestAgent::cycle();
+        a.step();
+        a.send(Message::new(AgentId(2), Payload::Paths(vec![Candidate { pace, ..path(3, 1, 2) }])));
+        a.step();
+        assert_eq!(a.dropped(), vec![DropReason::OutOfRange], "pace = {pace}");
+    }
+    let mut a = TestAgent::cycle();
+    a.step();
+    a.send(Message::new(AgentId(2), Payload::Paths(vec![Candidate { pace: MAX_PLAN_PERIOD, ..path(3, 1, 2) }])));
+    a.step();
+    assert!(a.dropped().is_empty(), "the longest pace is admitted: {:?}", a.dropped());
+}
+
 /// Whether agent `id` of `team`, switching to `goal` (m) in a phase that completed at `done`
 /// (s), flew the first plan it sent that ends at rest in T_i to its end: every path it sent
 /// after that one is the same plan (sent again under later epochs). None: no plan ended in T_i.
