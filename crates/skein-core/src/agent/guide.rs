@@ -380,20 +380,13 @@ impl<P: LeaderPlanner> Agent<P> {
     /// radii and the clearance from its centre).
     fn stopped_footprints(&self, z: f64) -> Vec<Footprint> {
         let Some(rp) = self.params.regions.as_ref() else { return Vec::new() };
-        let r = rp.vehicle_radius / (std::f64::consts::PI / 8.0).cos();
-        let (Some(cs), own) = (self.cycle.as_ref(), self.params.id.index()) else { return Vec::new() };
+        let Some(cs) = self.cycle.as_ref() else { return Vec::new() };
+        let own = self.params.id.index();
         cs.paths
             .iter()
             .filter_map(|(j, k)| k.filter(|k| k.stop && j != own).map(|k| k.path.final_state().p))
             .filter(|c| c.iter().all(|v| v.is_finite()) && (c.z - z).abs() <= 2.0 * rp.vehicle_radius)
-            .map(|c| Footprint {
-                points: (0..8)
-                    .map(|i| {
-                        let a = (i as f64 + 0.5) * std::f64::consts::PI / 4.0;
-                        [c.x + r * a.cos(), c.y + r * a.sin()]
-                    })
-                    .collect(),
-            })
+            .map(|c| Footprint::around_disc([c.x, c.y], rp.vehicle_radius))
             .collect()
     }
 }

@@ -33,6 +33,21 @@ pub struct Footprint {
     pub points: Vec<[f64; 2]>,
 }
 
+impl Footprint {
+    /// The regular octagon around the disc of radius `r` (m) centred at `c` (m): its
+    /// vertices at r / cos(π/8), so that the disc lies inside it (its edges touch the disc).
+    pub fn around_disc(c: [f64; 2], r: f64) -> Self {
+        let r = r / (std::f64::consts::PI / 8.0).cos();
+        let points = (0..8)
+            .map(|i| {
+                let a = (f64::from(i) + 0.5) * std::f64::consts::PI / 4.0;
+                [c[0] + r * a.cos(), c[1] + r * a.sin()]
+            })
+            .collect();
+        Self { points }
+    }
+}
+
 /// Route planning settings (defaults in one place: [`Default`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RouteSettings {
@@ -776,6 +791,23 @@ mod tests {
         assert_eq!(ahead.first().map(|s| s.0), Some([3.0, 0.0]));
         assert!(ahead.iter().any(|s| s.1 == [0.0, 1.0]), "round the corner: {ahead:?}");
         assert!(ahead.len() <= 5 && ahead.iter().all(|s| s.0[1] <= 1.0 + 1e-9), "{ahead:?}");
+    }
+
+    #[test]
+    fn the_octagon_around_a_disc_contains_it_and_hugs_it() {
+        let (c, r) = ([1.0, -2.0], 0.1);
+        let o = Footprint::around_disc(c, r);
+        let hull = convex_hull(&o.points);
+        assert_eq!(hull.len(), 8);
+        for k in 0..64 {
+            let a = f64::from(k) * std::f64::consts::PI / 32.0;
+            let q = [c[0] + r * a.cos(), c[1] + r * a.sin()];
+            // On or inside the octagon: no farther from the hull than rounding.
+            assert!(distance_to(&hull, q) < 1e-12, "{q:?}");
+        }
+        // It touches the disc: the middles of its edges are at r.
+        let m = [(o.points[0][0] + o.points[1][0]) / 2.0, (o.points[0][1] + o.points[1][1]) / 2.0];
+        assert!((((m[0] - c[0]).powi(2) + (m[1] - c[1]).powi(2)).sqrt() - r).abs() < 1e-12);
     }
 
     #[test]
