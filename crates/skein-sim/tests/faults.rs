@@ -567,3 +567,21 @@ fn regression_at_300_ms_agents_planning_at_different_periods_kept_their_plans() 
     let periods: Vec<u64> = last.values().copied().collect();
     assert!(periods.len() == 16 && periods.iter().all(|&d| d == periods[0] && d > 1), "one period: {last:?}");
 }
+
+/// Run 87 of `skein faults scenarios/paper.toml --runs 100 --seed 2026` at 10 % loss and 300 ms
+/// (one of 17 such runs at 300 ms, no target in 30 s): at 0.87 s agent 3 took itself for unheard
+/// (the first floods, two hops of 300 ms, had not come round), braked and hovered; a hovering
+/// agent rejoined only on a complete agreement, of which a link this slow has none, so it
+/// hovered to the end, and the others, without its plans, kept theirs. A hovering agent that
+/// the team mentions again now joins the phase the others fly, as a formation agent does.
+#[test]
+fn regression_an_agent_that_took_itself_for_unheard_at_the_start_hovered_to_the_end() {
+    let mut sc = scenario("paper.toml");
+    sc.faults = Faults { loss: 0.1, delay: 0.3, seed: Some(15_586_945_200_575_621_461), ..Faults::default() };
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    let unheard = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::Unheard { .. })));
+    let joined = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::SwitchJoined { .. })));
+    assert!(unheard >= 1 && joined >= 1, "the case: {unheard} unheard, {joined} joined");
+    assert!(s.success, "every target, as the team: {:?}", s.targets);
+}

@@ -160,14 +160,28 @@ impl<P: LeaderPlanner> Agent<P> {
             });
         // Someone flies its own plans in a phase this agent, flying the formation, did not
         // start (agent/fallback.rs): it joins, whatever else the agreement says — also on a
-        // note that arrived late, in a past epoch's agreement.
+        // note that arrived late, in a past epoch's agreement. So does a hovering agent that the
+        // team mentions again: it may wait for a complete agreement to rejoin (below), and on a
+        // link too slow for any there is none — the paper at 300 ms: an agent that took itself
+        // for unheard at the start (0.87 s: the first floods had not come round) hovered to the
+        // end while the others, without its plans, kept theirs (no target in 8 of 100 runs at
+        // 20 % loss). Only once the others have mentioned it since it began to hover (so they
+        // know it is there, hovering, and plan around where it hovers), and within the last
+        // cycle; its first plan is cut from its hover.
+        let rejoins = match &self.flight {
+            Flight::Hover { plan } => {
+                let quiet = self.liveness.unheard_for(me, t);
+                quiet <= self.params.planner_period && t - quiet > plan.start_time() + 1e-9
+            }
+            _ => false,
+        };
         let join = agreed
             .iter()
             .chain(cs.past.iter().map(cycle::Agreement::proposal))
             .filter_map(|p| p.switch)
             .filter(|n| n.started > cs.last_switch + 1e-9)
             .reduce(|a, b| SwitchNote::earlier(Some(a), Some(b)).unwrap_or(a))
-            .filter(|_| self.flight.in_formation());
+            .filter(|_| self.flight.in_formation() || rejoins);
         if let Some(n) = join {
             let decision = self.join(epoch, t, n, out);
             self.push_decision(epoch, mode_before, decision, me, f64::INFINITY, 0, out);

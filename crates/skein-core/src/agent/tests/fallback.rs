@@ -94,6 +94,44 @@ fn a_formation_agent_joins_the_switch_it_hears_of_once() {
     assert_eq!(a.count(|e| matches!(e, AgentEvent::SwitchJoined { .. })), 1);
 }
 
+/// A hovering agent (restarted, or one that took itself for unheard) that the team mentions
+/// again joins the phase it hears of, as a formation agent does: on a link too slow for a
+/// complete agreement, the one it would otherwise rejoin on, it hovered to the end (the paper
+/// at 300 ms; regression test in skein-sim/tests/faults.rs). Not while nobody mentions it.
+#[test]
+fn a_hovering_agent_the_team_mentions_joins_the_phase_it_hears_of() {
+    let note = SwitchNote { to: FormationId(1), c: Vec3::new(1.0, 2.0, 1.0), started: 0.0, goal_seek: true };
+    let hovering = || {
+        let measured = at_slot(1);
+        let p = params(1, true, Baseline::Framework);
+        let (agent, _) = Agent::rejoining(p, crate::leader::StraightLinePlanner, 0.0, &measured);
+        TestAgent { agent, ..TestAgent::cycle() }
+    };
+    let mut a = hovering();
+    while a.t < 0.06 {
+        a.hear_neighbours();
+        a.send(noted(0, Some(note)));
+        a.step();
+    }
+    assert_eq!(a.decisions(), vec![Commit::Join]);
+    assert!(!a.agent.flight().is_hovering(), "{:?}", a.agent.flight());
+    assert_eq!(a.count(|e| matches!(e, AgentEvent::SwitchJoined { goal_seek: true, .. })), 1);
+    // Nobody has mentioned it since it began to hover (the proposal's heard set lacks it): it
+    // does not join on the note (it may still rejoin on a complete agreement, as before).
+    let mut b = hovering();
+    while b.t < 0.06 {
+        b.hear_neighbours();
+        let mut m = TestAgent::proposal(2, 0, &[3, 4]);
+        if let Payload::Proposal(p) = &mut m.payload {
+            p.switch = Some(note);
+        }
+        b.send(m);
+        b.step();
+    }
+    assert!(!b.decisions().contains(&Commit::Join), "{:?}", b.decisions());
+    assert_eq!(b.count(|e| matches!(e, AgentEvent::SwitchJoined { .. })), 0);
+}
+
 /// The flood settles on the earliest phase announced, whatever order the notes arrive in.
 #[test]
 fn the_agreement_keeps_the_earliest_switch_note() {
