@@ -176,10 +176,7 @@ impl Route {
         if pts.len() < 2 || step.is_nan() || step <= 0.0 || !ahead.is_finite() {
             return corner;
         }
-        let k0 = (0..pts.len() - 1)
-            .map(|k| (k, segment_distance(pts[k], pts[k + 1], p)))
-            .fold((0, f64::INFINITY), |b, x| if x.1 < b.1 { x } else { b })
-            .0;
+        let k0 = self.closest_segment(p);
         // Walk the route from the projection of p, keeping the points beyond the first
         // segment's end (the corner) in order.
         let (a, b) = (pts[k0], pts[k0 + 1]);
@@ -240,10 +237,7 @@ impl Route {
         if pts.len() < 2 || step.is_nan() || step <= 0.0 || !reach.is_finite() {
             return out;
         }
-        let k0 = (0..pts.len() - 1)
-            .map(|k| (k, segment_distance(pts[k], pts[k + 1], p)))
-            .fold((0, f64::INFINITY), |b, x| if x.1 < b.1 { x } else { b })
-            .0;
+        let k0 = self.closest_segment(p);
         let mut left = reach;
         for k in k0..pts.len() - 1 {
             let (a, b) = (pts[k], pts[k + 1]);
@@ -265,6 +259,16 @@ impl Route {
             }
         }
         out
+    }
+
+    /// The index of the segment closest to `p` (m), the first of equals (the route has two
+    /// points or more).
+    fn closest_segment(&self, p: [f64; 2]) -> usize {
+        let pts = &self.points;
+        (0..pts.len().saturating_sub(1))
+            .map(|k| (k, segment_distance(pts[k], pts[k + 1], p)))
+            .fold((0, f64::INFINITY), |b, x| if x.1 < b.1 { x } else { b })
+            .0
     }
 
     /// Distance from `p` (m) to the polyline, m.
