@@ -569,7 +569,7 @@ fn regression_at_300_ms_agents_planning_at_different_periods_kept_their_plans() 
 }
 
 /// Run 87 of `skein faults scenarios/paper.toml --runs 100 --seed 2026` at 10 % loss and 300 ms
-/// (one of 17 such runs at 300 ms, no target in 30 s): at 0.87 s agent 3 took itself for unheard
+/// (one of 18 such runs of 300 at 300 ms, no target in 30 s): at 0.87 s agent 3 took itself for unheard
 /// (the first floods, two hops of 300 ms, had not come round), braked and hovered; a hovering
 /// agent rejoined only on a complete agreement, of which a link this slow has none, so it
 /// hovered to the end, and the others, without its plans, kept theirs. A hovering agent that

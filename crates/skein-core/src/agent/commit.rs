@@ -164,7 +164,7 @@ impl<P: LeaderPlanner> Agent<P> {
         // team mentions again: it may wait for a complete agreement to rejoin (below), and on a
         // link too slow for any there is none — the paper at 300 ms: an agent that took itself
         // for unheard at the start (0.87 s: the first floods had not come round) hovered to the
-        // end while the others, without its plans, kept theirs (no target in 8 of 100 runs at
+        // end while the others, without its plans, kept theirs (no target in 7 of 100 runs at
         // 20 % loss). Only once the others have mentioned it since it began to hover (so they
         // know it is there, hovering, and plan around where it hovers), and within the last
         // cycle; its first plan is cut from its hover.
