@@ -585,3 +585,23 @@ fn regression_an_agent_that_took_itself_for_unheard_at_the_start_hovered_to_the_
     assert!(unheard >= 1 && joined >= 1, "the case: {unheard} unheard, {joined} joined");
     assert!(s.success, "every target, as the team: {:?}", s.targets);
 }
+
+/// Run 56 of `skein faults scenarios/paper.toml --runs 100 --seed 2026` at 30 % loss and no
+/// delay (1 of 4 targets): at the line → square switch the first plans of agents 1 and 4 failed
+/// (their measured starts violated a plane cut from the predictions), so each flew the
+/// prediction restarted from where it was — a path it cannot send, not being on the plan grid —
+/// and each took the other's prediction for a missing plan and kept its own: the pair stood for
+/// 20 s. A prediction its agent is known to follow (the flood says it did not plan) now stands
+/// while it lasts, and the two plan against each other's.
+#[test]
+fn regression_two_agents_whose_first_switching_plans_failed_kept_their_plans_for_good() {
+    let mut sc = scenario("paper.toml");
+    sc.faults = Faults { loss: 0.3, seed: Some(13_786_733_399_825_925_292), ..Faults::default() };
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    let failed = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::PathPlanFailed { .. })));
+    assert!(failed >= 2, "the case: first plans failed ({failed})");
+    let kept = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::PlanKept { .. })));
+    assert!(kept < 20, "{kept} plans kept (154 before)");
+    assert!(s.success, "every target, as the team: {:?}", s.targets);
+}

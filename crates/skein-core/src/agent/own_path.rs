@@ -120,9 +120,17 @@ impl<P: LeaderPlanner> Agent<P> {
             // commit j has planned its own path from it, and a plane cut from the prediction is
             // not the one j cuts (a lost first plan at a decentralised fallback ran two agents
             // together, 0.09 m, at 20 % loss and 100 ms).
-            let predicted = !k.real && k.epoch < epoch && !followed(AgentId::from_index(j));
-            // A plan stands until its author's `next`; after that a newer one may be missing.
-            if k.next < epoch || predicted {
+            let follows = !k.real && followed(AgentId::from_index(j));
+            let predicted = !k.real && k.epoch < epoch && !follows;
+            // A plan stands until its author's `next`; after that a newer one may be missing —
+            // except a prediction its agent is known to follow (its plans failed, it sent none:
+            // it flies the prediction restarted from where it is), while the prediction lasts.
+            // Two agents whose first switching plans failed (the start violated a plane) each
+            // took the other's prediction for a missing plan, kept their own — which they could
+            // not send, not being on the grid — and the pair stood for 20 s (run 56 of the
+            // paper at 30 % loss, no delay).
+            let standing = k.next >= epoch || (follows && t < k.path.end_time());
+            if !standing || predicted {
                 // j is within 2·v_max·age of where its old plan says (both started from the same
                 // state), and both move at most v_max over the horizon.
                 let age = (t - k.path.start_time()).max(0.0);
