@@ -209,6 +209,14 @@ impl SwitchNote {
             (None, y) => y,
         }
     }
+
+    /// Whether `other` announces the same phase: the same template around the same point, of
+    /// the same kind, whenever it started. Two agents that missed each other's note start the
+    /// same phase one or two commits apart; having flown it under one note, an agent must not
+    /// fly it again under the other.
+    pub fn same_phase(&self, other: &SwitchNote) -> bool {
+        self.to == other.to && self.goal_seek == other.goal_seek && (self.c - other.c).norm() <= 1e-9
+    }
 }
 
 impl Proposal {

@@ -605,3 +605,24 @@ fn regression_two_agents_whose_first_switching_plans_failed_kept_their_plans_for
     assert!(kept < 20, "{kept} plans kept (154 before)");
     assert!(s.success, "every target, as the team: {:?}", s.targets);
 }
+
+/// Run 1 of `skein faults scenarios/paper.toml --runs 100 --seed 2026` at 30 % loss and 100 ms
+/// (2 of 4 targets): agent 2 missed the note of the goal-seeking phase the others started at
+/// 4.8 s and started the same phase, to the same target, at 5.05 s. When all four had flown it,
+/// the three took agent 2's later note for a new phase and flew it again; agent 3 never
+/// completed it and the team split. A note that announces the phase an agent flew last (same
+/// template, same point, same kind) is that phase, whenever it started.
+#[test]
+fn regression_agents_flew_a_completed_phase_again_under_a_late_starters_note() {
+    let mut sc = scenario("paper.toml");
+    sc.faults = Faults { loss: 0.3, delay: 0.1, seed: Some(18_340_610_677_787_035_067), ..Faults::default() };
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    let started = |e: &EventKind| matches!(e, EventKind::Agent(AgentEvent::GoalSeekingStarted { .. }));
+    let first: Vec<f64> =
+        sink.events.iter().filter(|e| started(&e.event) && e.t > 4.0 && e.t < 6.0).map(|e| e.t).collect();
+    assert!(first.iter().any(|&t| t < 5.0) && first.iter().any(|&t| t > 5.0), "the case: one late starter {first:?}");
+    let joined = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::SwitchJoined { .. })));
+    assert_eq!(joined, 0, "a phase flown already was joined again");
+    assert!(s.success, "every target, as the team: {:?}", s.targets);
+}

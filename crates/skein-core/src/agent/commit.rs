@@ -179,7 +179,7 @@ impl<P: LeaderPlanner> Agent<P> {
             .iter()
             .chain(cs.past.iter().map(cycle::Agreement::proposal))
             .filter_map(|p| p.switch)
-            .filter(|n| n.started > cs.last_switch + 1e-9)
+            .filter(|n| cs.last_switch.is_none_or(|l| n.started > l.started + 1e-9 && !n.same_phase(&l)))
             .reduce(|a, b| SwitchNote::earlier(Some(a), Some(b)).unwrap_or(a))
             .filter(|_| self.flight.in_formation() || rejoins);
         if let Some(n) = join {
@@ -548,7 +548,7 @@ impl<P: LeaderPlanner> Agent<P> {
         let down = self.fixed_paths();
         let Some(cs) = &mut self.cycle else { return };
         let (old, new) = (&self.params.formations[cs.formation.0 as usize], &self.params.formations[to.0 as usize]);
-        cs.last_switch = assigned;
+        cs.last_switch = Some(SwitchNote { to, c, started: assigned, goal_seek });
         let live = &self.liveness;
         let slots_now = &cs.slots;
         cs.paths.predict(

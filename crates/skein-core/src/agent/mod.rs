@@ -86,7 +86,7 @@ use crate::cycle::{self, Agreement, CycleParams};
 use crate::dynamics::{State, Vec3};
 use crate::formation::{FormationId, FormationSelector};
 use crate::leader::{LeaderPlanner, StraightLinePlanner, VirtualLeader};
-use crate::message::{Candidate, Message, Payload, WIRE_VERSION};
+use crate::message::{Candidate, Message, Payload, SwitchNote, WIRE_VERSION};
 use crate::planner::leader::{braking, MpcSettings};
 use crate::region::sensing::SensorView;
 use crate::trajectory::Trajectory;
@@ -166,9 +166,9 @@ struct CycleState {
     reduced: bool,
     /// Commits held in a row in formation flight (agent/fallback.rs).
     held: u32,
-    /// When the latest switch or goal-seeking phase this agent flew started, s: a switch
-    /// announced by others that started no later is one it flew already.
-    last_switch: f64,
+    /// The latest switch or goal-seeking phase this agent flew (or is flying): a note of
+    /// others that started no later, or announces the same phase, is one it flew already.
+    last_switch: Option<SwitchNote>,
     /// The agreements of the last epochs, still merging late proposals (agent/fallback.rs).
     past: Vec<Agreement>,
     /// Plans of others went missing at the last planning: the own plan is sent again two and
@@ -236,7 +236,7 @@ impl<P: LeaderPlanner> Agent<P> {
             settled: false,
             reduced: false,
             held: 0,
-            last_switch: f64::NEG_INFINITY,
+            last_switch: None,
             past: Vec::new(),
             repeat_paths: false,
             lossy_at: f64::NEG_INFINITY,
