@@ -626,3 +626,22 @@ fn regression_agents_flew_a_completed_phase_again_under_a_late_starters_note() {
     assert_eq!(joined, 0, "a phase flown already was joined again");
     assert!(s.success, "every target, as the team: {:?}", s.targets);
 }
+
+/// The crash sweep, agents 1 and 2 at 17 s (3 of 4 targets): the crashed vehicle came to rest
+/// 0.08 m from a team mate's goal-seeking goal at the third target. The team mate stopped
+/// 0.22 m from it, 0.15 m short of its goal, for the rest of the run; the phase never ended and
+/// the last target was never given. A goal near where a vehicle known to be down rests is
+/// blocked like a goal in a pillar: the placement moves (agent/arrival.rs).
+#[test]
+fn regression_a_vehicle_down_on_a_team_mates_goal_kept_the_phase_open_for_good() {
+    for id in [1, 2] {
+        let mut sc = scenario("paper.toml");
+        sc.faults.agents.push(AgentFault { id, at: 17.0, kind: AgentFaultKind::Crash, restart_after: None });
+        let (s, sink) = run(&sc);
+        assert_safe(&s);
+        assert!(s.success, "agent {id} down at 17 s: every target with the others: {:?}", s.targets);
+        // Here the square's placement gives way to the line's around the same point.
+        let moved = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::GoalMoved { .. })));
+        assert!(moved >= 3, "agent {id}: the three live agents' goals moved ({moved} events)");
+    }
+}

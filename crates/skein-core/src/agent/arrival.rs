@@ -10,13 +10,16 @@
 //! So each goal-seeking agent checks, every epoch, the placement it heads for (the template and
 //! its reference point c) against its known map. A goal is **blocked** when it lies within the
 //! regions' inflation (r + clearance) of a known obstacle at its altitude, or as near the world's
-//! bounds: no obstacle-free region holds it. When one is, the agent proposes another placement:
-//! the nearest to c on rings every [`RING_STEP`] out to [`ARRIVAL_REACH`], and at each distance
-//! the templates in priority order, whose every goal is **clear**: [`ARRIVAL_ROOM`] beyond the
-//! routes' inflation from the known obstacles and from the bounds. The placement travels as a
-//! [`Stage`] of kind [`StageKind::Arrival`] in the proposal and is agreed by the stages' total
-//! order ([`crate::cycle::Agreement`]), so every agent re-aims at the same one at the same commit
-//! (`goal_moved`; slots re-assigned from the current goals when the scenario assigns slots).
+//! bounds: no obstacle-free region holds it; or within 2r + margin of where a vehicle known to be
+//! down comes to rest (its stop, as the planners take it; not the down vehicle's own goal). When
+//! one is, the agent proposes another placement: the nearest to c on rings every [`RING_STEP`]
+//! out to [`ARRIVAL_REACH`], and at each distance the templates in priority order, whose every
+//! goal is **clear**: [`ARRIVAL_ROOM`] beyond the routes' inflation from the known obstacles and
+//! from the bounds, and beyond 2r + margin from the down vehicles' stops. The placement travels
+//! as a [`Stage`] of kind [`StageKind::Arrival`] in the proposal and is agreed by the stages'
+//! total order ([`crate::cycle::Agreement`]), so every agent re-aims at the same one at the same
+//! commit (`goal_moved`; slots re-assigned from the current goals when the scenario assigns
+//! slots).
 //!
 //! When no whole placement within reach is clear (a dense forest around a large formation:
 //! `skein batch large`, 32 agents among 32 pillars, had two goals in a pillar and none clear),
@@ -27,8 +30,9 @@
 //!
 //! **Progress.** Clear is stricter than blocked (the routes' inflation is at least the regions',
 //! plus the room), so a placement is never replaced on the map it was found clear on: it is
-//! replaced only after the map has grown there, and a bounded map grows finitely often. The phase
-//! ends when every agent is in its T_i, as any goal-seeking phase.
+//! replaced only after the map has grown there (a bounded map grows finitely often) or the set
+//! of vehicles known to be down has changed (only when a member is counted lost or back). The
+//! phase ends when every agent is in its T_i, as any goal-seeking phase.
 //!
 //! **Honesty.** Reaching the moved placement is reaching the target (every live follower at its
 //! goal), and the summary says by how much the team's goals were moved (`team[k].goal_moved`:
@@ -57,6 +61,11 @@ impl<P: LeaderPlanner> Agent<P> {
     /// is blocked on its map (module docs); None when none is, for a baseline, without routes,
     /// or when neither a whole placement nor single goals within reach are clear.
     pub(super) fn arrival_move(&mut self) -> Option<Stage> {
+        // Where the vehicles known to be down come to rest (a crashed computer's vehicle braked
+        // by its flight controller, a restarted agent hovering): a goal there is as blocked as
+        // one in a pillar. (Crash sweep, agent 1 at 17 s: its vehicle stopped 0.08 m from agent
+        // 4's goal, and the phase, and the run, never ended.)
+        let down: Vec<(usize, Vec3)> = self.fixed_paths().iter().map(|(j, stop)| (*j, stop.final_state().p)).collect();
         let cs = self.cycle.as_ref()?;
         if cs.p.baseline != Baseline::Framework {
             return None;
@@ -67,6 +76,11 @@ impl<P: LeaderPlanner> Agent<P> {
         let formations = &self.params.formations;
         let current = formations.get(sw.to.0 as usize)?;
         let here = Stage { formation: sw.to, c: sw.c, kind: StageKind::Arrival, moved: sw.moved.clone() };
+        // Goal k is near a down vehicle's stop: one that is not its own (a vehicle that went down
+        // at its goal blocks nobody's), whatever the placement (the slots' order is kept).
+        let gap = 2.0 * cs.p.radius + cs.p.margin;
+        let down: Vec<(usize, Vec3)> = down.iter().filter_map(|&(j, p)| Some((*sw.slots.get(j)?, p))).collect();
+        let near_down = |k: usize, q: &Vec3, d: f64| down.iter().any(|(s, p)| *s != k && (p - q).norm() < d);
         let c = here.c;
         let (lo, hi) = plane_bounds(rp);
         let margin = |q: &Vec3| (q.x - lo[0]).min(hi[0] - q.x).min(q.y - lo[1]).min(hi[1] - q.y);
@@ -74,18 +88,23 @@ impl<P: LeaderPlanner> Agent<P> {
         let grid = grid_for(&mut self.workspace.route_grids, &self.map, lo, hi, c.z, &rs);
         let map = &self.map;
         // The grid (obstacles grown by the routes' inflation) rules out most goals at a lookup.
-        let blocked =
-            |q: &Vec3| margin(q) < tight || (grid.is_blocked([q.x, q.y]) && map.distance(q, rs.inflate) < tight);
+        let blocked = |k: usize, q: &Vec3| {
+            margin(q) < tight
+                || (grid.is_blocked([q.x, q.y]) && map.distance(q, rs.inflate) < tight)
+                || near_down(k, q, gap)
+        };
         let goals = here.goals(current);
-        if !goals.iter().any(blocked) {
+        if !goals.iter().enumerate().any(|(k, q)| blocked(k, q)) {
             return None;
         }
         let room = rs.inflate + ARRIVAL_ROOM;
-        let clear_point = |q: &Vec3| margin(q) >= room && grid.clearance_at([q.x, q.y]) >= ARRIVAL_ROOM;
+        let clear_point = |k: usize, q: &Vec3| {
+            margin(q) >= room && grid.clearance_at([q.x, q.y]) >= ARRIVAL_ROOM && !near_down(k, q, gap + ARRIVAL_ROOM)
+        };
         let clear_far = |q: &Vec3| map.distance(q, rs.inflate) >= room;
         let clear = |t: &FormationTemplate, p: &Vec3| {
-            let goals = || t.offsets.iter().map(|o| p + o);
-            goals().all(|q| clear_point(&q)) && goals().all(|q| clear_far(&q))
+            let goals = || t.offsets.iter().map(|o| p + o).enumerate();
+            goals().all(|(k, q)| clear_point(k, &q)) && goals().all(|(_, q)| clear_far(&q))
         };
         let ring = |r: f64| {
             let n = if r <= 0.0 { 1 } else { (TAU * r / RING_STEP).ceil() as usize };
@@ -112,7 +131,7 @@ impl<P: LeaderPlanner> Agent<P> {
         let mut goals = goals;
         let mut moved = Vec::new();
         for k in 0..goals.len() {
-            if !blocked(&goals[k]) {
+            if !blocked(k, &goals[k]) {
                 if let Some(m) = here.moved.iter().find(|m| m.slot as usize == k) {
                     moved.push(*m);
                 }
@@ -124,7 +143,7 @@ impl<P: LeaderPlanner> Agent<P> {
             let at = (0..=rings)
                 .flat_map(|i| ring(i as f64 * RING_STEP))
                 .map(|d| q + d)
-                .find(|p| clear_point(p) && clear_far(p) && apart(p, &goals))?;
+                .find(|p| clear_point(k, p) && clear_far(p) && apart(p, &goals))?;
             goals[k] = at;
             moved.push(MovedGoal { slot: k as u32, at });
         }
