@@ -645,3 +645,20 @@ fn regression_a_vehicle_down_on_a_team_mates_goal_kept_the_phase_open_for_good()
         assert!(moved >= 3, "agent {id}: the three live agents' goals moved ({moved} events)");
     }
 }
+
+/// The crash sweep, agent 4 at 8 s (1 of 4 targets): it went down in the paper's corridor, and
+/// the agent behind it routed through the 0.13 m between the stopped vehicle and the wall — the
+/// route grid took the vehicle's footprint ungrown, and a way around the whole corridor was
+/// "too long" — where no region could hold it, and stood there for 21 s. The routes now keep
+/// out of the box the regions keep out of, grown like the map's obstacles, and go around
+/// whenever there is a way.
+#[test]
+fn regression_a_route_beside_a_vehicle_down_in_the_corridor_ran_through_a_gap_no_region_held() {
+    let mut sc = scenario("paper.toml");
+    sc.faults.agents.push(AgentFault { id: 4, at: 8.0, kind: AgentFaultKind::Crash, restart_after: None });
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    assert!(s.success, "every target with the others: {:?}", s.targets);
+    let detours = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::DeadlockDetour { .. })));
+    assert!(detours <= 1, "{detours} deadlock detours (5 before)");
+}

@@ -38,9 +38,9 @@ pub struct LeaderRoute {
     route: Route,
 }
 
-/// A goal-seeking route goes around the vehicles known to fly no plan unless that makes it
-/// longer than the map's route by more than this, m (`Agent::route_on_map`).
-pub const AROUND_STOPPED_SLACK: f64 = 2.0;
+/// The horizontal box (min, max corners, m) that stands for a vehicle known to fly no plan
+/// (`Agent::stopped_footprints`), before the routes' inflation.
+type StopBox = ([f64; 2], [f64; 2]);
 /// A leader on its route farther than this from it gets a new one, m.
 const OFF_ROUTE: f64 = 0.5;
 /// The passages looked at lie within the leader plan's reach (Δt3 · v0_max) and this much more
@@ -301,44 +301,40 @@ impl<P: LeaderPlanner> Agent<P> {
     /// A route from `p` (m, horizontal) to `goal` (m) on the known map at the goal's altitude:
     /// with the obstacles grown as `rs` says, and where that leaves no way (a door only one
     /// vehicle fits) grown only as the regions grow them, on cells of half the size. With
-    /// `stopped` (footprints of vehicles that fly no plan, [`Self::stopped_footprints`]) the
-    /// route goes around them too, unless that is longer than the map's route by more than
-    /// [`AROUND_STOPPED_SLACK`] or finds no way: the planners squeeze past a stopped vehicle
-    /// where there is room for one (its own corridor planes keep them clear of it), and a way
-    /// around a whole corridor it stands in costs more than that. None without regions (no
-    /// bounds, no sensor: no map). With `ahead` (m), also the guide point on the route found,
-    /// checked on the grid it was planned on ([`Route::lookahead_in_sight`]).
+    /// `stopped` (the boxes of vehicles that fly no plan, [`Self::stopped_footprints`], grown
+    /// like the map's obstacles) the route goes around them too, and takes the map's route only
+    /// when there is no way around: a way past a stopped vehicle that the grown box closes is
+    /// one no region can hold (the regions keep out of the same box), however much longer the
+    /// way around is (the crash sweep, agent 4 down at 8 s in the paper's corridor: the agent
+    /// behind it took the way beside it, 0.13 m wide, and stood there to the end). None without
+    /// regions (no bounds, no sensor: no map). With `ahead` (m), also the guide point on the
+    /// route found, checked on the grid it was planned on ([`Route::lookahead_in_sight`]).
     fn route_on_map(
         &mut self,
         p: [f64; 2],
         goal: Vec3,
         rs: &RouteSettings,
-        stopped: &[Footprint],
+        stopped: &[StopBox],
         ahead: Option<f64>,
     ) -> Option<(RouteOutcome, Option<[f64; 2]>)> {
-        let map = self.route_with(p, goal, rs, &[], ahead)?;
-        if stopped.is_empty() {
-            return Some(map);
-        }
-        match (self.route_with(p, goal, rs, stopped, ahead)?, &map.0) {
-            ((RouteOutcome::Found(around), _), RouteOutcome::Found(direct))
-                if around.length > direct.length + AROUND_STOPPED_SLACK =>
-            {
-                Some(map)
+        if !stopped.is_empty() {
+            let around = self.route_with(p, goal, rs, stopped, ahead)?;
+            if matches!(around.0, RouteOutcome::Found(_)) {
+                return Some(around);
             }
-            (around @ (RouteOutcome::Found(_), _), _) => Some(around),
-            _ => Some(map),
         }
+        self.route_with(p, goal, rs, &[], ahead)
     }
 
-    /// [`Self::route_on_map`] on the map with `extra` footprints added (on a copy of the cached
-    /// grid: a stopped vehicle moves on when it restarts, the map's obstacles do not).
+    /// [`Self::route_on_map`] on the map with `extra` boxes added, grown by each grid's
+    /// inflation (on a copy of the cached grid: a stopped vehicle moves on when it restarts,
+    /// the map's obstacles do not).
     fn route_with(
         &mut self,
         p: [f64; 2],
         goal: Vec3,
         rs: &RouteSettings,
-        extra: &[Footprint],
+        extra: &[StopBox],
         ahead: Option<f64>,
     ) -> Option<(RouteOutcome, Option<[f64; 2]>)> {
         let rp = self.params.regions.as_ref()?;
@@ -361,8 +357,16 @@ impl<P: LeaderPlanner> Agent<P> {
                 outcome = grid.plan(p, [goal.x, goal.y], s);
                 sight = guide(grid, &outcome);
             } else {
+                // Grown here: the grid takes added footprints as they are (the map's come grown).
+                let grown: Vec<Footprint> = extra
+                    .iter()
+                    .map(|(lo, hi)| {
+                        let (lo, hi) = ([lo[0] - s.inflate, lo[1] - s.inflate], [hi[0] + s.inflate, hi[1] + s.inflate]);
+                        Footprint { points: vec![lo, [hi[0], lo[1]], hi, [lo[0], hi[1]]] }
+                    })
+                    .collect();
                 let mut g = grid.clone();
-                g.add(extra);
+                g.add(&grown);
                 outcome = g.plan(p, [goal.x, goal.y], s);
                 sight = guide(&g, &outcome);
             }
@@ -373,20 +377,21 @@ impl<P: LeaderPlanner> Agent<P> {
         Some((outcome, sight))
     }
 
-    /// The footprints of the vehicles this agent knows to fly no plan (their stops, relayed by
+    /// The boxes of the vehicles this agent knows to fly no plan (their stops, relayed by
     /// whoever found them down, or a hovering agent's: [`super::KnownPath::stop`]) near the
-    /// altitude `z` (m): an octagon around where each comes to rest, containing its disc of
-    /// the vehicle radius (the route grid grows it by the inflation, so the route keeps two
-    /// radii and the clearance from its centre).
-    fn stopped_footprints(&self, z: f64) -> Vec<Footprint> {
+    /// altitude `z` (m): the boxes the regions keep out of ([`super::liveness::stop_box`]: the
+    /// way each brakes, grown by its radius and a margin), horizontal.
+    fn stopped_footprints(&self, z: f64) -> Vec<StopBox> {
         let Some(rp) = self.params.regions.as_ref() else { return Vec::new() };
         let Some(cs) = self.cycle.as_ref() else { return Vec::new() };
         let own = self.params.id.index();
+        let (r, v_max) = (rp.vehicle_radius, self.params.limits.v_max);
         cs.paths
             .iter()
-            .filter_map(|(j, k)| k.filter(|k| k.stop && j != own).map(|k| k.path.final_state().p))
-            .filter(|c| c.iter().all(|v| v.is_finite()) && (c.z - z).abs() <= 2.0 * rp.vehicle_radius)
-            .map(|c| Footprint::around_disc([c.x, c.y], rp.vehicle_radius))
+            .filter_map(|(j, k)| k.filter(|k| k.stop && j != own))
+            .map(|k| super::liveness::stop_box(&k.path, &k.path.state_at(k.path.start_time()).p, r, v_max))
+            .filter(|(lo, hi)| lo.iter().chain(hi.iter()).all(|v| v.is_finite()) && lo.z <= z + r && hi.z >= z - r)
+            .map(|(lo, hi)| ([lo.x, lo.y], [hi.x, hi.y]))
             .collect()
     }
 }

@@ -220,18 +220,7 @@ pub fn stop_boxes(
     down_neighbours(links, live, t, true, f)
         .into_iter()
         .filter_map(|(k, r, stop)| {
-            // The box around its stop (sampled every 20 ms; between samples it moves less than
-            // v_max·10 ms, inside the pad), grown by its radius and a margin.
-            let (t0, t1) = (stop.start_time(), stop.end_time().max(stop.start_time()));
-            let n = ((t1 - t0) / 0.02).ceil().max(1.0) as usize;
-            let (mut lo, mut hi) = (r.state.p, r.state.p);
-            for i in 0..=n {
-                let p = stop.state_at(t0 + (t1 - t0) * i as f64 / n as f64).p;
-                lo = lo.inf(&p);
-                hi = hi.sup(&p);
-            }
-            let pad = Vec3::from_element(radius + STOP_BOX_MARGIN + 0.01 * f.limits.v_max);
-            let (lo, hi) = (lo - pad, hi + pad);
+            let (lo, hi) = stop_box(&stop, &r.state.p, radius, f.limits.v_max);
             let inside = (0..3).all(|c| own[c] >= lo[c] - radius && own[c] <= hi[c] + radius);
             (!inside).then(|| SeenObstacle {
                 source: usize::MAX - k,
@@ -240,4 +229,22 @@ pub fn stop_boxes(
             })
         })
         .collect()
+}
+
+/// The box that stands for a down vehicle flying `stop` (its braking from where it was last
+/// reported, `from`, m): the box around the way (sampled every 20 ms; between samples it moves
+/// less than `v_max`·10 ms, inside the pad), grown by its `radius` and a margin, m. The regions
+/// keep out of it, and the routes around it ([`super::guide`]), so that no route runs through a
+/// gap no region can hold.
+pub fn stop_box(stop: &Trajectory, from: &Vec3, radius: f64, v_max: f64) -> (Vec3, Vec3) {
+    let (t0, t1) = (stop.start_time(), stop.end_time().max(stop.start_time()));
+    let n = ((t1 - t0) / 0.02).ceil().max(1.0) as usize;
+    let (mut lo, mut hi) = (*from, *from);
+    for i in 0..=n {
+        let p = stop.state_at(t0 + (t1 - t0) * i as f64 / n as f64).p;
+        lo = lo.inf(&p);
+        hi = hi.sup(&p);
+    }
+    let pad = Vec3::from_element(radius + STOP_BOX_MARGIN + 0.01 * v_max);
+    (lo - pad, hi + pad)
 }
