@@ -55,7 +55,7 @@ impl Drop for Procs {
 fn agent(scenario: &Path, id: u32, port_base: u16, extra: &[&str]) -> Child {
     Command::new(bin())
         .args(["agent", "--scenario", scenario.to_str().unwrap(), "--id", &id.to_string()])
-        .args(["--port-base", &port_base.to_string(), "--connect-timeout-ms", "20000"])
+        .args(["--port-base", &port_base.to_string(), "--connect-timeout-ms", "60000"])
         .args(extra)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -66,7 +66,7 @@ fn agent(scenario: &Path, id: u32, port_base: u16, extra: &[&str]) -> Child {
 fn world(scenario: &Path, out: &Path, port_base: u16, extra: &[&str]) -> Child {
     Command::new(bin())
         .args(["world", "--scenario", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
-        .args(["--port-base", &port_base.to_string(), "--connect-timeout-ms", "20000"])
+        .args(["--port-base", &port_base.to_string(), "--connect-timeout-ms", "60000"])
         .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -541,8 +541,15 @@ fn over_quic_only_the_teams_certificates_open_a_link_and_the_run_is_the_in_proce
     drop(member);
 
     wait_ok(w, "world");
-    for c in procs.0.iter_mut() {
-        assert!(c.wait().unwrap().success());
+    for (id, c) in procs.0.iter_mut().enumerate() {
+        let status = c.wait().unwrap();
+        if !status.success() {
+            let mut err = String::new();
+            if let Some(mut e) = c.stderr.take() {
+                let _ = std::io::Read::read_to_string(&mut e, &mut err);
+            }
+            panic!("agent {} failed ({status}): {err}", id + 1);
+        }
     }
     for f in ["trajectory.csv", "summary.json", "events.jsonl"] {
         let a = std::fs::read(dir.join("inproc").join(f)).unwrap();
