@@ -358,13 +358,8 @@ impl<P: LeaderPlanner> Agent<P> {
                 sight = guide(grid, &outcome);
             } else {
                 // Grown here: the grid takes added footprints as they are (the map's come grown).
-                let grown: Vec<Footprint> = extra
-                    .iter()
-                    .map(|(lo, hi)| {
-                        let (lo, hi) = ([lo[0] - s.inflate, lo[1] - s.inflate], [hi[0] + s.inflate, hi[1] + s.inflate]);
-                        Footprint { points: vec![lo, [hi[0], lo[1]], hi, [lo[0], hi[1]]] }
-                    })
-                    .collect();
+                let grown: Vec<Footprint> =
+                    extra.iter().map(|(lo, hi)| Footprint::around_box(*lo, *hi, s.inflate)).collect();
                 let mut g = grid.clone();
                 g.add(&grown);
                 outcome = g.plan(p, [goal.x, goal.y], s);

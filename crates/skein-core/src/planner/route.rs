@@ -34,17 +34,12 @@ pub struct Footprint {
 }
 
 impl Footprint {
-    /// The regular octagon around the disc of radius `r` (m) centred at `c` (m): its
-    /// vertices at r / cos(π/8), so that the disc lies inside it (its edges touch the disc).
-    pub fn around_disc(c: [f64; 2], r: f64) -> Self {
-        let r = r / (std::f64::consts::PI / 8.0).cos();
-        let points = (0..8)
-            .map(|i| {
-                let a = (f64::from(i) + 0.5) * std::f64::consts::PI / 4.0;
-                [c[0] + r * a.cos(), c[1] + r * a.sin()]
-            })
-            .collect();
-        Self { points }
+    /// The axis-aligned rectangle from `lo` to `hi` (m), grown by `grow` (m) on every side: it
+    /// contains every point within `grow` of the rectangle (the grid takes added footprints as
+    /// they are, so a footprint added to a grid is grown by the grid's inflation first).
+    pub fn around_box(lo: [f64; 2], hi: [f64; 2], grow: f64) -> Self {
+        let (lo, hi) = ([lo[0] - grow, lo[1] - grow], [hi[0] + grow, hi[1] + grow]);
+        Self { points: vec![lo, [hi[0], lo[1]], hi, [lo[0], hi[1]]] }
     }
 }
 
@@ -798,20 +793,19 @@ mod tests {
     }
 
     #[test]
-    fn the_octagon_around_a_disc_contains_it_and_hugs_it() {
-        let (c, r) = ([1.0, -2.0], 0.1);
-        let o = Footprint::around_disc(c, r);
-        let hull = convex_hull(&o.points);
-        assert_eq!(hull.len(), 8);
+    fn a_grown_box_holds_every_point_within_its_growth_of_the_box() {
+        let (lo, hi, grow) = ([1.0, -2.0], [1.5, -1.8], 0.11);
+        let hull = convex_hull(&Footprint::around_box(lo, hi, grow).points);
+        assert_eq!(hull.len(), 4);
         for k in 0..64 {
             let a = f64::from(k) * std::f64::consts::PI / 32.0;
-            let q = [c[0] + r * a.cos(), c[1] + r * a.sin()];
-            // On or inside the octagon: no farther from the hull than rounding.
-            assert!(distance_to(&hull, q) < 1e-12, "{q:?}");
+            for corner in [lo, [hi[0], lo[1]], hi, [lo[0], hi[1]]] {
+                let q = [corner[0] + grow * a.cos(), corner[1] + grow * a.sin()];
+                assert!(distance_to(&hull, q) < 1e-12, "{q:?}");
+            }
         }
-        // It touches the disc: the middles of its edges are at r.
-        let m = [(o.points[0][0] + o.points[1][0]) / 2.0, (o.points[0][1] + o.points[1][1]) / 2.0];
-        assert!((((m[0] - c[0]).powi(2) + (m[1] - c[1]).powi(2)).sqrt() - r).abs() < 1e-12);
+        // And no more: the middle of a side lies `grow` beyond the box.
+        assert!(distance_to(&hull, [1.25, -2.0 - grow - 1e-6]) > 0.0);
     }
 
     #[test]
