@@ -6,19 +6,15 @@
 //! buffer that grew with time or with lost messages would show here as growth of about three
 //! times whatever the first run added.
 
+mod common;
+
 use std::path::Path;
 
 use skein_sim::faults::{AgentFault, AgentFaultKind, Burst, Faults};
 use skein_sim::sink::NullSink;
 use skein_sim::{RunSummary, Scenario};
 
-/// Peak resident memory of this process so far, bytes (Linux; `None` elsewhere).
-fn peak_rss() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1e3)
-}
+use common::peak_rss;
 
 fn run(duration: f64) -> RunSummary {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper.toml");

@@ -2,19 +2,15 @@
 //! `duration = 1e5` run used to abort at 7 GB, the in-memory recorder). One test in its own
 //! binary, so that the peak memory it reads is its own.
 
+mod common;
+
 use std::path::Path;
 
 use skein_sim::folder::OwnedFolder;
 use skein_sim::output::{RunWriter, PLOT_SAMPLES};
 use skein_sim::Scenario;
 
-/// Peak resident memory of this process so far, bytes (Linux; `None` elsewhere).
-fn peak_rss() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1e3)
-}
+use common::peak_rss;
 
 fn run(duration: f64, dir: &Path) -> (u64, usize) {
     let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/free-space.toml"))
