@@ -675,6 +675,12 @@ pub fn report_run(
                 summary.deadlock_detours,
                 summary.decision_mismatches
             );
+            if summary.braked_for_stops > 0 {
+                println!(
+                    "  braked for stops: {} (a plan ran into a silent neighbour's predicted stop, or into a plan braked onto)",
+                    summary.braked_for_stops
+                );
+            }
             if summary.slow_links > 0 {
                 println!(
                     "  slow links: {} (state reports arrived later than the cycle is timed for: raise timing.link_delay, \

@@ -25,7 +25,7 @@ use skein_core::Mode;
 pub use crate::wire_event::WireEvent;
 
 /// Version of the world/agent schema; a receiver drops payloads of another version.
-pub const NET_VERSION: u16 = 7;
+pub const NET_VERSION: u16 = 8;
 
 /// The key expressions of one run.
 #[derive(Debug, Clone, PartialEq, Eq)]

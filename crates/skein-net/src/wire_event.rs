@@ -130,6 +130,11 @@ enum AgentEventDef {
         alarm: f64,
         speed: f64,
     },
+    BrakedForStop {
+        other: AgentId,
+        distance: f64,
+        speed: f64,
+    },
     SwitchStarted {
         from: String,
         to: String,
@@ -252,6 +257,7 @@ mod tests {
             AgentEvent::Rejoined { formation: "square".into() },
             AgentEvent::LeaderBraking { epoch: 6, reason: "no plan".into() },
             AgentEvent::EmergencyStop { alarm: 7.05, speed: 0.4 },
+            AgentEvent::BrakedForStop { other: AgentId(3), distance: 0.15, speed: 1.2 },
             AgentEvent::SwitchStarted { from: "a".into(), to: "b".into(), c: [1.0, -2.0, 0.5], slot: 3 },
             AgentEvent::GoalSeekingStarted { goal: [1.0, 2.0, 3.0] },
             AgentEvent::GoalSeekingStaged { formation: "a".into(), c: [1.0, 2.0, 3.0], goal: [1.5, 2.0, 3.0] },

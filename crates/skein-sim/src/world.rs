@@ -20,7 +20,7 @@ use skein_core::graph::AgentId;
 use skein_core::leader::{LeaderEvent, StraightLinePlanner, VirtualLeader};
 use skein_core::poly;
 use skein_core::region::local::RegionSpace;
-use skein_core::region::sensing::{sense, MovingObstacle, SensorView};
+use skein_core::region::sensing::{sense, sense_vehicles, MovingObstacle, SensorView};
 use skein_core::{AgentEvent, Mode};
 
 use crate::arrival::{FollowerAt, TeamArrival, TeamTarget};
@@ -152,6 +152,9 @@ pub struct RunSummary {
     pub leader_braking: u64,
     /// Switching-planner calls that returned no plan (the agent kept its previous plan).
     pub path_plan_failures: u64,
+    /// Times an agent flying its own plan braked because the plan ran into the stop of a
+    /// neighbour that had just gone silent, or into a plan braked onto (`braked_for_stop`).
+    pub braked_for_stops: u64,
     /// Deadlock detours started.
     pub deadlock_detours: u64,
     /// Times a goal-seeking agent found no route to its goal on its known map (a goal within
@@ -223,6 +226,7 @@ pub struct Simulation<F: Fleet = LocalFleet<PerfectLinks>> {
     braking_epochs: std::collections::BTreeSet<u64>,
     path_failures: u64,
     detours: u64,
+    braked_for_stops: u64,
     mode_times: ModeTimes,
     bytes_sent: u64,
     map_bytes: u64,
@@ -405,6 +409,7 @@ impl<F: Fleet> Simulation<F> {
             braking_epochs: Default::default(),
             path_failures: 0,
             detours: 0,
+            braked_for_stops: 0,
             mode_times: ModeTimes::default(),
             bytes_sent: 0,
             map_bytes: 0,
@@ -558,8 +563,13 @@ impl<F: Fleet> Simulation<F> {
         for i in 0..n {
             // The sensor: what agent i sees now, only when its state machine asks for it.
             self.views[i] = self.fleet.needs_view(i, t).then(|| {
-                let fov = self.scenario.fov_of(AgentId::from_index(i));
-                sense(&self.sensing.0, &self.sensing.1, t, &self.plants[i].p, fov, horizon)
+                let (me, fov) = (AgentId::from_index(i), self.scenario.fov_of(AgentId::from_index(i)));
+                let mut view = sense(&self.sensing.0, &self.sensing.1, t, &self.plants[i].p, fov, horizon);
+                if self.scenario.sees_team {
+                    let team = self.plants.iter().enumerate().map(|(k, x)| (AgentId::from_index(k), x));
+                    view.vehicles = sense_vehicles(team, me, &self.plants[i].p, fov);
+                }
+                view
             });
         }
         self.notes.clear();
@@ -635,6 +645,7 @@ impl<F: Fleet> Simulation<F> {
                     }
                     AgentEvent::PathPlanFailed { .. } => self.path_failures += 1,
                     AgentEvent::DeadlockDetour { .. } => self.detours += 1,
+                    AgentEvent::BrakedForStop { .. } => self.braked_for_stops += 1,
                     AgentEvent::RouteNotFound { .. } => self.routes_not_found += 1,
                     AgentEvent::LinkSlow { .. } => self.slow_links += 1,
                     AgentEvent::GoalMoved { from, c, shift, .. } => {
@@ -825,6 +836,7 @@ impl<F: Fleet> Simulation<F> {
             leader_braking: self.braking_epochs.len() as u64,
             path_plan_failures: self.path_failures,
             deadlock_detours: self.detours,
+            braked_for_stops: self.braked_for_stops,
             routes_not_found: self.routes_not_found,
             slow_links: self.slow_links,
             map_trimmed: self.map_trimmed,

@@ -662,3 +662,67 @@ fn regression_a_route_beside_a_vehicle_down_in_the_corridor_ran_through_a_gap_no
     let detours = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::DeadlockDetour { .. })));
     assert!(detours <= 1, "{detours} deadlock detours (5 before)");
 }
+
+/// A crash sweep of forest16 (agents 2, 5, …, 16 at 3, 6, …, 18 s), agent 14 at 3 s: it went
+/// down while goal seeking with agent 13 0.7 m behind it and faster, and 13 flew on on the plan
+/// it had made against 14's, into 14's braking vehicle (0.166 m; the others count a member lost
+/// after 0.75 s of silence, the formation's silence alarm did not apply). Now an agent flying
+/// its own plan checks it against the predicted stop of a neighbour silent for 100 ms and
+/// brakes when the two meet (agent/stop_ahead.rs).
+#[test]
+fn regression_an_agent_goal_seeking_behind_one_that_crashed_ran_into_its_braking_vehicle() {
+    let mut sc = scenario("forest16.toml");
+    sc.duration = 8.0;
+    sc.faults.agents.push(AgentFault { id: 14, at: 3.0, kind: AgentFaultKind::Crash, restart_after: None });
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    assert!(s.braked_for_stops >= 1, "the safety net fired and is counted");
+    let braked: Vec<(u32, u32)> = sink
+        .events
+        .iter()
+        .filter_map(|e| match e.event {
+            EventKind::Agent(AgentEvent::BrakedForStop { other, .. }) => Some((e.agent, other.0)),
+            _ => None,
+        })
+        .collect();
+    assert!(braked.contains(&(13, 14)), "agent 13 braked for 14's stop: {braked:?}");
+    assert_eq!(braked.len() as u64, s.braked_for_stops);
+}
+
+/// The crash sweep, agent 4 at 1 s, once the vehicles see each other (`vehicle.sees_team`): its
+/// stop box shrank to where it really stopped, and agent 1's goal, 0.245 m from it, was beyond
+/// the 2r + margin that blocked goals but inside what the regions keep out of (the box grown by
+/// their inflation): agent 1 stood 1 cm short of it to the end (1 of 4 targets). Goals near a
+/// down vehicle are now blocked and cleared by the same box the regions and routes use.
+#[test]
+fn regression_a_goal_beside_a_down_vehicle_that_no_region_could_hold_kept_the_phase_open() {
+    let mut sc = scenario("paper.toml");
+    assert!(sc.sees_team, "the default");
+    sc.faults.agents.push(AgentFault { id: 4, at: 1.0, kind: AgentFaultKind::Crash, restart_after: None });
+    let (s, sink) = run(&sc);
+    assert_safe(&s);
+    assert!(s.success, "every target with the others: {:?}", s.targets);
+    let moved = count(&sink, |e| matches!(e, EventKind::Agent(AgentEvent::GoalMoved { .. })));
+    assert!(moved >= 3, "the live agents' goals moved off the stopped vehicle ({moved} events)");
+}
+
+/// Without `vehicle.sees_team` the views carry no vehicles and a down neighbour is predicted
+/// from its last report alone; with it, from where it is seen. Both are safe; the predictions
+/// differ (the crashed vehicle's stop box), so the runs do.
+#[test]
+fn the_team_is_seen_unless_the_scenario_says_otherwise_and_both_are_safe() {
+    let mut seen = scenario("paper.toml");
+    seen.duration = 14.0;
+    seen.faults.agents.push(AgentFault { id: 3, at: 8.0, kind: AgentFaultKind::Crash, restart_after: None });
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper.toml");
+    let text = std::fs::read_to_string(&path).unwrap().replace("[vehicle]\n", "[vehicle]\nsees_team = false\n");
+    let mut blind = Scenario::from_toml_str(&text, &path).unwrap();
+    assert!(!blind.sees_team);
+    blind.duration = seen.duration;
+    blind.faults = seen.faults.clone();
+    let (a, sa) = run(&seen);
+    let (b, sb) = run(&blind);
+    assert_safe(&a);
+    assert_safe(&b);
+    assert_ne!(sa.samples, sb.samples, "the sightings change the predicted stop, hence the flight");
+}

@@ -65,7 +65,9 @@ impl<P: LeaderPlanner> Agent<P> {
         // by its flight controller, a restarted agent hovering): a goal there is as blocked as
         // one in a pillar. (Crash sweep, agent 1 at 17 s: its vehicle stopped 0.08 m from agent
         // 4's goal, and the phase, and the run, never ended.)
-        let down: Vec<(usize, Vec3)> = self.fixed_paths().iter().map(|(j, stop)| (*j, stop.final_state().p)).collect();
+        // The boxes the regions keep out of around them (and the routes), so that a goal no
+        // region can hold is blocked, and a clear one leaves room to reach it.
+        let down = self.known_stop_boxes();
         let cs = self.cycle.as_ref()?;
         if cs.p.baseline != Baseline::Framework {
             return None;
@@ -78,9 +80,10 @@ impl<P: LeaderPlanner> Agent<P> {
         let here = Stage { formation: sw.to, c: sw.c, kind: StageKind::Arrival, moved: sw.moved.clone() };
         // Goal k is near a down vehicle's stop: one that is not its own (a vehicle that went down
         // at its goal blocks nobody's), whatever the placement (the slots' order is kept).
-        let gap = 2.0 * cs.p.radius + cs.p.margin;
-        let down: Vec<(usize, Vec3)> = down.iter().filter_map(|&(j, p)| Some((*sw.slots.get(j)?, p))).collect();
-        let near_down = |k: usize, q: &Vec3, d: f64| down.iter().any(|(s, p)| *s != k && (p - q).norm() < d);
+        let down: Vec<(usize, Vec3, Vec3)> =
+            down.iter().filter_map(|&(j, lo, hi)| Some((*sw.slots.get(j)?, lo, hi))).collect();
+        let to_box = |q: &Vec3, lo: &Vec3, hi: &Vec3| (lo - q).sup(&(q - hi)).sup(&Vec3::zeros()).norm();
+        let near_down = |k: usize, q: &Vec3, d: f64| down.iter().any(|(s, lo, hi)| *s != k && to_box(q, lo, hi) < d);
         let c = here.c;
         let (lo, hi) = plane_bounds(rp);
         let margin = |q: &Vec3| (q.x - lo[0]).min(hi[0] - q.x).min(q.y - lo[1]).min(hi[1] - q.y);
@@ -91,7 +94,7 @@ impl<P: LeaderPlanner> Agent<P> {
         let blocked = |k: usize, q: &Vec3| {
             margin(q) < tight
                 || (grid.is_blocked([q.x, q.y]) && map.distance(q, rs.inflate) < tight)
-                || near_down(k, q, gap)
+                || near_down(k, q, tight)
         };
         let goals = here.goals(current);
         if !goals.iter().enumerate().any(|(k, q)| blocked(k, q)) {
@@ -99,7 +102,7 @@ impl<P: LeaderPlanner> Agent<P> {
         }
         let room = rs.inflate + ARRIVAL_ROOM;
         let clear_point = |k: usize, q: &Vec3| {
-            margin(q) >= room && grid.clearance_at([q.x, q.y]) >= ARRIVAL_ROOM && !near_down(k, q, gap + ARRIVAL_ROOM)
+            margin(q) >= room && grid.clearance_at([q.x, q.y]) >= ARRIVAL_ROOM && !near_down(k, q, room)
         };
         let clear_far = |q: &Vec3| map.distance(q, rs.inflate) >= room;
         let clear = |t: &FormationTemplate, p: &Vec3| {

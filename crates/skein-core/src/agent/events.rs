@@ -337,6 +337,17 @@ pub enum AgentEvent {
         /// The agent's speed when it started braking, m/s.
         speed: f64,
     },
+    /// The agent's own plan ran into the stop predicted for a neighbour that has just gone
+    /// silent, or into a plan another agent braked onto (agent/stop_ahead.rs): it brakes at its
+    /// own limits from its measured state and sends that as its plan.
+    BrakedForStop {
+        /// The silent neighbour, or the agent that braked.
+        other: AgentId,
+        /// The closest approach of the two, m.
+        distance: f64,
+        /// The agent's speed when it started braking, m/s.
+        speed: f64,
+    },
     /// The team starts switching formation around the reference point `c`.
     SwitchStarted {
         /// Formation left.

@@ -377,16 +377,31 @@ impl<P: LeaderPlanner> Agent<P> {
     /// altitude `z` (m): the boxes the regions keep out of ([`super::liveness::stop_box`]: the
     /// way each brakes, grown by its radius and a margin), horizontal.
     fn stopped_footprints(&self, z: f64) -> Vec<StopBox> {
+        let r = self.params.regions.as_ref().map_or(0.0, |rp| rp.vehicle_radius);
+        self.known_stop_boxes()
+            .into_iter()
+            .filter(|(_, lo, hi)| lo.z <= z + r && hi.z >= z - r)
+            .map(|(_, lo, hi)| ([lo.x, lo.y], [hi.x, hi.y]))
+            .collect()
+    }
+
+    /// Per vehicle this agent knows to fly no plan (index and box, m): the box the regions keep
+    /// out of around its stop ([`super::liveness::stop_box`]), from the stops in the path book
+    /// (relayed by whoever found it down, or a hovering agent's: [`super::KnownPath::stop`]).
+    /// The one source of the routes' and the goals' view of down vehicles.
+    pub(super) fn known_stop_boxes(&self) -> Vec<(usize, Vec3, Vec3)> {
         let Some(rp) = self.params.regions.as_ref() else { return Vec::new() };
         let Some(cs) = self.cycle.as_ref() else { return Vec::new() };
         let own = self.params.id.index();
         let (r, v_max) = (rp.vehicle_radius, self.params.limits.v_max);
         cs.paths
             .iter()
-            .filter_map(|(j, k)| k.filter(|k| k.stop && j != own))
-            .map(|k| super::liveness::stop_box(&k.path, &k.path.state_at(k.path.start_time()).p, r, v_max))
-            .filter(|(lo, hi)| lo.iter().chain(hi.iter()).all(|v| v.is_finite()) && lo.z <= z + r && hi.z >= z - r)
-            .map(|(lo, hi)| ([lo.x, lo.y], [hi.x, hi.y]))
+            .filter_map(|(j, k)| k.filter(|k| k.stop && j != own).map(|k| (j, k)))
+            .map(|(j, k)| {
+                let (lo, hi) = super::liveness::stop_box(&k.path, &k.path.state_at(k.path.start_time()).p, r, v_max);
+                (j, lo, hi)
+            })
+            .filter(|(_, lo, hi)| lo.iter().chain(hi.iter()).all(|v| v.is_finite()))
             .collect()
     }
 }

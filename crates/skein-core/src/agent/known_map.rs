@@ -258,7 +258,7 @@ mod tests {
     }
 
     fn view(obstacles: Vec<SeenObstacle>, at: Vec3) -> SensorView {
-        SensorView { t: 0.0, origin: at, radius: 3.0, obstacles, points: Vec::new() }
+        SensorView { t: 0.0, origin: at, radius: 3.0, obstacles, points: Vec::new(), vehicles: Vec::new() }
     }
 
     #[test]

@@ -7,6 +7,7 @@ use crate::consensus::Zeta;
 use crate::dynamics::State;
 use crate::graph::AgentId;
 use crate::message::StateReport;
+use crate::region::sensing::SensorView;
 
 use super::events::{AgentEvent, DropReason};
 
@@ -37,10 +38,23 @@ pub struct Neighbour {
     pub arrived: f64,
     /// Whether an alarm was raised for its current silence.
     pub silenced: bool,
+    /// Whether its current silence was checked against the own plan (agent/stop_ahead.rs).
+    pub checked: bool,
     /// The ages of its latest state reports on arrival.
     pub ages: LatencyWindow,
     /// Whether its link is reported slow (a `link_slow` event without a `link_recovered`).
     pub slow: bool,
+    /// Where this agent's sensor saw its vehicle last.
+    pub seen: Option<Sighting>,
+}
+
+/// A neighbour's vehicle as this agent's sensor saw it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sighting {
+    /// The sensing time, s.
+    pub t: f64,
+    /// Its state then: m, m/s, m/s².
+    pub state: State,
 }
 
 /// Reports per neighbour whose age on arrival is kept: at 200 Hz, the last 0.32 s.
@@ -111,8 +125,10 @@ impl NeighbourLinks {
                 link: Link::Missing { reported: false },
                 arrived: t0,
                 silenced: false,
+                checked: false,
                 ages: LatencyWindow::default(),
                 slow: false,
+                seen: None,
             })
             .collect();
         Self { list }
@@ -140,6 +156,7 @@ impl NeighbourLinks {
         let n = &mut self.list[k];
         n.arrived = t;
         n.silenced = false;
+        n.checked = false;
         Some(k)
     }
 
@@ -157,6 +174,21 @@ impl NeighbourLinks {
         }
         n.report = Some(*r);
         Ok(())
+    }
+
+    /// Keeps the neighbours' vehicles the sensor saw in `view` (the others' are not needed: a
+    /// vehicle is predicted only by its neighbours, who relay the prediction). A sighting that
+    /// is not finite, or not newer than the one held, is ignored.
+    pub fn see(&mut self, view: &SensorView) {
+        if !view.t.is_finite() {
+            return;
+        }
+        for v in &view.vehicles {
+            let Some(n) = self.list.iter_mut().find(|n| n.id == v.id) else { continue };
+            if v.state.is_finite() && n.seen.is_none_or(|s| s.t < view.t) {
+                n.seen = Some(Sighting { t: view.t, state: v.state });
+            }
+        }
     }
 
     /// Records that the report of neighbour `k` stamped `stamp` (s) arrived at `t` (s).
@@ -195,6 +227,25 @@ impl NeighbourLinks {
             }
         }
         any
+    }
+
+    /// As [`Self::newly_silent`], for the own-path modes' check (agent/stop_ahead.rs), with a
+    /// mark of its own: the indices of the neighbours whose current silence it has not looked
+    /// at yet.
+    pub fn newly_silent_unchecked(&mut self, t: f64, limit: f64, known_lost: impl Fn(AgentId) -> bool) -> Vec<usize> {
+        let mut silent = Vec::new();
+        for (k, n) in self.list.iter_mut().enumerate() {
+            if n.report.is_some() && !known_lost(n.id) && t - n.arrived > limit && !n.checked {
+                n.checked = true;
+                silent.push(k);
+            }
+        }
+        silent
+    }
+
+    /// Neighbour `k` (an index of [`Self::iter`]'s order).
+    pub fn get(&self, k: usize) -> Option<&Neighbour> {
+        self.list.get(k)
     }
 
     /// ζ_i of eq. (12) at `t` (s) over the fresh, flying neighbours, for `own` (the agent's

@@ -5,7 +5,6 @@
 
 use crate::dynamics::{Limits, Vec3};
 use crate::graph::{AgentId, AgentSet};
-use crate::message::StateReport;
 use crate::planner::leader::{braking, MpcSettings};
 use crate::region::sensing::SeenObstacle;
 use crate::region::Obstacle;
@@ -179,33 +178,52 @@ pub struct Failsafe {
 
 /// The neighbours that fly no plan of their own: a restarted agent hovering, or one counted
 /// lost (its computer is down and its flight controller brakes it). Per such neighbour: its
-/// index, its report, and its motion from the report on ([`Failsafe`]: a crash right after its
-/// last message). With `silent_too` (at `t`, s) a neighbour silent for over [`SILENCE_ALARM`]
-/// counts too: for the regions, which must keep out of where a crashed vehicle stops from the
-/// first epoch on (one whose messages are only lost is boxed for as long, a conservative
-/// error); the planners keep flying around its last plan until it is counted lost.
-pub fn down_neighbours<'a>(
-    links: &'a NeighbourLinks,
+/// index, where its predicted way starts (m) and its motion from there on ([`Failsafe`]): from
+/// where this agent's sensor last saw its vehicle, when that is newer than the state one control
+/// period after its last report; else from that state (a crash right after its last message).
+/// Seen, a vehicle whose messages do not arrive is predicted from where it is, not from where a
+/// crash after its last report would have put it (an agent that is only unheard flies on until
+/// it knows, and then stops). With `silent_too` (at `t`, s) a neighbour silent for over
+/// [`SILENCE_ALARM`] counts too: for the regions, which must keep out of where a crashed vehicle
+/// stops from the first epoch on (one whose messages are only lost is boxed for as long, a
+/// conservative error); the planners keep flying around its last plan until it is counted lost.
+pub fn down_neighbours(
+    links: &NeighbourLinks,
     live: &Liveness,
     t: f64,
     silent_too: bool,
     f: Failsafe,
-) -> Vec<(usize, &'a StateReport, Trajectory)> {
+) -> Vec<(usize, Vec3, Trajectory)> {
     links
         .iter()
         .filter_map(|n| {
             let r = n.report.as_ref()?;
             let silent = silent_too && t - n.arrived > SILENCE_ALARM;
-            (r.hovering || live.is_lost(n.id) || silent).then(|| {
-                let t0 = r.stamp + f.control_period;
-                (n.id.index(), r, braking(t0, &r.state_at(t0), &f.limits, &f.mpc).0)
-            })
+            if !(r.hovering || live.is_lost(n.id) || silent) {
+                return None;
+            }
+            predicted_stop(n, f).map(|(from, stop)| (n.id.index(), from, stop))
         })
         .collect()
 }
 
+/// Where neighbour `n`'s vehicle goes if its computer is down: its failsafe's braking
+/// ([`Failsafe`]) from where this agent's sensor last saw it, when that is newer than one control
+/// period after its last report, else from its report's state then. The start of that way (m)
+/// and the way; None before any report.
+pub fn predicted_stop(n: &super::links::Neighbour, f: Failsafe) -> Option<(Vec3, Trajectory)> {
+    let r = n.report.as_ref()?;
+    let after_report = r.stamp + f.control_period;
+    let (t0, from, x0) = match n.seen {
+        Some(s) if s.t > after_report => (s.t, s.state.p, s.state),
+        _ => (after_report, r.state.p, r.state_at(after_report)),
+    };
+    Some((from, braking(t0, &x0, &f.limits, &f.mpc).0))
+}
+
 /// Obstacles standing for the down neighbours ([`down_neighbours`], silent ones included): the
-/// box around the way each flies from its last report while its flight controller brakes it,
+/// box around the way each flies from its last report (or from where it was last seen) while its
+/// flight controller brakes it,
 /// grown by its radius and a margin. A box that holds this agent's own position `own` (m) is
 /// left out: a region cannot exclude where the agent already is (the separation of the two is
 /// the planners' and the metrics' concern).
@@ -219,8 +237,8 @@ pub fn stop_boxes(
 ) -> Vec<SeenObstacle> {
     down_neighbours(links, live, t, true, f)
         .into_iter()
-        .filter_map(|(k, r, stop)| {
-            let (lo, hi) = stop_box(&stop, &r.state.p, radius, f.limits.v_max);
+        .filter_map(|(k, from, stop)| {
+            let (lo, hi) = stop_box(&stop, &from, radius, f.limits.v_max);
             let inside = (0..3).all(|c| own[c] >= lo[c] - radius && own[c] <= hi[c] + radius);
             (!inside).then(|| SeenObstacle {
                 source: usize::MAX - k,
@@ -247,4 +265,72 @@ pub fn stop_box(stop: &Trajectory, from: &Vec3, radius: f64, v_max: f64) -> (Vec
     }
     let pad = Vec3::from_element(radius + STOP_BOX_MARGIN + 0.01 * v_max);
     (lo - pad, hi + pad)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::State;
+    use crate::formation::FormationId;
+    use crate::message::StateReport;
+    use crate::region::sensing::{SeenVehicle, SensorView};
+
+    fn report(stamp: f64, x: f64, vx: f64) -> StateReport {
+        let mut state = State::at_rest(Vec3::new(x, 0.0, 1.0));
+        state.v.x = vx;
+        StateReport {
+            stamp,
+            state,
+            jerk: Vec3::zeros(),
+            formation: FormationId(0),
+            offset: Vec3::zeros(),
+            hovering: false,
+            alarm: None,
+        }
+    }
+
+    fn view(t: f64, seen: &[(u32, State)]) -> SensorView {
+        SensorView {
+            t,
+            origin: Vec3::zeros(),
+            radius: 3.0,
+            obstacles: Vec::new(),
+            points: Vec::new(),
+            vehicles: seen.iter().map(|&(id, state)| SeenVehicle { id: AgentId(id), state }).collect(),
+        }
+    }
+
+    /// A down neighbour's way starts where the sensor last saw it when that is newer than its
+    /// last report, else from the report; sightings of non-neighbours, non-finite or older ones
+    /// are not kept.
+    #[test]
+    fn a_down_neighbour_is_predicted_from_where_it_was_seen_when_that_is_newer() {
+        let f = Failsafe {
+            limits: Limits { v_max: 2.0, a_max: 3.0, j_max: 5.0 },
+            mpc: MpcSettings::default(),
+            control_period: 0.005,
+        };
+        let mut links = NeighbourLinks::new(&[AgentId(2)], 0.0);
+        let k = links.arrive(AgentId(2), 1.0).unwrap();
+        // Reported at 1 s flying at 1 m/s along x from x = 0.
+        links.accept(k, &report(1.0, 0.0, 1.0)).unwrap();
+        let (from, stop) = predicted_stop(links.get(k).unwrap(), f).unwrap();
+        assert_eq!(from, Vec3::new(0.0, 0.0, 1.0));
+        assert!(stop.final_state().p.x > 0.1, "it brakes from 1 m/s: {:?}", stop.final_state().p);
+        // Seen at rest at x = 0.6 at 2 s: the way is that point.
+        let rest = State::at_rest(Vec3::new(0.6, 0.0, 1.0));
+        let mut nan = rest;
+        nan.p.y = f64::NAN;
+        links.see(&view(2.0, &[(3, State::at_rest(Vec3::repeat(9.0))), (2, rest)]));
+        links.see(&view(2.5, &[(2, nan)]));
+        links.see(&view(1.5, &[(2, State::at_rest(Vec3::zeros()))]));
+        let (from, stop) = predicted_stop(links.get(k).unwrap(), f).unwrap();
+        assert_eq!(from, rest.p);
+        assert!((stop.final_state().p - rest.p).norm() < 1e-9, "{:?}", stop.final_state().p);
+        assert_eq!(links.get(k).unwrap().seen.map(|s| s.t), Some(2.0), "only the newest finite sighting");
+        // A report newer than the sighting wins again.
+        links.accept(k, &report(3.0, 1.0, 0.0)).unwrap();
+        let (from, _) = predicted_stop(links.get(k).unwrap(), f).unwrap();
+        assert_eq!(from, Vec3::new(1.0, 0.0, 1.0));
+    }
 }

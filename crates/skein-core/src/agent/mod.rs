@@ -54,6 +54,7 @@ mod passage;
 mod paths;
 mod region_step;
 mod regions;
+mod stop_ahead;
 mod workspace;
 
 #[cfg(test)]
@@ -333,8 +334,12 @@ impl<P: LeaderPlanner> Agent<P> {
         for msg in input.inbox {
             self.route(t, msg, &mut out.events);
         }
+        if let Some(view) = input.view {
+            self.links.see(view);
+        }
         self.liveness_tick(t, measured, out);
         self.alarm_tick(t, measured, out);
+        self.stop_ahead_tick(t, measured, out);
         self.leader_tick(t, out);
         let Some(h) = self.cycle.as_ref().map(|c| c.p.control_period) else {
             // Free-space flight: the consensus law; Algorithm 1 runs after the report (its

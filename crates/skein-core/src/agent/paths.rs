@@ -38,12 +38,16 @@ pub struct PathBook {
     paths: Vec<Option<KnownPath>>,
     relay: Vec<Candidate>,
     relay_stops: Vec<Candidate>,
+    /// Members whose real plan of an epoch was replaced by a later one of the same epoch since
+    /// the last [`PathBook::take_replaced`]: an author does that only to brake off its plan
+    /// (agent/stop_ahead.rs).
+    replaced: Vec<usize>,
 }
 
 impl PathBook {
     /// No plans known for a team of `team`.
     pub fn new(team: usize) -> Self {
-        Self { paths: vec![None; team], relay: Vec::new(), relay_stops: Vec::new() }
+        Self { paths: vec![None; team], relay: Vec::new(), relay_stops: Vec::new(), replaced: Vec::new() }
     }
 
     /// The plan known for member `j` (by index).
@@ -107,10 +111,16 @@ impl PathBook {
         if c.origin == me || i >= self.paths.len() || !finite {
             return false;
         }
-        let newer = match &self.paths[i] {
-            None => true,
-            Some(k) => c.epoch > k.epoch || (c.epoch == k.epoch && (!k.real || (k.stop && !stop))),
+        // A later real plan of the same epoch replaces the author's own: it braked off it.
+        let replaces = |k: &KnownPath| !stop && k.real && !k.stop && c.t0 > k.path.start_time() + 1e-9;
+        let (newer, replaced) = match &self.paths[i] {
+            None => (true, false),
+            Some(k) if c.epoch == k.epoch && replaces(k) => (true, true),
+            Some(k) => (c.epoch > k.epoch || (c.epoch == k.epoch && (!k.real || (k.stop && !stop))), false),
         };
+        if replaced && self.replaced.len() < self.paths.len() && !self.replaced.contains(&i) {
+            self.replaced.push(i);
+        }
         if newer {
             self.paths[i] = Some(KnownPath {
                 epoch: c.epoch,
@@ -181,6 +191,12 @@ impl PathBook {
         (!self.relay.is_empty()).then(|| std::mem::take(&mut self.relay))
     }
 
+    /// The members whose plans were replaced within their epoch since the last call (the list is
+    /// emptied).
+    pub fn take_replaced(&mut self) -> Vec<usize> {
+        std::mem::take(&mut self.replaced)
+    }
+
     /// The stops to relay in this step, if any (the queue is emptied).
     pub fn take_stops(&mut self) -> Option<Vec<Candidate>> {
         (!self.relay_stops.is_empty()).then(|| std::mem::take(&mut self.relay_stops))
@@ -216,6 +232,26 @@ mod tests {
         assert!(b.take_relay().is_none(), "not newer: not relayed again");
         b.receive(&[cand(2, 6)], AgentId(1), AgentId(3), |_| ());
         assert_eq!(b.get(1).map(|k| k.epoch), Some(6));
+    }
+
+    /// A later real plan of the same epoch (an author braking off its plan, agent/stop_ahead.rs)
+    /// replaces the one known and is listed once; a copy of the same plan, an earlier one, or a
+    /// stop of that epoch does not replace it.
+    #[test]
+    fn a_later_plan_of_the_same_epoch_replaces_the_authors_and_is_listed() {
+        let mut b = PathBook::new(3);
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(2), |_| ());
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(2), |_| ());
+        b.receive_stops(&[Candidate { t0: 0.5, ..cand(2, 5) }], AgentId(1));
+        assert!(b.take_replaced().is_empty(), "a copy or a stop is not a replacement");
+        let braking = Candidate { t0: 0.3, jerks: vec![-Vec3::x()], ..cand(2, 5) };
+        b.receive(&[braking.clone(), braking.clone()], AgentId(1), AgentId(2), |_| ());
+        assert_eq!(b.get(1).map(|k| k.path.start_time()), Some(0.3));
+        assert_eq!(b.take_replaced(), vec![1]);
+        assert!(b.take_replaced().is_empty(), "emptied");
+        b.receive(&[cand(2, 5)], AgentId(1), AgentId(2), |_| ());
+        assert_eq!(b.get(1).map(|k| k.path.start_time()), Some(0.3), "an earlier one does not come back");
+        assert!(b.take_replaced().is_empty());
     }
 
     /// A plan known already is relayed again when its author sends it again (copies relayed

@@ -16,9 +16,10 @@
 use serde::{Deserialize, Serialize};
 
 use super::Obstacle;
-use crate::dynamics::Vec3;
+use crate::dynamics::{State, Vec3};
 use crate::geometry::minnorm::min_norm_point;
 use crate::geometry::{HPolytope, VPolytope};
+use crate::graph::AgentId;
 
 /// max ‖v‖ over the vertices of {x : nᵀx ≤ 1 for the 26 unit normals n of {−1,0,1}³ \ 0}:
 /// scaling the offsets by 1/κ inscribes the polytope in the unit ball. κ = √(9 − 2√2 − 2√6),
@@ -84,6 +85,33 @@ pub struct SensorView {
     pub obstacles: Vec<SeenObstacle>,
     /// Points of point-cloud obstacles within the field of view, m.
     pub points: Vec<Vec3>,
+    /// Team vehicles within the field of view, as the agent's sensors (or an external tracker:
+    /// motion capture, the failsafes' reports) measure them at the sensing time. They tell where
+    /// a vehicle is whose own messages do not arrive (docs/network.md, rule 3).
+    pub vehicles: Vec<SeenVehicle>,
+}
+
+/// A team vehicle as another agent's sensor sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SeenVehicle {
+    /// Whose vehicle it is.
+    pub id: AgentId,
+    /// Its state at the sensing time: position m, velocity m/s, acceleration m/s².
+    pub state: State,
+}
+
+/// The vehicles of `team` (id and state, world frame) within `radius` (m) of `origin`, except
+/// `me`'s own, in the team's order: what a sensor with that field of view sees of the team.
+pub fn sense_vehicles<'a>(
+    team: impl IntoIterator<Item = (AgentId, &'a State)>,
+    me: AgentId,
+    origin: &Vec3,
+    radius: f64,
+) -> Vec<SeenVehicle> {
+    team.into_iter()
+        .filter(|(id, x)| *id != me && (x.p - origin).norm() <= radius)
+        .map(|(id, x)| SeenVehicle { id, state: *x })
+        .collect()
 }
 
 /// What an agent at `origin` (m) with field-of-view radius `radius` (m) sees at time `t` (s),
@@ -130,7 +158,7 @@ pub fn sense(
         seen.push(SeenObstacle { source: k, shape, velocity: o.velocity });
     }
     let pts = points.iter().filter(|p| (*p - origin).norm() <= radius).copied().collect();
-    SensorView { t, origin: *origin, radius, obstacles: seen, points: pts }
+    SensorView { t, origin: *origin, radius, obstacles: seen, points: pts, vehicles: Vec::new() }
 }
 
 #[cfg(test)]

@@ -139,6 +139,7 @@ struct RawVehicle {
     a_max: f64,
     j_max: f64,
     field_of_view: Option<f64>,
+    sees_team: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -460,6 +461,9 @@ pub struct Scenario {
     pub vehicle_radius: f64,
     /// Field-of-view radius (m), if given.
     pub field_of_view: Option<f64>,
+    /// Whether an agent's sensor sees the team's vehicles within its field of view
+    /// (`vehicle.sees_team`, default true): where a vehicle whose messages do not arrive is.
+    pub sees_team: bool,
     /// Follower limits (eq. 3).
     pub limits: Limits,
     /// Virtual-leader limits (eq. 15).

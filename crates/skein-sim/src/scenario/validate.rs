@@ -11,6 +11,7 @@ struct VehicleTable {
     vehicle_radius: f64,
     limits: Limits,
     field_of_view: Option<f64>,
+    sees_team: bool,
     leader_limits: Limits,
     leader_start: Vec3,
 }
@@ -50,7 +51,8 @@ impl Ctx<'_> {
             }
         }
         let leader_start = c.vec3("leader.start", l.start)?;
-        Ok(VehicleTable { vehicle_radius, limits, field_of_view, leader_limits, leader_start })
+        let sees_team = v.sees_team.unwrap_or(true);
+        Ok(VehicleTable { vehicle_radius, limits, field_of_view, sees_team, leader_limits, leader_start })
     }
 
     /// `[[agents]]`: ids exactly 1..=N (any order in the file; sorted here), initial states
@@ -362,7 +364,7 @@ impl Scenario {
             return Err(c.err("description", format!("is {} bytes long; at most 65536", raw.description.len())));
         }
         // Vehicle and leader limits.
-        let VehicleTable { vehicle_radius, limits, field_of_view, leader_limits, leader_start } =
+        let VehicleTable { vehicle_radius, limits, field_of_view, sees_team, leader_limits, leader_start } =
             c.vehicle_table(&raw.vehicle, &raw.leader)?;
 
         // Agents.
@@ -707,6 +709,7 @@ impl Scenario {
             description: raw.description,
             vehicle_radius,
             field_of_view,
+            sees_team,
             limits,
             leader_limits,
             leader_start,
