@@ -10,12 +10,13 @@
 //! So each goal-seeking agent checks, every epoch, the placement it heads for (the template and
 //! its reference point c) against its known map. A goal is **blocked** when it lies within the
 //! regions' inflation (r + clearance) of a known obstacle at its altitude, or as near the world's
-//! bounds: no obstacle-free region holds it; or within 2r + margin of where a vehicle known to be
-//! down comes to rest (its stop, as the planners take it; not the down vehicle's own goal). When
+//! bounds: no obstacle-free region holds it; or within the regions' inflation of the box the
+//! regions keep out of around a vehicle known to be down (its stop box, as the routes take it
+//! too: [`super::liveness::stop_box`]; not the down vehicle's own goal). When
 //! one is, the agent proposes another placement: the nearest to c on rings every [`RING_STEP`]
 //! out to [`ARRIVAL_REACH`], and at each distance the templates in priority order, whose every
-//! goal is **clear**: [`ARRIVAL_ROOM`] beyond the routes' inflation from the known obstacles and
-//! from the bounds, and beyond 2r + margin from the down vehicles' stops. The placement travels
+//! goal is **clear**: [`ARRIVAL_ROOM`] beyond the routes' inflation from the known obstacles, from
+//! the bounds and from the down vehicles' stop boxes. The placement travels
 //! as a [`Stage`] of kind [`StageKind::Arrival`] in the proposal and is agreed by the stages'
 //! total order ([`crate::cycle::Agreement`]), so every agent re-aims at the same one at the same
 //! commit (`goal_moved`; slots re-assigned from the current goals when the scenario assigns
