@@ -152,7 +152,7 @@ fn is_warning(e: &EventKind) -> bool {
                 | SimEvent::FailsafeBraking
                 | SimEvent::CommandRejected { .. }
         ),
-        EventKind::Agent(a) => matches!(a, A::EmergencyStop { .. } | A::AgentLost { .. }),
+        EventKind::Agent(a) => matches!(a, A::EmergencyStop { .. } | A::BrakedForStop { .. } | A::AgentLost { .. }),
     }
 }
 

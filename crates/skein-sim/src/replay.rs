@@ -43,6 +43,7 @@ pub fn listed(e: &EventKind) -> bool {
                 | A::SwitchCompleted { .. }
                 | A::GoalSeekingStarted { .. }
                 | A::EmergencyStop { .. }
+                | A::BrakedForStop { .. }
                 | A::LeaderBraking { .. }
                 | A::Fallback { .. }
                 | A::SwitchJoined { .. }
@@ -208,6 +209,9 @@ fn event_text(e: &EventRecord) -> Option<(String, String)> {
         EventKind::Agent(AgentEvent::SwitchStarted { from, to, .. }) => format!("switch {from} → {to}"),
         EventKind::Agent(AgentEvent::SwitchCompleted { formation, .. }) => format!("formed {formation}"),
         EventKind::Agent(AgentEvent::EmergencyStop { speed, .. }) => format!("emergency stop at {speed:.2} m/s"),
+        EventKind::Agent(AgentEvent::BrakedForStop { other, distance, speed }) => {
+            format!("braked at {speed:.2} m/s: its plan met agent {}'s stop ({distance:.2} m)", other.0)
+        }
         EventKind::Agent(AgentEvent::LeaderBraking { reason, .. }) => format!("leader braking: {reason}"),
         EventKind::Agent(AgentEvent::PlanPeriod { period, age }) => format!("plans every {period} epochs ({age:.2} s)"),
         EventKind::Sim(SimEvent::AgentFault { fault }) => format!("agent fault: {fault}"),
